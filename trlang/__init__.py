@@ -1,0 +1,1 @@
+"""trlang: a multi-tasking teleo-reactive language and the cognitive hierarchy it runs in."""

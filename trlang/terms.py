@@ -1,0 +1,347 @@
+"""Run-time terms, unification and the canonical printed form.
+
+Terms are plain Python values so that the belief store can hash, index and
+compare them cheaply:
+
+- an atom is a ``str`` (``'left'``, ``'[]'`` for the empty list);
+- a number is an ``int`` or ``float``;
+- a string is a ``String``;
+- a compound ``f(a, b)`` is the tuple ``('f', 'a', 'b')``; a list cell
+  ``[H | T]`` is ``('.', H, T)``;
+- a logic variable is a ``Var``, bound by setting ``Var.ref`` and undone
+  through a trail (a list of the variables bound since a choice point).
+
+Facts in the belief store are always ground, so they are ordinary hashable
+tuples and atoms.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+
+from trlang.errors import TermSyntaxError
+
+NIL = "[]"
+CONS = "."
+
+_UNBOUND = object()
+
+
+class Var:
+    """A logic variable. ``ref`` is the bound value, or the unbound marker."""
+
+    __slots__ = ("name", "ref")
+
+    def __init__(self, name: str = "_") -> None:
+        self.name = name
+        self.ref = _UNBOUND
+
+    def __repr__(self) -> str:
+        if self.ref is _UNBOUND:
+            return f"Var({self.name})"
+        return f"Var({self.name}={self.ref!r})"
+
+
+class String:
+    """A double-quoted string, distinct from an atom of the same text."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: str) -> None:
+        self.value = value
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, String) and other.value == self.value
+
+    def __hash__(self) -> int:
+        return hash(("String", self.value))
+
+    def __repr__(self) -> str:
+        return f"String({self.value!r})"
+
+
+Term = object  # str | int | float | String | tuple | Var
+
+
+def is_unbound(t: object) -> bool:
+    return type(t) is Var and t.ref is _UNBOUND
+
+
+def deref(t: object) -> object:
+    while type(t) is Var:
+        r = t.ref
+        if r is _UNBOUND:
+            return t
+        t = r
+    return t
+
+
+def bind(v: Var, value: object, trail: list[Var]) -> None:
+    v.ref = value
+    trail.append(v)
+
+
+def undo(trail: list[Var], mark: int) -> None:
+    while len(trail) > mark:
+        trail.pop().ref = _UNBOUND
+
+
+def unify(a: object, b: object, trail: list[Var]) -> bool:
+    """Unify ``a`` and ``b``, recording bindings on ``trail``; no occurs check
+    (as in Prolog). On failure the caller undoes the trail to its mark."""
+    a = deref(a)
+    b = deref(b)
+    if a is b:
+        return True
+    ta = type(a)
+    tb = type(b)
+    if ta is Var:
+        a.ref = b
+        trail.append(a)
+        return True
+    if tb is Var:
+        b.ref = a
+        trail.append(b)
+        return True
+    if ta is tuple:
+        if tb is not tuple or len(a) != len(b) or a[0] != b[0]:
+            return False
+        for x, y in zip(a[1:], b[1:], strict=True):
+            if not unify(x, y, trail):
+                return False
+        return True
+    if ta is bool or tb is bool:
+        return False
+    if ta is str or tb is str:
+        return a == b and ta is tb
+    # numbers: 1 and 1.0 are different terms, as in Prolog
+    return ta is tb and a == b
+
+
+def resolve(t: object) -> object:
+    """The term with every bound variable replaced by its value."""
+    t = deref(t)
+    if type(t) is tuple:
+        return tuple([t[0], *[resolve(x) for x in t[1:]]])
+    return t
+
+
+def is_ground(t: object) -> bool:
+    t = deref(t)
+    if type(t) is Var:
+        return False
+    if type(t) is tuple:
+        return all(is_ground(x) for x in t[1:])
+    return True
+
+
+def make_list(items: Iterable[object], tail: object = NIL) -> object:
+    result = tail
+    for item in reversed(list(items)):
+        result = (CONS, item, result)
+    return result
+
+
+def list_items(t: object) -> list[object] | None:
+    """The items of a proper list, or ``None`` if ``t`` is not one."""
+    items = []
+    t = deref(t)
+    while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+        items.append(t[1])
+        t = deref(t[2])
+    if t == NIL and type(t) is str:
+        return items
+    return None
+
+
+def functor_of(t: object) -> tuple[str, int] | None:
+    """``(name, arity)`` of an atom or compound, ``None`` otherwise."""
+    t = deref(t)
+    if type(t) is tuple:
+        return t[0], len(t) - 1
+    if type(t) is str:
+        return t, 0
+    return None
+
+
+# ---------------------------------------------------------------- canonical printing
+
+_PLAIN_ATOM = re.compile(r"[a-z][A-Za-z0-9_]*\Z")
+_KEYWORDS = frozenset(
+    "type proc atomic percept belief action rel resource task not forall true is "
+    "or_while commit_while min_time mod".split()
+)
+
+
+def format_atom(name: str) -> str:
+    if name == NIL:
+        return name
+    if _PLAIN_ATOM.match(name) and name not in _KEYWORDS:
+        return name
+    return "'" + name.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def format_number(n: int | float) -> str:
+    if type(n) is float:
+        if n != n or n in (float("inf"), float("-inf")):
+            return repr(n)
+        text = repr(n)
+        return text
+    return str(n)
+
+
+def format_term(t: object) -> str:
+    """The canonical form: ``f(a, [b, c])``, a space after each comma, atoms
+    quoted only where needed."""
+    t = deref(t)
+    tt = type(t)
+    if tt is str:
+        return format_atom(t)
+    if tt is int or tt is float:
+        return format_number(t)
+    if tt is String:
+        return '"' + t.value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if tt is Var:
+        return "_" if t.name == "_" else t.name
+    if tt is tuple:
+        if t[0] == CONS and len(t) == 3:
+            parts = []
+            cur: object = t
+            while type(cur) is tuple and len(cur) == 3 and cur[0] == CONS:
+                parts.append(format_term(cur[1]))
+                cur = deref(cur[2])
+            if cur == NIL and type(cur) is str:
+                return "[" + ", ".join(parts) + "]"
+            return "[" + ", ".join(parts) + " | " + format_term(cur) + "]"
+        return format_atom(t[0]) + "(" + ", ".join(format_term(a) for a in t[1:]) + ")"
+    return repr(t)
+
+
+# ---------------------------------------------------------------- a fast reader for ground terms
+
+_TOKEN = re.compile(
+    r"""\s*(?:
+      (?P<num>-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)
+    | (?P<atom>[a-z][A-Za-z0-9_]*)
+    | (?P<qatom>'(?:[^'\\]|\\.)*')
+    | (?P<str>"(?:[^"\\]|\\.)*")
+    | (?P<var>[A-Z_][A-Za-z0-9_]*)
+    | (?P<punct>[()\[\],|])
+    )""",
+    re.VERBOSE,
+)
+
+
+def _unescape(body: str) -> str:
+    return re.sub(r"\\(.)", r"\1", body)
+
+
+def parse_term(text: str, allow_vars: bool = False) -> object:
+    """Read one term (by default ground) without the full grammar: percepts
+    arrive many times a second and must not cost a Lark parse each.
+
+    Raises ``TermSyntaxError`` with a column on bad input. With ``allow_vars``,
+    variables become fresh ``Var`` objects (``_`` fresh at each occurrence,
+    named ones shared)."""
+    tokens: list[tuple[str, str, int]] = []
+    pos = 0
+    n = len(text)
+    while pos < n:
+        m = _TOKEN.match(text, pos)
+        if m is None or m.end() == pos:
+            if text[pos:].strip() == "":
+                break
+            col = pos + 1 + (len(text[pos:]) - len(text[pos:].lstrip()))
+            raise TermSyntaxError(f"column {col}: unexpected character {text[col - 1]!r}")
+        kind = m.lastgroup
+        assert kind is not None
+        tokens.append((kind, m.group(kind), m.start(kind) + 1))
+        pos = m.end()
+    variables: dict[str, Var] = {}
+    index = 0
+
+    def peek() -> tuple[str, str, int] | None:
+        return tokens[index] if index < len(tokens) else None
+
+    def fail(message: str) -> TermSyntaxError:
+        tok = peek()
+        where = f"column {tok[2]}" if tok else "end of text"
+        return TermSyntaxError(f"{where}: {message}")
+
+    def expect(punct: str) -> None:
+        nonlocal index
+        tok = peek()
+        if tok is None or tok[0] != "punct" or tok[1] != punct:
+            raise fail(f"expected '{punct}'")
+        index += 1
+
+    def term() -> object:
+        nonlocal index
+        tok = peek()
+        if tok is None:
+            raise fail("expected a term")
+        kind, value, _col = tok
+        index += 1
+        if kind == "num":
+            if any(c in value for c in ".eE"):
+                return float(value)
+            return int(value)
+        if kind == "str":
+            return String(_unescape(value[1:-1]))
+        if kind == "var":
+            if not allow_vars:
+                index -= 1
+                raise fail(f"a fact must be ground, but {value} is a variable")
+            if value == "_":
+                return Var("_")
+            return variables.setdefault(value, Var(value))
+        if kind in ("atom", "qatom"):
+            name = value if kind == "atom" else _unescape(value[1:-1])
+            nxt = peek()
+            # no space allowed between a functor and its '('
+            if (
+                nxt is not None
+                and nxt[1] == "("
+                and nxt[0] == "punct"
+                and nxt[2] == _col + len(value)
+            ):
+                index += 1
+                args = [term()]
+                while True:
+                    nxt = peek()
+                    if nxt is not None and nxt[1] == ",":
+                        index += 1
+                        args.append(term())
+                        continue
+                    break
+                expect(")")
+                return (name, *args)
+            return name
+        if kind == "punct" and value == "[":
+            nxt = peek()
+            if nxt is not None and nxt[1] == "]":
+                index += 1
+                return NIL
+            items = [term()]
+            tail: object = NIL
+            while True:
+                nxt = peek()
+                if nxt is not None and nxt[1] == ",":
+                    index += 1
+                    items.append(term())
+                    continue
+                break
+            nxt = peek()
+            if nxt is not None and nxt[1] == "|":
+                index += 1
+                tail = term()
+            expect("]")
+            return make_list(items, tail)
+        index -= 1
+        raise fail(f"unexpected '{value}'")
+
+    result = term()
+    if index != len(tokens):
+        raise fail("unexpected text after the term")
+    return result

@@ -1,0 +1,194 @@
+"""The guard engine: each construct, the order of solutions, recursion,
+indexing and arithmetic, through queries against a belief store."""
+
+import pytest
+
+from trlang.errors import TRRuntimeError
+from trlang.program import compile_source
+from trlang.query import query
+from trlang.runtime.agent import Agent
+from trlang.terms import make_list, parse_term
+
+BLOCKS = """
+type block = {a, b, c, d}
+type table = {left_table, right_table}
+type place = block | table
+type level = 0..3
+
+percept on(block, place), holding(block), weight(block, num)
+belief  marked(block)
+rel     tower(list(block)), clear(place), above(block, place), heavy(block)
+
+reaches(left, left_table)
+reaches(right, right_table)
+reaches(right, left_table)
+
+clear(P)             <= place(P) & not on(_, P)
+tower([B])           <= on(B, T) & table(T)
+tower([B1, B2 | Bs]) <= on(B1, B2) & tower([B2 | Bs])
+above(X, Y)          <= on(X, Y)
+above(X, Y)          <= on(X, Z) & above(Z, Y)
+heavy(B)             <= weight(B, W) & W > 2
+
+proc idle { true ~> () }
+"""
+
+
+def agent_with(percepts: list[str]) -> Agent:
+    agent = Agent(compile_source(BLOCKS, "blocks.tr"), tasks=[])
+    agent.sense(0.0, percepts=[parse_term(p) for p in percepts])
+    return agent
+
+
+STACK = ["on(a, b)", "on(b, c)", "on(c, left_table)", "on(d, right_table)"]
+
+
+def values(solutions: list[dict], var: str) -> list[str]:
+    from trlang.terms import format_term
+
+    return [format_term(s[var]) for s in solutions]
+
+
+def test_percepts_come_in_the_order_of_the_snapshot() -> None:
+    agent = agent_with(["on(d, right_table)", "on(a, b)", "on(b, c)", "on(c, left_table)"])
+    assert values(query(agent, "on(X, _)"), "X") == ["d", "a", "b", "c"]
+
+
+def test_static_facts_in_source_order() -> None:
+    agent = agent_with([])
+    assert values(query(agent, "reaches(right, T)"), "T") == ["right_table", "left_table"]
+
+
+def test_first_argument_bound_uses_index_and_finds_matches() -> None:
+    agent = agent_with(STACK)
+    assert values(query(agent, "on(b, P)"), "P") == ["c"]
+    assert query(agent, "on(a, c)") == []
+    assert query(agent, "on(a, b)") == [{}]
+
+
+def test_conjunction_left_to_right_with_backtracking() -> None:
+    agent = agent_with(STACK)
+    sols = query(agent, "on(X, Y) & on(Y, Z)")
+    assert [(values([s], "X")[0], values([s], "Z")[0]) for s in sols] == [
+        ("a", "c"),
+        ("b", "left_table"),
+    ]
+
+
+def test_negation_as_failure_with_local_variables() -> None:
+    agent = agent_with(STACK)
+    assert values(query(agent, "block(X) & not on(_, X)"), "X") == ["a", "d"]
+    assert values(query(agent, "on(X, _) & not (on(X, Y) & table(Y))"), "X") == ["a", "b"]
+
+
+def test_forall() -> None:
+    agent = agent_with(STACK)
+    assert query(agent, "forall(on(X, Y) => block(X))") == [{}]
+    assert query(agent, "forall(on(X, Y) => block(Y))") == []
+    # right_table has d on it, not c
+    assert values(query(agent, "table(T) & forall(on(X, T) => X = c)"), "T") == ["left_table"]
+    assert query(agent, "forall(on(X, left_table) => X = c)") == [{}]
+
+
+def test_recursive_relation_and_lists() -> None:
+    agent = agent_with(STACK)
+    assert query(agent, "tower([a, b, c])") == [{}]
+    assert query(agent, "tower([a, c])") == []
+    # clauses in source order, facts in percept order, depth first
+    assert values(query(agent, "tower(T)"), "T") == ["[c]", "[d]", "[a, b, c]", "[b, c]"]
+    assert values(query(agent, "above(a, P)"), "P") == ["b", "c", "left_table"]
+
+
+def test_relation_with_negation() -> None:
+    agent = agent_with(STACK)
+    assert values(query(agent, "clear(P)"), "P") == ["a", "d"]
+
+
+def test_type_names_test_and_enumerate() -> None:
+    agent = agent_with([])
+    assert values(query(agent, "place(P)"), "P") == [
+        "a",
+        "b",
+        "c",
+        "d",
+        "left_table",
+        "right_table",
+    ]
+    assert query(agent, "level(2)") == [{}]
+    assert query(agent, "level(4)") == []
+    assert query(agent, "block(left_table)") == []
+    assert query(agent, "int(3) & num(2.5) & atom(x)") == [{}]
+
+
+def test_unification_and_disunification() -> None:
+    agent = agent_with([])
+    assert values(query(agent, "[H | T] = [a, b, c]"), "T") == ["[b, c]"]
+    assert query(agent, "f(X, b) = f(a, X)") == []
+    assert query(agent, "a \\= b") == [{}]
+    assert query(agent, "X \\= b") == []
+
+
+@pytest.mark.parametrize(
+    ("expr", "value"),
+    [
+        ("X is 1 + 2 * 3", "7"),
+        ("X is (1 + 2) * 3", "9"),
+        ("X is 4 / 2", "2"),
+        ("X is 3 / 2", "1.5"),
+        ("X is 7 // 2", "3"),
+        ("X is -7 // 2", "-3"),
+        ("X is 7 mod 3", "1"),
+        ("X is -7 mod 3", "2"),
+        ("X is abs(-3) + max(2, 5) - min(2, 5)", "6"),
+        ("X is sqrt(16)", "4.0"),
+        ("X is -(2)", "-2"),
+        ("X is 10 - 2 - 3", "5"),
+    ],
+)
+def test_arithmetic(expr: str, value: str) -> None:
+    agent = agent_with([])
+    assert values(query(agent, expr), "X") == [value]
+
+
+def test_comparisons() -> None:
+    agent = agent_with(["weight(a, 3)", "weight(b, 1.5)"])
+    assert values(query(agent, "heavy(B)"), "B") == ["a"]
+    assert query(agent, "1 < 2 & 2 =< 2 & 3 >= 1 & 2 > 1 & 1 + 1 =:= 2 & 1 =\\= 2") == [{}]
+    assert query(agent, "2 < 1") == []
+
+
+def test_arithmetic_on_unbound_variable_is_an_error() -> None:
+    agent = agent_with([])
+    with pytest.raises(TRRuntimeError, match="unbound"):
+        query(agent, "X > 1")
+
+
+def test_builtin_relations() -> None:
+    agent = agent_with(STACK)
+    assert values(query(agent, "member(X, [c, a, b])"), "X") == ["c", "a", "b"]
+    assert values(query(agent, "append(X, Y, [a, b])"), "X") == ["[]", "[a]", "[a, b]"]
+    assert values(query(agent, "append([a], [b], L)"), "L") == ["[a, b]"]
+    assert values(query(agent, "length([a, b, c], N)"), "N") == ["3"]
+    assert values(query(agent, "now(T)"), "T") == ["0.0"]
+
+
+def test_task_builtin_lists_running_tasks() -> None:
+    program = compile_source(BLOCKS + "\ntask t1 = idle\n", "blocks.tr")
+    agent = Agent(program)
+    agent.sense(0.0, percepts=[])
+    assert values(query(agent, "task(N, C)"), "N") == ["t1"]
+
+
+def test_deep_recursion_on_a_tall_tower() -> None:
+    source = """
+type block = 1..300
+percept on(block, block), bottom(block)
+rel tower(list(block))
+tower([B]) <= bottom(B)
+tower([B1, B2 | Bs]) <= on(B1, B2) & tower([B2 | Bs])
+proc idle { true ~> () }
+"""
+    agent = Agent(compile_source(source, "tall.tr"), tasks=[])
+    facts = [("on", i, i + 1) for i in range(1, 300)] + [("bottom", 300)]
+    agent.sense(0.0, percepts=facts)
+    assert query(agent, "tower([1 | R])") == [{"R": make_list(list(range(2, 301)))}]

@@ -1,0 +1,151 @@
+"""``trc``: check a TR program, run it as an agent, or explore it in a REPL.
+
+trc check PROGRAM.tr
+trc run PROGRAM.tr --percepts FILE|- [--task NAME=CALL ...] [--trace FILE] [--ack]
+trc run PROGRAM.tr --world symbolic|pybullet [--scenario FILE]
+trc repl PROGRAM.tr [--world symbolic|pybullet] [--scenario FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from trlang.errors import CompileError, TermSyntaxError
+from trlang.program import Program, load_program
+
+
+def _err(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def load_or_report(path: str) -> Program | None:
+    """Load and check a program; print its diagnostics; ``None`` on error."""
+    try:
+        program = load_program(path)
+    except OSError as e:
+        _err(f"trc: cannot read {path}: {e.strerror}")
+        return None
+    except CompileError as e:
+        _err(str(e))
+        errors = sum(1 for d in e.diagnostics if d.severity == "error")
+        _err(f"{errors} error{'s' if errors != 1 else ''}")
+        return None
+    for w in program.warnings:
+        _err(w.format(program.source))
+    return program
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    program = load_or_report(args.program)
+    return 0 if program is not None else 1
+
+
+def parse_tasks(program: Program, specs: list[str]) -> list[tuple[str, object]]:
+    tasks = []
+    for spec in specs:
+        name, sep, call = spec.partition("=")
+        if not sep or not name.strip():
+            raise TermSyntaxError(f"--task takes NAME=CALL, not {spec!r}")
+        tasks.append((name.strip(), program.parse_call(call.strip())))
+    return tasks
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    program = load_or_report(args.program)
+    if program is None:
+        return 1
+    try:
+        tasks = parse_tasks(program, args.task) if args.task else None
+    except TermSyntaxError as e:
+        _err(f"trc: {e}")
+        return 2
+    if args.world:
+        from robot.run import run_world  # the robot backends load only when asked for
+
+        return run_world(program, tasks, args)
+    if args.percepts is None:
+        _err("trc run: give --percepts FILE (or - for standard input), or --world")
+        return 2
+    from trlang.runtime.agent import Agent
+    from trlang.runtime.protocol import run_protocol
+    from trlang.runtime.trace import Trace, json_writer
+
+    trace = Trace(continued=args.trace_continued)
+    trace_file = None
+    if args.trace:
+        trace_file = open(args.trace, "w", encoding="utf-8")  # noqa: SIM115
+        trace.listeners.append(json_writer(trace_file))
+    agent = Agent(program, tasks=tasks, trace=trace, report=_err)
+    try:
+        if args.percepts == "-":
+            run_protocol(agent, sys.stdin, sys.stdout, _err, "<stdin>", ack=args.ack)
+        else:
+            with open(args.percepts, encoding="utf-8") as lines:
+                run_protocol(agent, lines, sys.stdout, _err, args.percepts, ack=args.ack)
+    except OSError as e:
+        _err(f"trc: cannot read {args.percepts}: {e.strerror}")
+        return 2
+    finally:
+        if trace_file is not None:
+            trace_file.close()
+    return 0
+
+
+def cmd_repl(args: argparse.Namespace) -> int:
+    program = load_or_report(args.program)
+    if program is None:
+        return 1
+    from trlang.repl import run_repl
+
+    return run_repl(program, args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="trc", description="The trlang toolchain.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    check = sub.add_parser("check", help="parse and check a program")
+    check.add_argument("program")
+    check.set_defaults(func=cmd_check)
+
+    run = sub.add_parser("run", help="run a program as an agent or on a simulated world")
+    run.add_argument("program")
+    run.add_argument(
+        "--percepts", metavar="FILE", help="JSON lines of sensing updates ('-': stdin)"
+    )
+    run.add_argument("--task", action="append", default=[], metavar="NAME=CALL")
+    run.add_argument("--trace", metavar="FILE", help="write every event as a JSON line")
+    run.add_argument(
+        "--trace-continued", action="store_true", help="also trace rules that continue"
+    )
+    run.add_argument("--ack", action="store_true", help="acknowledge each input line")
+    run.add_argument("--world", choices=["symbolic", "pybullet"])
+    run.add_argument("--scenario", metavar="FILE")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--record", metavar="FILE.mp4")
+    run.add_argument("--snapshot", metavar="DIR")
+    run.add_argument("--quiet", action="store_true")
+    run.set_defaults(func=cmd_run)
+
+    repl = sub.add_parser("repl", help="query and steer a running program")
+    repl.add_argument("program")
+    repl.add_argument("--world", choices=["symbolic", "pybullet"])
+    repl.add_argument("--scenario", metavar="FILE")
+    repl.add_argument("--task", action="append", default=[], metavar="NAME=CALL")
+    repl.set_defaults(func=cmd_repl)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    sys.setrecursionlimit(20000)
+    args = build_parser().parse_args(argv)
+    if getattr(args, "program", None) and not Path(args.program).exists():
+        _err(f"trc: no such file: {args.program}")
+        return 2
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

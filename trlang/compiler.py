@@ -1,0 +1,827 @@
+"""The compiler: AST guards, relations and procedures into Python closures.
+
+A guard is compiled once into a tree of closures over a *frame*, the list of a
+rule's variable slots (procedure parameters first, holding their values; the
+other slots hold fresh ``Var`` objects). Each compiled goal is either
+*deterministic*, ``test(ctx, frame, trail) -> bool``, or a generator function
+``solve(ctx, frame, trail)`` that yields once per proof and undoes its own
+bindings between proofs. ``ctx`` is the running agent's evaluation context
+(its belief store, clock and tasks), so one compiled program serves any
+number of agents.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+from trlang import ast
+from trlang.errors import Span, TRRuntimeError
+from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, PROC, REL, Symbols
+from trlang.terms import (
+    CONS,
+    NIL,
+    String,
+    Var,
+    deref,
+    format_term,
+    is_ground,
+    list_items,
+    make_list,
+    resolve,
+    undo,
+    unify,
+)
+
+Frame = list
+Builder = Callable[[Frame], object]
+Solve = Callable[..., Iterator[None]]
+Test = Callable[..., bool]
+
+ARITH_OPS = frozenset({"+", "-", "*", "/", "//", "mod", "abs", "min", "max", "sqrt"})
+COMPARE_OPS = frozenset({"<", ">", "=<", ">=", "=:=", "=\\="})
+
+
+# ---------------------------------------------------------------- slots
+
+
+class Slots:
+    """Assigns each named variable of a rule or clause a frame index."""
+
+    def __init__(self, params: list[str] | None = None) -> None:
+        self.index: dict[str, int] = {}
+        for name in params or []:
+            self.slot(name)
+        self.n_params = len(self.index)
+
+    def slot(self, name: str) -> int:
+        if name not in self.index:
+            self.index[name] = len(self.index)
+        return self.index[name]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+def new_frame(n_slots: int, params: tuple = ()) -> Frame:
+    frame: Frame = list(params)
+    frame.extend(Var() for _ in range(n_slots - len(params)))
+    return frame
+
+
+def guard_vars(node: ast.GuardNode, out: list[str], inside_negation: bool = False) -> list[str]:
+    """Named variables of a guard outside ``not`` and ``forall``, in order of
+    first occurrence: the rule's *bindings*."""
+    if isinstance(node, ast.AndGuard):
+        for part in node.parts:
+            guard_vars(part, out, inside_negation)
+    elif isinstance(node, ast.CallGuard):
+        if not inside_negation:
+            term_vars(node.term, out)
+    elif isinstance(node, ast.CompareGuard):
+        if not inside_negation:
+            term_vars(node.left, out)
+            term_vars(node.right, out)
+    return out
+
+
+def term_vars(node: ast.TermNode, out: list[str]) -> list[str]:
+    if isinstance(node, ast.Var):
+        if node.name != "_" and node.name not in out:
+            out.append(node.name)
+    elif isinstance(node, ast.Compound):
+        for a in node.args:
+            term_vars(a, out)
+    elif isinstance(node, ast.ListTerm):
+        for a in node.items:
+            term_vars(a, out)
+        if node.tail is not None:
+            term_vars(node.tail, out)
+    return out
+
+
+# ---------------------------------------------------------------- terms
+
+
+def constant_value(node: ast.TermNode) -> tuple[bool, object]:
+    """``(True, value)`` for a ground term node, ``(False, None)`` otherwise."""
+    if isinstance(node, ast.Atom):
+        return True, node.name
+    if isinstance(node, ast.Num):
+        return True, node.value
+    if isinstance(node, ast.Str):
+        return True, String(node.value)
+    if isinstance(node, ast.Compound):
+        values = []
+        for a in node.args:
+            ok, v = constant_value(a)
+            if not ok:
+                return False, None
+            values.append(v)
+        return True, (node.functor, *values)
+    if isinstance(node, ast.ListTerm):
+        values = []
+        for a in node.items:
+            ok, v = constant_value(a)
+            if not ok:
+                return False, None
+            values.append(v)
+        tail: object = NIL
+        if node.tail is not None:
+            ok, tail = constant_value(node.tail)
+            if not ok:
+                return False, None
+        return True, make_list(values, tail)
+    return False, None
+
+
+def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
+    """A closure building the run-time term for ``node`` from a frame."""
+    ok, value = constant_value(node)
+    if ok:
+        return lambda f: value
+    if isinstance(node, ast.Var):
+        if node.name == "_":
+            return lambda f: Var("_")
+        i = slots.slot(node.name)
+        return lambda f: f[i]
+    if isinstance(node, ast.Compound):
+        name = node.functor
+        parts = [compile_term(a, slots) for a in node.args]
+        if len(parts) == 1:
+            (p0,) = parts
+            return lambda f: (name, p0(f))
+        if len(parts) == 2:
+            p0, p1 = parts
+            return lambda f: (name, p0(f), p1(f))
+        return lambda f: (name, *[p(f) for p in parts])
+    if isinstance(node, ast.ListTerm):
+        items = [compile_term(a, slots) for a in node.items]
+        tail = compile_term(node.tail, slots) if node.tail is not None else (lambda f: NIL)
+
+        def build_list(f: Frame) -> object:
+            result = tail(f)
+            for item in reversed(items):
+                result = (CONS, item(f), result)
+            return result
+
+        return build_list
+    raise AssertionError(f"not a term: {node!r}")
+
+
+# ---------------------------------------------------------------- arithmetic
+
+
+def evaluate(t: object) -> int | float:
+    """Evaluate a run-time arithmetic term."""
+    t = deref(t)
+    tt = type(t)
+    if tt is int or tt is float:
+        return t
+    if tt is tuple and t[0] in ARITH_OPS:
+        args = [evaluate(a) for a in t[1:]]
+        return apply_op(t[0], args)
+    if tt is Var:
+        raise TRRuntimeError("arithmetic on an unbound variable")
+    raise TRRuntimeError(f"arithmetic on {format_term(t)}, which is not a number")
+
+
+def apply_op(op: str, args: list) -> int | float:
+    try:
+        if len(args) == 2:
+            a, b = args
+            if op == "+":
+                return a + b
+            if op == "-":
+                return a - b
+            if op == "*":
+                return a * b
+            if op == "/":
+                if type(a) is int and type(b) is int and b != 0 and a % b == 0:
+                    return a // b
+                return a / b
+            if op == "//":
+                if type(a) is not int or type(b) is not int:
+                    raise TRRuntimeError("'//' needs integers")
+                q = abs(a) // abs(b)
+                return q if (a >= 0) == (b >= 0) else -q
+            if op == "mod":
+                if type(a) is not int or type(b) is not int:
+                    raise TRRuntimeError("'mod' needs integers")
+                return a % b
+            if op == "min":
+                return min(a, b)
+            if op == "max":
+                return max(a, b)
+        elif len(args) == 1:
+            (a,) = args
+            if op == "-":
+                return -a
+            if op == "abs":
+                return abs(a)
+            if op == "sqrt":
+                return math.sqrt(a)
+    except ZeroDivisionError:
+        raise TRRuntimeError("division by zero") from None
+    except ValueError as e:
+        raise TRRuntimeError(f"bad arithmetic: {e}") from None
+    raise TRRuntimeError(f"unknown arithmetic function {op}/{len(args)}")
+
+
+def compile_expr(node: ast.TermNode, slots: Slots) -> Callable[[Frame], int | float]:
+    """A closure evaluating an arithmetic expression from a frame."""
+    if isinstance(node, ast.Num):
+        value = node.value
+        return lambda f: value
+    if isinstance(node, ast.Var) and node.name != "_":
+        i = slots.slot(node.name)
+        return lambda f: evaluate(f[i])
+    if isinstance(node, ast.Compound) and node.functor in ARITH_OPS:
+        op = node.functor
+        parts = [compile_expr(a, slots) for a in node.args]
+        if len(parts) == 2:
+            p0, p1 = parts
+            if op == "+":
+                return lambda f: p0(f) + p1(f)
+            if op == "-":
+                return lambda f: p0(f) - p1(f)
+            if op == "*":
+                return lambda f: p0(f) * p1(f)
+            return lambda f: apply_op(op, [p0(f), p1(f)])
+        return lambda f: apply_op(op, [p(f) for p in parts])
+    build = compile_term(node, slots)
+    return lambda f: evaluate(build(f))
+
+
+# ---------------------------------------------------------------- goals
+
+
+@dataclass
+class Goal:
+    """A compiled guard: ``det`` goals have ``test``, the others ``solve``."""
+
+    det: bool
+    test: Test | None = None
+    solve: Solve | None = None
+
+    def solutions(self, ctx, frame: Frame, trail: list) -> Iterator[None]:
+        if self.det:
+            if self.test(ctx, frame, trail):
+                yield
+        else:
+            yield from self.solve(ctx, frame, trail)
+
+    def holds(self, ctx, frame: Frame, trail: list) -> bool:
+        """Whether the goal has a proof; its bindings are left on the trail."""
+        if self.det:
+            return self.test(ctx, frame, trail)
+        for _ in self.solve(ctx, frame, trail):
+            return True
+        return False
+
+
+TRUE_GOAL = Goal(True, test=lambda ctx, f, t: True)
+
+
+@dataclass
+class Clause:
+    """A compiled relation clause: head argument builders, body, slot count."""
+
+    head: list[Builder]
+    body: Goal
+    n_slots: int
+
+
+@dataclass
+class CompiledRelation:
+    name: str
+    arity: int
+    clauses: list[Clause] = field(default_factory=list)
+
+
+class GuardCompiler:
+    """Compiles guards against a symbol table and the relations' registry."""
+
+    def __init__(self, symbols: Symbols, relations: dict[tuple[str, int], CompiledRelation]):
+        self.symbols = symbols
+        self.relations = relations
+
+    def compile(self, node: ast.GuardNode, slots: Slots) -> Goal:
+        if isinstance(node, ast.TrueGuard):
+            return TRUE_GOAL
+        if isinstance(node, ast.AndGuard):
+            return self._conj([self.compile(p, slots) for p in node.parts])
+        if isinstance(node, ast.NotGuard):
+            inner = self.compile(node.guard, slots)
+            return Goal(True, test=_negation(inner))
+        if isinstance(node, ast.ForallGuard):
+            cond = self.compile(node.cond, slots)
+            then = self.compile(node.then, slots)
+            return Goal(True, test=_forall(cond, then))
+        if isinstance(node, ast.CompareGuard):
+            return self._compare(node, slots)
+        if isinstance(node, ast.CallGuard):
+            return self._call(node, slots)
+        raise AssertionError(f"not a guard: {node!r}")
+
+    # ------------------------------------------------------------ conjunction
+
+    def _conj(self, goals: list[Goal]) -> Goal:
+        goals = [g for g in goals if g is not TRUE_GOAL]
+        if not goals:
+            return TRUE_GOAL
+        if len(goals) == 1:
+            return goals[0]
+        if all(g.det for g in goals):
+            tests = [g.test for g in goals]
+
+            def test_all(ctx, f, trail):
+                for t in tests:
+                    if not t(ctx, f, trail):
+                        return False
+                return True
+
+            return Goal(True, test=test_all)
+        first = goals[0]
+        rest = self._conj(goals[1:])
+        if first.det:
+            ftest = first.test
+            if rest.det:
+                raise AssertionError("unreachable: all-det handled above")
+            rsolve = rest.solve
+
+            def solve_dn(ctx, f, trail):
+                if ftest(ctx, f, trail):
+                    yield from rsolve(ctx, f, trail)
+
+            return Goal(False, solve=solve_dn)
+        fsolve = first.solve
+        if rest.det:
+            rtest = rest.test
+
+            def solve_nd(ctx, f, trail):
+                for _ in fsolve(ctx, f, trail):
+                    mark = len(trail)
+                    if rtest(ctx, f, trail):
+                        yield
+                    undo(trail, mark)
+
+            return Goal(False, solve=solve_nd)
+        rsolve = rest.solve
+
+        def solve_nn(ctx, f, trail):
+            for _ in fsolve(ctx, f, trail):
+                yield from rsolve(ctx, f, trail)
+
+        return Goal(False, solve=solve_nn)
+
+    # ------------------------------------------------------------ comparisons
+
+    def _compare(self, node: ast.CompareGuard, slots: Slots) -> Goal:
+        op = node.op
+        if op == "=":
+            left = compile_term(node.left, slots)
+            right = compile_term(node.right, slots)
+            return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
+        if op == "\\=":
+            left = compile_term(node.left, slots)
+            right = compile_term(node.right, slots)
+
+            def not_unifiable(ctx, f, trail):
+                mark = len(trail)
+                ok = unify(left(f), right(f), trail)
+                undo(trail, mark)
+                return not ok
+
+            return Goal(True, test=not_unifiable)
+        if op == "is":
+            left = compile_term(node.left, slots)
+            expr = compile_expr(node.right, slots)
+            return Goal(True, test=lambda ctx, f, trail: unify(left(f), expr(f), trail))
+        lhs = compile_expr(node.left, slots)
+        rhs = compile_expr(node.right, slots)
+        tests = {
+            "<": lambda ctx, f, t: lhs(f) < rhs(f),
+            ">": lambda ctx, f, t: lhs(f) > rhs(f),
+            "=<": lambda ctx, f, t: lhs(f) <= rhs(f),
+            ">=": lambda ctx, f, t: lhs(f) >= rhs(f),
+            "=:=": lambda ctx, f, t: lhs(f) == rhs(f),
+            "=\\=": lambda ctx, f, t: lhs(f) != rhs(f),
+        }
+        return Goal(True, test=tests[op])
+
+    # ------------------------------------------------------------ calls
+
+    def _call(self, node: ast.CallGuard, slots: Slots) -> Goal:
+        term = node.term
+        name = term.name if isinstance(term, ast.Atom) else term.functor
+        args = [] if isinstance(term, ast.Atom) else term.args
+        arity = len(args)
+        builders = [compile_term(a, slots) for a in args]
+        key = (name, arity)
+        sig = self.symbols.lookup(name, arity)
+        if sig is not None and sig.kind == REL:
+            return Goal(False, solve=_relation_call(self.relations, key, builders))
+        if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
+            return Goal(False, solve=_fact_call(key, builders))
+        if arity == 1 and name in self.symbols.types:
+            return Goal(
+                False, solve=_type_call(self.symbols, self.symbols.types[name], builders[0])
+            )
+        if arity == 1 and name in ("int", "float", "num", "atom", "string", "term"):
+            texpr = ast.TypeRef(name)
+            return Goal(False, solve=_type_call(self.symbols, texpr, builders[0]))
+        builtin = _BUILTINS.get(key)
+        if builtin is not None:
+            return Goal(False, solve=builtin(*builders))
+        raise TRRuntimeError(f"cannot compile a call of {name}/{arity}")
+
+
+def _negation(inner: Goal) -> Test:
+    def test_not(ctx, f, trail):
+        mark = len(trail)
+        found = inner.holds(ctx, f, trail)
+        undo(trail, mark)
+        return not found
+
+    return test_not
+
+
+def _forall(cond: Goal, then: Goal) -> Test:
+    def test_forall(ctx, f, trail):
+        mark = len(trail)
+        try:
+            for _ in cond.solutions(ctx, f, trail):
+                inner = len(trail)
+                ok = then.holds(ctx, f, trail)
+                undo(trail, inner)
+                if not ok:
+                    return False
+            return True
+        finally:
+            undo(trail, mark)
+
+    return test_forall
+
+
+def _indexable(t: object) -> bool:
+    tt = type(t)
+    if tt is str or tt is int or tt is float or tt is String:
+        return True
+    return tt is tuple and is_ground(t)
+
+
+def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
+    """Match against the belief store's facts for ``key``, using the index on
+    the first argument when it is bound."""
+    name, arity = key
+    if arity == 0:
+
+        def solve0(ctx, f, trail):
+            if name in ctx.store.table(key).facts:
+                yield
+
+        return solve0
+
+    def solve_facts(ctx, f, trail):
+        table = ctx.store.table(key)
+        args = [deref(b(f)) for b in builders]
+        first = args[0]
+        if all(_indexable(a) for a in args):
+            if (name, *args) in table.facts:
+                yield
+            return
+        if _indexable(first):
+            candidates = table.by_first.get(first)
+            if not candidates:
+                return
+            rest = range(2, arity + 1)
+        else:
+            candidates = table.facts
+            rest = range(1, arity + 1)
+        mark = len(trail)
+        for fact in candidates:
+            for i in rest:
+                if not unify(args[i - 1], fact[i], trail):
+                    break
+            else:
+                yield
+            undo(trail, mark)
+
+    return solve_facts
+
+
+def _relation_call(
+    relations: dict[tuple[str, int], CompiledRelation],
+    key: tuple[str, int],
+    builders: list[Builder],
+) -> Solve:
+    def solve_rel(ctx, f, trail):
+        args = [b(f) for b in builders]
+        mark = len(trail)
+        for clause in relations[key].clauses:
+            cf = new_frame(clause.n_slots)
+            for arg, head in zip(args, clause.head, strict=True):
+                if not unify(arg, head(cf), trail):
+                    break
+            else:
+                yield from clause.body.solutions(ctx, cf, trail)
+            undo(trail, mark)
+
+    return solve_rel
+
+
+def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solve:
+    members = symbols.members(texpr)
+
+    def solve_type(ctx, f, trail):
+        value = deref(builder(f))
+        if type(value) is not Var:
+            if is_ground(value) and symbols.has_type(value, texpr):
+                yield
+            return
+        if members is None:
+            raise TRRuntimeError("cannot enumerate the members of an infinite type")
+        mark = len(trail)
+        for m in members:
+            value.ref = m
+            trail.append(value)
+            yield
+            undo(trail, mark)
+
+    return solve_type
+
+
+# ---------------------------------------------------------------- built-in relations
+
+
+def _member(x: Builder, lst: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        item = x(f)
+        cur = deref(lst(f))
+        mark = len(trail)
+        while type(cur) is tuple and len(cur) == 3 and cur[0] == CONS:
+            if unify(item, cur[1], trail):
+                yield
+            undo(trail, mark)
+            cur = deref(cur[2])
+
+    return solve
+
+
+def _append(a: Builder, b: Builder, c: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        av, bv, cv = a(f), b(f), c(f)
+        mark = len(trail)
+        items = list_items(av)
+        if items is not None:
+            if unify(make_list(items, bv), cv, trail):
+                yield
+            undo(trail, mark)
+            return
+        whole = list_items(cv)
+        if whole is None:
+            raise TRRuntimeError("append/3 needs its first or third argument to be a list")
+        for i in range(len(whole) + 1):
+            if unify(av, make_list(whole[:i]), trail) and unify(bv, make_list(whole[i:]), trail):
+                yield
+            undo(trail, mark)
+
+    return solve
+
+
+def _length(lst: Builder, n: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        lv, nv = lst(f), n(f)
+        mark = len(trail)
+        items = list_items(lv)
+        if items is not None:
+            if unify(nv, len(items), trail):
+                yield
+            undo(trail, mark)
+            return
+        count = deref(nv)
+        if type(count) is not int:
+            raise TRRuntimeError("length/2 needs a list or an integer length")
+        if count >= 0 and unify(lv, make_list([Var() for _ in range(count)]), trail):
+            yield
+        undo(trail, mark)
+
+    return solve
+
+
+def _task(name: Builder, call: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        nv, cv = name(f), call(f)
+        mark = len(trail)
+        for task_name, task_call in ctx.running_tasks():
+            if unify(nv, task_name, trail) and unify(cv, task_call, trail):
+                yield
+            undo(trail, mark)
+
+    return solve
+
+
+def _now(t: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        mark = len(trail)
+        if unify(t(f), ctx.now, trail):
+            yield
+        undo(trail, mark)
+
+    return solve
+
+
+_BUILTINS: dict[tuple[str, int], Callable[..., Solve]] = {
+    ("member", 2): _member,
+    ("append", 3): _append,
+    ("length", 2): _length,
+    ("task", 2): _task,
+    ("now", 1): _now,
+}
+
+
+# ---------------------------------------------------------------- procedures
+
+
+@dataclass
+class TimedStepC:
+    actions: list[Builder]
+    duration: Callable[[Frame], int | float] | None
+
+
+@dataclass
+class UpdateC:
+    kind: str
+    args: list[Builder]
+    span: Span
+
+
+@dataclass
+class CompiledRule:
+    """One ``Guard ~> Action`` rule, ready to run."""
+
+    index: int  # from 1, as traces print it
+    span: Span
+    guard: Goal
+    binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
+    n_slots: int
+    n_params: int
+    while_kind: str | None
+    while_cond: Goal | None
+    min_time: Callable[[Frame], int | float] | None
+    action_kind: str  # "none", "prims", "call", "timed"
+    prims: list[Builder]
+    call: Builder | None
+    steps: list[TimedStepC]
+    updates: list[UpdateC]
+    reads: frozenset[tuple[str, int]] = frozenset()
+
+    @property
+    def line(self) -> int:
+        return self.span.line
+
+    def frame(self, params: tuple, bindings: tuple | None = None) -> Frame:
+        """A fresh frame; with ``bindings``, the guard's variables preset to them."""
+        frame = new_frame(self.n_slots, params)
+        if bindings is not None:
+            for slot, value in zip(self.binding_slots, bindings, strict=True):
+                frame[slot] = value
+        return frame
+
+
+@dataclass
+class CompiledProc:
+    name: str
+    params: list[str]
+    atomic: bool
+    rules: list[CompiledRule]
+    span: Span
+
+    @property
+    def arity(self) -> int:
+        return len(self.params)
+
+
+def compile_procedure(proc: ast.Proc, gc: GuardCompiler, symbols: Symbols) -> CompiledProc:
+    params = [p.name for p in proc.params]
+    rules = [compile_rule(i + 1, r, params, gc, symbols) for i, r in enumerate(proc.rules)]
+    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span)
+
+
+def compile_rule(
+    index: int, rule: ast.Rule, params: list[str], gc: GuardCompiler, symbols: Symbols
+) -> CompiledRule:
+    slots = Slots(params)
+    guard = gc.compile(rule.guard, slots)
+    bound = [n for n in guard_vars(rule.guard, []) if slots.index[n] >= slots.n_params]
+    binding_slots = tuple(slots.index[n] for n in bound)
+    while_cond = gc.compile(rule.while_cond, slots) if rule.while_cond is not None else None
+    min_time = compile_expr(rule.min_time, slots) if rule.min_time is not None else None
+    prims: list[Builder] = []
+    call: Builder | None = None
+    steps: list[TimedStepC] = []
+    action = rule.action
+    if isinstance(action, ast.NoAction):
+        kind = "none"
+    elif isinstance(action, ast.ActionList):
+        calls = action.calls
+        first = calls[0]
+        fname = first.name if isinstance(first, ast.Atom) else first.functor
+        farity = 0 if isinstance(first, ast.Atom) else len(first.args)
+        sig = symbols.lookup(fname, farity)
+        if sig is not None and sig.kind == PROC:
+            kind = "call"
+            call = compile_term(first, slots)
+        else:
+            kind = "prims"
+            prims = [compile_term(c, slots) for c in calls]
+    else:
+        kind = "timed"
+        for step in action.steps:
+            duration = compile_expr(step.duration, slots) if step.duration is not None else None
+            steps.append(TimedStepC([compile_term(c, slots) for c in step.actions], duration))
+    updates = [
+        UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
+    ]
+    reads = frozenset(_reads(rule.guard, symbols))
+    if rule.while_cond is not None:
+        reads |= _reads(rule.while_cond, symbols)
+    return CompiledRule(
+        index=index,
+        span=rule.span,
+        guard=guard,
+        binding_slots=binding_slots,
+        n_slots=len(slots),
+        n_params=slots.n_params,
+        while_kind=rule.while_kind,
+        while_cond=while_cond,
+        min_time=min_time,
+        action_kind=kind,
+        prims=prims,
+        call=call,
+        steps=steps,
+        updates=updates,
+        reads=reads,
+    )
+
+
+def _reads(node: ast.GuardNode, symbols: Symbols) -> set[tuple[str, int]]:
+    """The predicates a guard reads directly (relations count as themselves)."""
+    out: set[tuple[str, int]] = set()
+
+    def walk(n: ast.GuardNode) -> None:
+        if isinstance(n, ast.AndGuard):
+            for p in n.parts:
+                walk(p)
+        elif isinstance(n, ast.NotGuard):
+            walk(n.guard)
+        elif isinstance(n, ast.ForallGuard):
+            walk(n.cond)
+            walk(n.then)
+        elif isinstance(n, ast.CallGuard):
+            t = n.term
+            out.add((t.name, 0) if isinstance(t, ast.Atom) else (t.functor, len(t.args)))
+
+    walk(node)
+    return out
+
+
+def compile_relation(
+    key: tuple[str, int], clauses: list[ast.Clause | ast.Fact], gc: GuardCompiler
+) -> CompiledRelation:
+    rel = CompiledRelation(key[0], key[1])
+    for item in clauses:
+        slots = Slots()
+        head = item.head if isinstance(item, ast.Clause) else item.term
+        args = [] if isinstance(head, ast.Atom) else head.args
+        builders = [compile_term(a, slots) for a in args]
+        body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
+        rel.clauses.append(Clause(builders, body, len(slots)))
+    return rel
+
+
+def ground_value(t: object, what: str) -> object:
+    """``resolve(t)``, insisting that the result is ground."""
+    value = resolve(t)
+    if not is_ground(value):
+        raise TRRuntimeError(f"{what} {format_term(value)} is not ground")
+    return value
+
+
+__all__ = [
+    "ACTION",
+    "CompiledProc",
+    "CompiledRelation",
+    "CompiledRule",
+    "GuardCompiler",
+    "Goal",
+    "Slots",
+    "compile_procedure",
+    "compile_relation",
+    "compile_term",
+    "ground_value",
+    "guard_vars",
+    "new_frame",
+]

@@ -1,0 +1,578 @@
+"""The agent: a compiled program running, one cycle at a time, in virtual time.
+
+Each cycle walks every task's call stack from its root (LANGUAGE.md section
+4), choosing in each procedure the first rule whose guard holds, with the
+``or_while`` / ``commit_while`` / ``min_time`` continuations; admits tasks to
+task-atomic procedures through the fair resource queue (section 5); unions
+the primitive actions of every task's deepest rule and diffs them with the
+last cycle's into ``start`` / ``stop``; then runs the ``++`` updates.
+
+Time is whatever the driver says it is (``sense``, ``advance``): the agent
+never reads a clock, so a run is a function of its inputs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+from trlang.compiler import CompiledProc, CompiledRule, ground_value
+from trlang.errors import TRRuntimeError
+from trlang.program import Program
+from trlang.runtime.resources import ResourceQueue
+from trlang.runtime.store import BeliefStore
+from trlang.runtime.trace import Trace
+from trlang.terms import Var, format_term, functor_of, resolve, undo
+
+FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
+
+#: cycles at one instant before the agent decides the program does not settle
+MAX_CYCLES_PER_INSTANT = 1000
+
+
+@dataclass
+class Choice:
+    """The rule a stack frame has chosen, with the bindings of its proof."""
+
+    rule: CompiledRule
+    bindings: tuple
+    fired_at: float
+    values: list  # the rule's frame, resolved after the proof
+    prims: tuple = ()  # ground primitive actions
+    call: object = None  # ground procedure call
+    steps: tuple = ()  # timed sequence: ((actions...), duration or None) ...
+    min_until: float | None = None
+
+
+@dataclass
+class StackFrame:
+    proc: CompiledProc
+    call: object
+    args: tuple
+    choice: Choice | None = None
+    held: tuple = ()  # resources acquired at this (atomic) call
+
+
+@dataclass
+class Task:
+    name: str
+    call: object
+    order: int  # start order
+    stack: list[StackFrame] = field(default_factory=list)
+    actions: tuple = ()
+    ended: bool = False
+    updates: list[Choice] = field(default_factory=list)  # rules fired this cycle with ++
+
+    @property
+    def held(self) -> tuple:
+        return tuple(r for sf in self.stack for r in sf.held)
+
+
+@dataclass
+class CycleOutput:
+    """One cycle's action change: what the agent protocol writes."""
+
+    time: float
+    cycle: int
+    start: list[str]
+    stop: list[str]
+    actions: list[str]
+
+    def as_dict(self) -> dict:
+        return {
+            "time": self.time,
+            "cycle": self.cycle,
+            "start": self.start,
+            "stop": self.stop,
+            "actions": self.actions,
+        }
+
+
+class Agent:
+    """A running TR program: the policy object of a hierarchy's TR node."""
+
+    def __init__(
+        self,
+        program: Program,
+        tasks: Iterable[tuple[str, object]] | None = None,
+        trace: Trace | None = None,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        self.program = program
+        self.symbols = program.symbols
+        self.store = BeliefStore(program.static_facts)
+        self.trace = trace or Trace()
+        self.report = report or (lambda message: None)
+        self.resources = ResourceQueue()
+        self.tasks: list[Task] = []
+        self._initial = list(program.tasks if tasks is None else tasks)
+        self._task_seq = 0
+        self.now = 0.0
+        self.cycle_no = 0
+        self.started = False
+        self.actions: tuple = ()
+        self._due = False  # a cycle must follow at the current time
+        self._released: set = set()
+        self._waiting_call: dict[str, object] = {}  # waiting task -> the call it waits at
+
+    # ------------------------------------------------------------ driving
+
+    def sense(
+        self,
+        time: float,
+        percepts: Iterable[object] | None = None,
+        add: Iterable[object] = (),
+        remove: Iterable[object] = (),
+    ) -> list[CycleOutput]:
+        """Apply one sensing update at ``time``: timers due first, then the
+        update in a cycle of its own (if it changed anything)."""
+        outputs = self.advance(time)
+        if percepts is not None:
+            changed = self.store.set_percepts(percepts)
+        else:
+            changed = self.store.edit_percepts(add, remove)
+        if not self.started:
+            self._start_initial_tasks()
+            changed = True
+        if changed:
+            self._due = True
+        outputs.extend(self._settle())
+        return outputs
+
+    def advance(self, time: float) -> list[CycleOutput]:
+        """Run the cycles of timers due at or before ``time``, each at its own
+        time; then set the clock to ``time``."""
+        time = float(time)
+        outputs: list[CycleOutput] = []
+        if self.started:
+            while True:
+                due = self.next_timer()
+                if due is None or due > time:
+                    break
+                self.now = due
+                self._due = True
+                outputs.extend(self._settle())
+        self.now = max(self.now, time)
+        return outputs
+
+    def next_timer(self) -> float | None:
+        """The earliest time after now at which a timer runs out."""
+        best = None
+        for task in self.tasks:
+            if task.ended:
+                continue
+            for depth, sf in enumerate(task.stack):
+                choice = sf.choice
+                if choice is None:
+                    continue
+                if choice.min_until is not None and choice.min_until > self.now:
+                    best = choice.min_until if best is None else min(best, choice.min_until)
+                if choice.steps and depth == len(task.stack) - 1:
+                    _, boundary = _timed_step(choice, self.now)
+                    if boundary is not None and (best is None or boundary < best):
+                        best = boundary
+        return best
+
+    def _settle(self) -> list[CycleOutput]:
+        outputs = []
+        count = 0
+        while self._due:
+            self._due = False
+            count += 1
+            if count > MAX_CYCLES_PER_INSTANT:
+                self.report(
+                    f"error: the program does not settle: {MAX_CYCLES_PER_INSTANT} cycles "
+                    f"at time {self.now}"
+                )
+                break
+            out = self.cycle()
+            if out is not None:
+                outputs.append(out)
+        return outputs
+
+    # ------------------------------------------------------------ tasks
+
+    def _start_initial_tasks(self) -> None:
+        self.started = True
+        for name, call in self._initial:
+            self.start_task(name, call)
+
+    def start_task(self, name: str, call: object) -> Task | None:
+        if any(t.name == name and not t.ended for t in self.tasks):
+            self.report(f"error: a task named {name} is already running")
+            return None
+        key = functor_of(call)
+        proc = self.program.procs.get(key) if key else None
+        if proc is None:
+            self.report(
+                f"error: cannot start task {name}: {format_term(call)} is not a procedure call"
+            )
+            return None
+        self._task_seq += 1
+        task = Task(name, call, self._task_seq, [_frame(proc, call)])
+        self.tasks.append(task)
+        self._emit("task_start", task=name, call=format_term(call))
+        self._due = True
+        return task
+
+    def kill_task(self, name: str, reason: str = "killed") -> bool:
+        for task in self.tasks:
+            if task.name == name and not task.ended:
+                self._end_task(task, reason=reason)
+                return True
+        self.report(f"error: no running task is named {name}")
+        return False
+
+    def running_tasks(self) -> list[tuple[str, object]]:
+        return [(t.name, t.call) for t in self.tasks if not t.ended]
+
+    def _end_task(self, task: Task, reason: str, error: str | None = None) -> None:
+        self._discard(task, 0)
+        self.resources.leave(task.name)
+        task.ended = True
+        task.actions = ()
+        event = {"task": task.name, "call": format_term(task.call), "reason": reason}
+        if error:
+            event["error"] = error
+            self.report(f"error: task {task.name} ended: {error}")
+        self._emit("task_end", **event)
+        self.tasks = [t for t in self.tasks if t is not task]
+        self._due = True
+
+    def _discard(self, task: Task, depth: int) -> None:
+        """Drop the frames from ``depth`` down, releasing what they held."""
+        dropped = task.stack[depth:]
+        del task.stack[depth:]
+        for sf in dropped:
+            if sf.held:
+                self.resources.release(task.name, sf.held)
+                self._released.update(sf.held)
+                self._emit(
+                    "release",
+                    task=task.name,
+                    proc=sf.proc.name,
+                    args=[format_term(a) for a in sf.args],
+                    resources=[format_term(r) for r in sf.held],
+                )
+
+    # ------------------------------------------------------------ the cycle
+
+    def cycle(self) -> CycleOutput | None:
+        """One evaluation cycle at the current time; the action change, if any."""
+        self.cycle_no += 1
+        self._released = set()
+        holders = [t for t in self.tasks if t.held]
+        waiting = [t for name in self.resources.queue for t in self.tasks if t.name == name]
+        others = [t for t in self.tasks if t not in holders and t not in waiting]
+        for task in holders + waiting + others:
+            if not task.ended:
+                self._run_task(task)
+        output = self._diff_actions()
+        self._run_updates()
+        if (self._released and self.resources.wanted(self._released)) or self._admissible():
+            self._due = True
+        return output
+
+    def _diff_actions(self) -> CycleOutput | None:
+        seen: dict[object, None] = {}
+        for task in self.tasks:
+            for action in task.actions:
+                seen.setdefault(action, None)
+        new = tuple(seen)
+        old = self.actions
+        if new == old:
+            return None
+        old_set = set(old)
+        new_set = set(seen)
+        start = [a for a in new if a not in old_set]
+        stop = [a for a in old if a not in new_set]
+        self.actions = new
+        for a in stop:
+            self._emit("stop", action=format_term(a))
+        for a in start:
+            self._emit("start", action=format_term(a))
+        if not start and not stop:
+            return None
+        return CycleOutput(
+            self.now,
+            self.cycle_no,
+            [format_term(a) for a in start],
+            [format_term(a) for a in stop],
+            [format_term(a) for a in new],
+        )
+
+    def _run_task(self, task: Task) -> None:
+        try:
+            self._walk(task)
+        except TRRuntimeError as e:
+            self._end_task(task, reason="error", error=str(e))
+
+    def _walk(self, task: Task) -> None:
+        depth = 0
+        outer_held: tuple | None = None  # resources of the enclosing atomic call
+        while True:
+            sf = task.stack[depth]
+            result = self._choose(sf)
+            if result is None:
+                self._end_task(
+                    task,
+                    reason="error",
+                    error=f"no rule of {sf.proc.name} applies to {format_term(sf.call)}",
+                )
+                return
+            choice, status = result
+            if status == CONTINUED:
+                if self.trace.continued:
+                    self._emit_rule("continued", task, sf, choice)
+            else:
+                sf.choice = choice
+                self._emit_rule(status, task, sf, choice)
+                self._discard(task, depth + 1)
+                if choice.rule.updates:
+                    task.updates.append(choice)
+            if choice.rule.action_kind != "call":
+                task.actions = _current_actions(choice, self.now)
+                self.resources.leave(task.name)
+                self._waiting_call.pop(task.name, None)
+                return
+            call = choice.call
+            if depth + 1 < len(task.stack):
+                child = task.stack[depth + 1]
+            else:
+                proc = self.program.procs[functor_of(call)]
+                child = _frame(proc, call)
+                task.stack.append(child)
+            if child.proc.atomic:
+                need = self._resources_of(child)
+                if outer_held is None:
+                    if need and not child.held and not self._goal_holds(child):
+                        if self._waiting_call.get(task.name) != child.call:
+                            # a task waiting at another call has left that queue place
+                            self.resources.leave(task.name)
+                        if not self.resources.can_admit(task.name, need):
+                            self._discard(task, depth + 1)
+                            task.actions = ()
+                            self._waiting_call[task.name] = child.call
+                            if self.resources.wait(task.name, need):
+                                self._emit_call("wait", task, child, need)
+                            return
+                        self._waiting_call.pop(task.name, None)
+                        self.resources.acquire(task.name, need)
+                        child.held = need
+                        self._emit_call("acquire", task, child, need)
+                    outer_held = child.held
+                else:
+                    missing = [r for r in need if r not in outer_held]
+                    if missing:
+                        raise TRRuntimeError(
+                            f"the nested atomic call {format_term(child.call)} uses "
+                            f"{', '.join(format_term(r) for r in missing)}, which the "
+                            "enclosing atomic call does not hold"
+                        )
+            depth += 1
+
+    def _admissible(self) -> bool:
+        """Whether a waiting task could now be admitted (so a cycle must follow)."""
+        queue = self.resources
+        return any(queue.can_admit(t, queue.wants[t]) for t in queue.queue)
+
+    def _resources_of(self, sf: StackFrame) -> tuple:
+        out: list[object] = []
+        for arg in sf.args:
+            if arg not in out and self.symbols.is_resource(arg):
+                out.append(arg)
+        return tuple(out)
+
+    def _goal_holds(self, sf: StackFrame) -> bool:
+        rule = sf.proc.rules[0]
+        trail: list[Var] = []
+        try:
+            return rule.guard.holds(self, rule.frame(sf.args), trail)
+        finally:
+            undo(trail, 0)
+
+    def _holds_with(self, goal, rule: CompiledRule, sf: StackFrame, bindings: tuple) -> bool:
+        trail: list[Var] = []
+        try:
+            return goal.holds(self, rule.frame(sf.args, bindings), trail)
+        finally:
+            undo(trail, 0)
+
+    def _choose(self, sf: StackFrame) -> tuple[Choice, str] | None:
+        """The rule this frame fires this cycle (section 4's evaluation)."""
+        prev = sf.choice
+        now = self.now
+        if prev is not None and prev.rule.while_kind == "commit_while":
+            rule = prev.rule
+            if (prev.min_until is not None and now < prev.min_until) or self._holds_with(
+                rule.while_cond, rule, sf, prev.bindings
+            ):
+                return prev, CONTINUED
+        for rule in sf.proc.rules:
+            if (
+                prev is not None
+                and rule is prev.rule
+                and rule.while_kind != "commit_while"
+                and (rule.while_kind == "or_while" or rule.min_time is not None)
+            ):
+                if prev.min_until is not None and now < prev.min_until:
+                    return prev, CONTINUED
+                if rule.while_kind == "or_while" and (
+                    self._holds_with(rule.guard, rule, sf, prev.bindings)
+                    or self._holds_with(rule.while_cond, rule, sf, prev.bindings)
+                ):
+                    return prev, CONTINUED
+            frame = rule.frame(sf.args)
+            trail: list[Var] = []
+            if rule.guard.holds(self, frame, trail):
+                bindings = tuple(resolve(frame[s]) for s in rule.binding_slots)
+                if prev is not None and rule is prev.rule and bindings == prev.bindings:
+                    undo(trail, 0)
+                    return prev, CONTINUED
+                values = [resolve(v) for v in frame]
+                undo(trail, 0)
+                status = REFIRED if prev is not None and rule is prev.rule else FIRED
+                return self._make_choice(rule, bindings, values), status
+            undo(trail, 0)
+        return None
+
+    def _make_choice(self, rule: CompiledRule, bindings: tuple, values: list) -> Choice:
+        choice = Choice(rule, bindings, self.now, values)
+        kind = rule.action_kind
+        if kind == "prims":
+            choice.prims = tuple(ground_value(b(values), "the action") for b in rule.prims)
+        elif kind == "call":
+            choice.call = ground_value(rule.call(values), "the procedure call")
+        elif kind == "timed":
+            steps = []
+            for step in rule.steps:
+                actions = tuple(ground_value(b(values), "the action") for b in step.actions)
+                duration = step.duration(values) if step.duration is not None else None
+                if duration is not None and duration < 0:
+                    raise TRRuntimeError(f"a timed step has a negative duration ({duration})")
+                steps.append((actions, duration))
+            if all(d is not None for _, d in steps) and sum(d for _, d in steps) <= 0:
+                raise TRRuntimeError("a repeating timed sequence must last more than 0 seconds")
+            choice.steps = tuple(steps)
+        if rule.min_time is not None:
+            choice.min_until = self.now + rule.min_time(values)
+        return choice
+
+    # ------------------------------------------------------------ updates
+
+    def _run_updates(self) -> None:
+        for task in sorted(self.tasks, key=lambda t: t.order):
+            pending, task.updates = task.updates, []
+            for choice in pending:
+                for update in choice.rule.updates:
+                    try:
+                        self._apply_update(task, update, choice.values)
+                    except TRRuntimeError as e:
+                        self.report(f"error: {update.span}: {e}")
+
+    def _apply_update(self, task: Task, update, values: list) -> None:
+        kind = update.kind
+        args = [b(values) for b in update.args]
+        if kind == "remember":
+            fact = ground_value(args[0], "the fact to remember")
+            if self.store.remember(fact):
+                self._emit("remember", task=task.name, fact=format_term(fact))
+                self._due = True
+        elif kind == "forget":
+            for fact in self.store.forget(resolve(args[0])):
+                self._emit("forget", task=task.name, fact=format_term(fact))
+                self._due = True
+        elif kind == "start_task":
+            name = ground_value(args[0], "the task name")
+            call = ground_value(args[1], "the task call")
+            self.start_task(format_term(name), call)
+        elif kind == "kill_task":
+            name = ground_value(args[0], "the task name")
+            self.kill_task(format_term(name))
+        elif kind == "log":
+            text = format_term(resolve(args[0]))
+            self._emit("log", task=task.name, message=text)
+            self.report(f"log: {task.name}: {text}")
+
+    # ------------------------------------------------------------ trace
+
+    def _emit(self, event: str, **fields) -> None:
+        if self.trace.active:
+            self.trace.emit({"cycle": self.cycle_no, "time": self.now, "event": event, **fields})
+
+    def _emit_rule(self, event: str, task: Task, sf: StackFrame, choice: Choice) -> None:
+        if self.trace.active:
+            self._emit(
+                event,
+                task=task.name,
+                proc=sf.proc.name,
+                args=[format_term(a) for a in sf.args],
+                rule=choice.rule.index,
+                line=choice.rule.line,
+            )
+
+    def _emit_call(self, event: str, task: Task, sf: StackFrame, resources: tuple) -> None:
+        self._emit(
+            event,
+            task=task.name,
+            proc=sf.proc.name,
+            args=[format_term(a) for a in sf.args],
+            resources=[format_term(r) for r in resources],
+        )
+
+    # ------------------------------------------------------------ introspection
+
+    def describe_tasks(self) -> str:
+        """Each task's call stack, current rules and resources; then the queue."""
+        lines = []
+        for task in self.tasks:
+            state = "waiting" if self.resources.is_waiting(task.name) else "running"
+            lines.append(f"task {task.name} ({state}): {format_term(task.call)}")
+            for depth, sf in enumerate(task.stack):
+                rule = (
+                    f"rule {sf.choice.rule.index} (line {sf.choice.rule.line})"
+                    if sf.choice
+                    else "-"
+                )
+                held = f"  holds {', '.join(format_term(r) for r in sf.held)}" if sf.held else ""
+                lines.append(f"  {'  ' * depth}{format_term(sf.call)}: {rule}{held}")
+            if task.actions:
+                lines.append(f"  actions: {', '.join(format_term(a) for a in task.actions)}")
+        lines.append("resources:")
+        lines.append(self.resources.describe())
+        return "\n".join(lines)
+
+
+def _frame(proc: CompiledProc, call: object) -> StackFrame:
+    args = call[1:] if type(call) is tuple else ()
+    return StackFrame(proc, call, tuple(args))
+
+
+def _timed_step(choice: Choice, now: float) -> tuple[int, float | None]:
+    """The current step of a timed sequence and when it ends (``None``: never)."""
+    steps = choice.steps
+    start = choice.fired_at
+    if all(d is not None for _, d in steps):
+        total = sum(d for _, d in steps)
+        base = start + math.floor((now - start) / total) * total
+        while True:  # a second round only where float rounding put `base` a period early
+            acc = base
+            for i, (_, d) in enumerate(steps):
+                acc += d
+                if now < acc:
+                    return i, acc
+            base = acc
+    acc = start
+    for i, (_, d) in enumerate(steps[:-1]):
+        acc += d
+        if now < acc:
+            return i, acc
+    return len(steps) - 1, None
+
+
+def _current_actions(choice: Choice, now: float) -> tuple:
+    if choice.steps:
+        index, _ = _timed_step(choice, now)
+        return choice.steps[index][0]
+    return choice.prims

@@ -1,0 +1,129 @@
+"""The agent protocol (LANGUAGE.md section 6): sensing updates in, actions out,
+as JSON lines, with a virtual clock.
+
+Bad input never stops the agent: a line that is not an update is reported
+with its number and skipped; a fact that does not parse, is not a declared
+percept or does not fit its types is reported and left out of its update.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable
+from typing import IO
+
+from trlang.errors import TermSyntaxError
+from trlang.runtime.agent import Agent, CycleOutput
+from trlang.terms import parse_term
+
+_KEYS = frozenset({"time", "percepts", "add", "remove"})
+
+
+class PerceptReader:
+    """Turns percept texts into facts, with the fast term reader (no grammar
+    parse) and a cache, since the same facts arrive again and again."""
+
+    def __init__(self, agent: Agent, report: Callable[[str], None]) -> None:
+        self.agent = agent
+        self.report = report
+        self._cache: dict[str, object] = {}
+        self._bad: dict[str, str] = {}
+
+    def read(self, texts: Iterable[object], where: str) -> list[object]:
+        facts = []
+        for text in texts:
+            fact = self._cache.get(text) if type(text) is str else None
+            if fact is not None:
+                facts.append(fact)
+                continue
+            fact, problem = self._read_one(text)
+            if problem is not None:
+                key = text if type(text) is str else json.dumps(text)
+                if key not in self._bad:  # each bad fact is reported once
+                    self._bad[key] = problem
+                    self.report(
+                        f"{where}: error: bad percept {json.dumps(text)}: {problem}; ignored"
+                    )
+                continue
+            facts.append(fact)
+        return facts
+
+    def _read_one(self, text: object) -> tuple[object, str | None]:
+        """The fact, or ``None`` and what is wrong with it."""
+        if type(text) is not str:
+            return None, "a percept must be a string"
+        try:
+            fact = parse_term(text)
+        except TermSyntaxError as e:
+            return None, f"it does not parse ({e})"
+        why = self.agent.program.check_percept(fact)
+        if why is not None:
+            return None, why
+        self._cache[text] = fact
+        return fact, None
+
+
+def run_protocol(
+    agent: Agent,
+    lines: Iterable[str],
+    out: IO[str],
+    err: Callable[[str], None],
+    source: str = "<stdin>",
+    ack: bool = False,
+) -> int:
+    """Drive ``agent`` from JSON lines; write action lines (and acks) to ``out``.
+    Returns the number of input lines rejected."""
+    reader = PerceptReader(agent, err)
+    rejected = 0
+
+    def write(outputs: list[CycleOutput]) -> None:
+        for o in outputs:
+            out.write(json.dumps(o.as_dict()) + "\n")
+
+    for number, raw in enumerate(lines, start=1):
+        where = f"{source}:{number}"
+        line = raw.strip()
+        if line:
+            problem = _apply_line(agent, reader, line, where, write)
+            if problem is not None:
+                rejected += 1
+                err(f"{where}: error: {problem}; line skipped")
+        if ack:
+            out.write(json.dumps({"ack": number}) + "\n")
+            out.flush()
+    out.flush()
+    return rejected
+
+
+def _apply_line(agent, reader, line, where, write) -> str | None:
+    try:
+        update = json.loads(line)
+    except json.JSONDecodeError as e:
+        return f"not a JSON object ({e.msg})"
+    if not isinstance(update, dict):
+        return "not a JSON object"
+    unknown = set(update) - _KEYS
+    if unknown:
+        return f"unknown field {sorted(unknown)[0]!r} (expected time, percepts, add, remove)"
+    time = update.get("time")
+    if type(time) not in (int, float):
+        return 'every update needs a numeric "time"'
+    if time < agent.now:
+        return f"time {time} is earlier than the clock ({agent.now})"
+    if "percepts" in update and ("add" in update or "remove" in update):
+        return 'an update has either "percepts" or "add"/"remove", not both'
+    for key in ("percepts", "add", "remove"):
+        if key in update and not isinstance(update[key], list):
+            return f'"{key}" must be a list of facts'
+    if "percepts" in update:
+        facts = reader.read(update["percepts"], where)
+        write(agent.sense(float(time), percepts=facts))
+    elif "add" in update or "remove" in update:
+        add = reader.read(update.get("add", []), where)
+        remove = reader.read(update.get("remove", []), where)
+        write(agent.sense(float(time), add=add, remove=remove))
+    elif not agent.started:
+        write(agent.sense(float(time), add=()))
+    else:
+        write(agent.advance(float(time)))
+    return None

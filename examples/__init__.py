@@ -1,0 +1,1 @@
+"""Runnable examples of the cognitive hierarchy (importable so that tests can reuse them)."""

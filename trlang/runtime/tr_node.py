@@ -1,0 +1,58 @@
+"""A compiled TR program as a node of the cognitive hierarchy.
+
+The node's belief state is the running ``Agent`` (its belief store, tasks and
+timers); its observations are percepts (ground facts), given each update as a
+full snapshot; its one policy reads the agent's current actions. The agent
+needs the time of each update for its timers, so the node is given a clock
+(the simulated world's, in every backend here): the hierarchy itself has none.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+from trlang.program import Program
+from trlang.runtime.agent import Agent, CycleOutput
+from trlang.runtime.hierarchy import Node, Policy
+from trlang.runtime.trace import Trace
+
+
+def _current_actions(agent: Agent) -> frozenset:
+    return frozenset(agent.actions)
+
+
+class TRNode(Node[Agent, object, object, object]):
+    """The top node of a hierarchy: a TR program as policy (paper, section 4)."""
+
+    def __init__(
+        self,
+        program: Program,
+        clock: Callable[[], float],
+        tasks: Iterable[tuple[str, object]] | None = None,
+        name: str = "tr",
+        trace: Trace | None = None,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        super().__init__(name)
+        self.program = program
+        self.clock = clock
+        self.tasks = None if tasks is None else list(tasks)
+        self.trace = trace
+        self.report = report
+        self.outputs: list[CycleOutput] = []  # every action change, for progress output
+
+    def initial_belief(self) -> Agent:
+        return Agent(self.program, tasks=self.tasks, trace=self.trace, report=self.report)
+
+    def initial_policy(self) -> Policy:
+        return _current_actions
+
+    def observation_update(self, observations: frozenset, belief: Agent) -> Agent:
+        # A deterministic order for the snapshot: the percepts' solution order
+        # must not depend on set iteration order.
+        facts = sorted(observations, key=repr)
+        self.outputs.extend(belief.sense(self.clock(), percepts=facts))
+        return belief
+
+    def action_update(self, actions: frozenset, belief: Agent) -> Agent:
+        return belief

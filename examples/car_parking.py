@@ -33,6 +33,7 @@ import numpy as np
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from trlang.program import load_program  # noqa: E402
 from trlang.runtime.hierarchy import (  # noqa: E402
     ActiveHierarchy,
     Connection,
@@ -41,7 +42,6 @@ from trlang.runtime.hierarchy import (  # noqa: E402
     Node,
     Policy,
 )
-from trlang.program import load_program  # noqa: E402
 from trlang.runtime.tr_node import TRNode  # noqa: E402
 
 Gaussian = tuple[float, float]

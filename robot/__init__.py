@@ -1,0 +1,16 @@
+"""The PyBullet robot: a two-armed world, its controller nodes and OpenCV vision.
+
+Section 4 of the paper, with two Franka Panda arms standing in for Baxter's.
+Modules, one concept each:
+
+- ``sim``: one physics client, so several worlds share a process.
+- ``scene``: table and block geometry that every world (real, mind's eye) builds.
+- ``labels``: the labelled-cube textures and mesh, made at run time with OpenCV.
+- ``panda``: the arm model (joint indices, home pose, loading).
+- ``camera``: the wrist camera's intrinsics, pose and rendering.
+- ``kinematics``: the arm's own IK/FK, in a private world that holds only the arm.
+- ``vision``: finding and identifying blocks in a camera frame.
+- ``world``: the world node N0 and its sensing / task-parameter functions.
+- ``belief`` and ``controller``: the arm controller nodes.
+- ``person``: a scripted person who helps and hinders.
+"""

@@ -79,7 +79,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         trace.listeners.append(json_writer(trace_file))
     agent = Agent(program, tasks=tasks, trace=trace, report=_err)
     try:
-        if args.percepts == "-":
+        if args.realtime:
+            from trlang.runtime.protocol import run_realtime
+
+            if args.percepts == "-":
+                run_realtime(agent, sys.stdin.fileno(), sys.stdout, _err, "<stdin>", args.ack)
+            else:
+                with open(args.percepts, "rb") as f:
+                    run_realtime(agent, f.fileno(), sys.stdout, _err, args.percepts, args.ack)
+        elif args.percepts == "-":
             run_protocol(agent, sys.stdin, sys.stdout, _err, "<stdin>", ack=args.ack)
         else:
             with open(args.percepts, encoding="utf-8") as lines:
@@ -90,6 +98,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         if trace_file is not None:
             trace_file.close()
+    if args.state:
+        _err(agent.describe_tasks())
     return 0
 
 
@@ -121,6 +131,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--trace-continued", action="store_true", help="also trace rules that continue"
     )
     run.add_argument("--ack", action="store_true", help="acknowledge each input line")
+    run.add_argument(
+        "--realtime",
+        action="store_true",
+        help="use the wall clock: lines happen when they arrive, timers run out in real time",
+    )
+    run.add_argument(
+        "--state", action="store_true", help="print the tasks and resource queue at the end"
+    )
     run.add_argument("--world", choices=["symbolic", "pybullet"])
     run.add_argument("--scenario", metavar="FILE")
     run.add_argument("--seed", type=int, default=0)

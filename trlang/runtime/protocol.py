@@ -9,6 +9,9 @@ percept or does not fit its types is reported and left out of its update.
 from __future__ import annotations
 
 import json
+import os
+import select
+import time
 from collections.abc import Callable, Iterable
 from typing import IO
 
@@ -95,7 +98,58 @@ def run_protocol(
     return rejected
 
 
-def _apply_line(agent, reader, line, where, write) -> str | None:
+def run_realtime(
+    agent: Agent,
+    fd: int,
+    out: IO[str],
+    err: Callable[[str], None],
+    source: str = "<stdin>",
+    ack: bool = False,
+    clock: Callable[[], float] = time.monotonic,
+) -> int:
+    """The same protocol driven by the wall clock: each line happens when it
+    arrives (its ``time`` field, if any, is ignored) and timers run out in
+    real time between lines. Reads the file descriptor ``fd`` directly, so
+    that no line waits in a buffer while the agent sleeps."""
+    reader = PerceptReader(agent, err)
+    origin = clock()
+    rejected = 0
+    number = 0
+    pending = b""
+
+    def write(outputs: list[CycleOutput]) -> None:
+        for o in outputs:
+            out.write(json.dumps(o.as_dict()) + "\n")
+        out.flush()
+
+    while True:
+        due = agent.next_timer() if agent.started else None
+        timeout = None if due is None else max(0.0, due - (clock() - origin))
+        ready, _, _ = select.select([fd], [], [], timeout)
+        if not ready:
+            write(agent.advance(clock() - origin))
+            continue
+        chunk = os.read(fd, 65536)
+        if not chunk:
+            break
+        pending += chunk
+        *lines, pending = pending.split(b"\n")
+        for raw in lines:
+            number += 1
+            where = f"{source}:{number}"
+            line = raw.decode("utf-8", "replace").strip()
+            if line:
+                problem = _apply_line(agent, reader, line, where, write, now=clock() - origin)
+                if problem is not None:
+                    rejected += 1
+                    err(f"{where}: error: {problem}; line skipped")
+            if ack:
+                out.write(json.dumps({"ack": number}) + "\n")
+                out.flush()
+    return rejected
+
+
+def _apply_line(agent, reader, line, where, write, now: float | None = None) -> str | None:
     try:
         update = json.loads(line)
     except json.JSONDecodeError as e:
@@ -105,6 +159,8 @@ def _apply_line(agent, reader, line, where, write) -> str | None:
     unknown = set(update) - _KEYS
     if unknown:
         return f"unknown field {sorted(unknown)[0]!r} (expected time, percepts, add, remove)"
+    if now is not None:
+        update["time"] = max(now, agent.now)
     time = update.get("time")
     if type(time) not in (int, float):
         return 'every update needs a numeric "time"'

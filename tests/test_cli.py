@@ -1,0 +1,163 @@
+"""``trc`` end to end, as a newcomer and a simulator use it."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def trc(*args: str, stdin: str = "") -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "trlang.cli", *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
+
+
+SEEKER_LINES = [
+    '{"time": 0.0, "percepts": []}',
+    '{"time": 1.0, "percepts": ["see(right)"]}',
+    '{"time": 1.5, "percepts": ["see(centre)"]}',
+    '{"time": 3.0, "percepts": ["see(centre)", "touching"]}',
+]
+
+
+def test_the_readme_seeker_session() -> None:
+    assert trc("check", "programs/seeker.tr").returncode == 0
+    result = trc("run", "programs/seeker.tr", "--percepts", "-", stdin="\n".join(SEEKER_LINES))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines() == [
+        '{"time": 0.0, "cycle": 1, "start": ["turn(left)"], "stop": [], "actions": ["turn(left)"]}',
+        '{"time": 1.0, "cycle": 2, "start": ["turn(right)"], "stop": ["turn(left)"], "actions": ["turn(right)"]}',
+        '{"time": 1.5, "cycle": 3, "start": ["move(4)"], "stop": ["turn(right)"], "actions": ["move(4)"]}',
+        '{"time": 3.0, "cycle": 4, "start": ["grab"], "stop": ["move(4)"], "actions": ["grab"]}',
+    ]
+
+
+def test_check_reports_errors_with_location_and_exits_1(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.tr"
+    bad.write_text(
+        "type dir = {left, right}\npercept see(dir)\naction turn(dir)\n"
+        "proc p {\n    see(X) ~> turn(Y)\n    true ~> turn(up)\n}\n"
+    )
+    result = trc("check", str(bad))
+    assert result.returncode == 1
+    lines = result.stderr.splitlines()
+    assert f"{bad}:5:20: error: variable Y in the action is not bound by the guard" in lines
+    assert any(line.startswith(f"{bad}:6:18: error:") and "up" in line for line in lines)
+    # the source line and a caret under the column
+    at = lines.index(f"{bad}:5:20: error: variable Y in the action is not bound by the guard")
+    assert lines[at + 1].strip() == "see(X) ~> turn(Y)"
+    assert lines[at + 2].index("^") == lines[at + 1].index("Y)")
+
+
+def test_check_prints_warnings_and_exits_0(tmp_path: Path) -> None:
+    prog = tmp_path / "warn.tr"
+    prog.write_text("percept p\naction a\nproc main {\n    p ~> a\n}\n")
+    result = trc("check", str(prog))
+    assert result.returncode == 0
+    assert f"{prog}:4:5: warning:" in result.stderr
+
+
+def test_run_refuses_a_program_with_errors_before_running(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.tr"
+    bad.write_text("proc p { true ~> nothing_declared }\ntask t = p\n")
+    result = trc("run", str(bad), "--percepts", "-", stdin=SEEKER_LINES[0])
+    assert result.returncode == 1
+    assert result.stdout == ""
+    assert f"{bad}:1:18: error:" in result.stderr
+
+
+def test_ack_after_every_line_even_rejected_ones() -> None:
+    lines = [SEEKER_LINES[0], "garbage", SEEKER_LINES[1]]
+    result = trc("run", "programs/seeker.tr", "--percepts", "-", "--ack", stdin="\n".join(lines))
+    out = [json.loads(line) for line in result.stdout.splitlines()]
+    assert out[0]["cycle"] == 1
+    assert out[1] == {"ack": 1}
+    assert out[2] == {"ack": 2}
+    assert out[3]["start"] == ["turn(right)"]
+    assert out[4] == {"ack": 3}
+    assert "<stdin>:2: error:" in result.stderr
+
+
+def test_task_option_replaces_the_declared_tasks_and_trace_file(tmp_path: Path) -> None:
+    trace = tmp_path / "trace.jsonl"
+    lines = '{"time": 0, "percepts": ["job(x, left, left_table)"]}'
+    result = trc(
+        "run",
+        "programs/fair.tr",
+        "--percepts",
+        "-",
+        "--task",
+        "solo=worker(x)",
+        "--trace",
+        str(trace),
+        stdin=lines,
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["actions"] == ["work(x, left, left_table)"]
+    events = [json.loads(line) for line in trace.read_text().splitlines()]
+    assert [e["task"] for e in events if e["event"] == "task_start"] == ["solo"]
+    fired = [e for e in events if e["event"] == "fired"]
+    assert fired[0] == {
+        "cycle": 1,
+        "time": 0.0,
+        "event": "fired",
+        "task": "solo",
+        "proc": "worker",
+        "args": ["x"],
+        "rule": 1,
+        "line": 18,
+    }
+
+
+def test_bad_task_option_is_a_clear_error() -> None:
+    result = trc("run", "programs/fair.tr", "--percepts", "-", "--task", "t=nosuch(x)")
+    assert result.returncode == 2
+    assert "nosuch(x) is not a call of a procedure" in result.stderr
+
+
+def test_percepts_from_a_file_and_timers_after_the_last_line_do_not_fire(tmp_path: Path) -> None:
+    script = tmp_path / "p.jsonl"
+    script.write_text('{"time": 0.0, "percepts": ["door_open"]}\n{"time": 2.5}\n')
+    result = trc("run", "programs/patrol.tr", "--percepts", str(script))
+    times = [json.loads(line)["time"] for line in result.stdout.splitlines()]
+    assert times == [0.0, 2.0]  # the 5.0 step change lies after the last line
+
+
+def test_realtime_driver_fires_timers_on_the_wall_clock() -> None:
+    """With --realtime a timer runs out while no line arrives."""
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "trlang.cli",
+            "run",
+            "programs/persist.tr",
+            "--percepts",
+            "-",
+            "--realtime",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    assert proc.stdin is not None and proc.stdout is not None
+    proc.stdin.write('{"percepts": ["battery(80)", "obstacle"]}\n')
+    proc.stdin.flush()
+    first = json.loads(proc.stdout.readline())
+    proc.stdin.write('{"percepts": ["battery(80)"]}\n')  # obstacle gone: min_time 2 holds on
+    proc.stdin.flush()
+    second = json.loads(proc.stdout.readline())  # written by the timer, ~2 s after the first
+    proc.stdin.close()
+    proc.wait(timeout=30)
+    assert first["actions"] == ["reverse"]
+    assert second["actions"] == ["forward"]
+    assert 1.9 <= second["time"] - first["time"] <= 3.0

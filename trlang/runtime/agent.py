@@ -156,6 +156,14 @@ class Agent:
         self.now = max(self.now, time)
         return outputs
 
+    def run_cycles(self) -> list[CycleOutput]:
+        """Cycle now, and as long as cycles follow (after the beliefs were
+        changed from outside: the REPL's ``+fact``, ``start``, ``kill``)."""
+        if not self.started:
+            self._start_initial_tasks()
+        self._due = True
+        return self._settle()
+
     def next_timer(self) -> float | None:
         """The earliest time after now at which a timer runs out."""
         best = None

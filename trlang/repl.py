@@ -1,0 +1,450 @@
+"""``trc repl``: query and steer a running TR program.
+
+The ``Repl`` class turns one input line into its output text (``handle``), so
+that it can be tested without a terminal; ``run_repl`` wraps it in a
+prompt_toolkit session with completion and a history file.
+
+Without ``--world`` the REPL is the agent's only driver: the user injects
+percepts with ``+fact`` / ``-fact`` and moves the virtual clock with ``step``
+and ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+from collections.abc import Iterable
+from pathlib import Path
+
+from trlang import ast
+from trlang.compiler import guard_vars
+from trlang.errors import TRError
+from trlang.grammar.parser import parse_program
+from trlang.program import Program, describe_type
+from trlang.query import query
+from trlang.runtime.agent import Agent, CycleOutput
+from trlang.runtime.trace import Trace
+from trlang.symbols import BELIEF, PERCEPT
+from trlang.terms import Var, format_term, functor_of, is_ground, parse_term, undo, unify
+
+#: the most timer events one ``run`` goes through (Ctrl-C stops it sooner)
+MAX_RUN_EVENTS = 100_000
+
+HELP = {
+    "?-": "?- GUARD         every solution of the guard (a bare guard works too)",
+    "why": "why TASK         the rule chosen at each level of the task's stack, with bindings",
+    "+": "+FACT            add a percept (or remember a declared belief)",
+    "-": "-FACT            remove a percept (or forget the beliefs matching FACT)",
+    "step": "step [N]         advance the clock to the next N timer events (default 1)",
+    "run": "run [SECONDS]    advance the clock by SECONDS, or through every pending timer",
+    "pause": "pause            the clock is virtual: it stands still between commands",
+    "tasks": "tasks            every task's stack, rules and resources; the resource queue",
+    "start": "start NAME=CALL  start a task",
+    "kill": "kill NAME        kill a task",
+    "trace": "trace on|off     print trace events as they happen",
+    "actions": "actions          the actions now running",
+    "beliefs": "beliefs [PATTERN] the percepts, beliefs and facts (those matching PATTERN)",
+    "help": "help [COMMAND]   this list, or one command's line",
+    "quit": "quit             leave (Ctrl-D too)",
+}
+COMMANDS = [c for c in HELP if c not in ("?-", "+", "-")] + ["exit"]
+
+
+def format_solution(bindings: dict[str, object]) -> str:
+    if not bindings:
+        return "true."
+    return ", ".join(f"{name} = {format_term(value)}" for name, value in bindings.items())
+
+
+def format_event(event: dict) -> str:
+    """One trace event on one readable line."""
+    e = dict(event)
+    head = f"[t={_t(e.pop('time', 0.0))} #{e.pop('cycle', 0)}] {e.pop('event', '?')}"
+    parts = []
+    task = e.pop("task", None)
+    if "proc" in e:
+        args = e.pop("args", [])
+        parts.append(f"{e.pop('proc')}({', '.join(args)})" if args else e.pop("proc"))
+    if "rule" in e:
+        parts.append(f"rule {e.pop('rule')} (line {e.pop('line', '?')})")
+    for key in ("action", "fact", "call", "message"):
+        if key in e:
+            parts.append(str(e.pop(key)))
+    if "resources" in e:
+        parts.append("resources " + ", ".join(e.pop("resources")))
+    parts.extend(f"{k}={v}" for k, v in e.items())
+    if task is not None:
+        parts.append(f"[task {task}]")
+    return " ".join([head, *parts])
+
+
+def _t(time: float) -> str:
+    return f"{float(time):g}" if float(time) != int(time) else f"{float(time):.1f}"
+
+
+class Repl:
+    """The REPL's state and commands; ``handle`` is all a terminal needs."""
+
+    def __init__(self, program: Program, tasks: Iterable[tuple[str, object]] | None = None):
+        self.program = program
+        self.trace = Trace()
+        self.tracing = False
+        self._messages: list[str] = []
+        self.trace.listeners.append(self._on_event)
+        self.agent = Agent(program, tasks=tasks, trace=self.trace, report=self._messages.append)
+        self.done = False
+        self._names = _binding_names(program)
+        self.startup = self._format_outputs(self.agent.sense(0.0), quiet=True)
+
+    # ------------------------------------------------------------ plumbing
+
+    def prompt(self) -> str:
+        return f"t={_t(self.agent.now)}> "
+
+    def _on_event(self, event: dict) -> None:
+        if self.tracing:
+            self._messages.append(format_event(event))
+
+    def handle(self, line: str) -> str:
+        """Run one command; its output (never raises)."""
+        self._messages.clear()
+        try:
+            result = self._dispatch(line.strip())
+        except TRError as e:
+            result = "error: " + _first_line(str(e))
+        except KeyboardInterrupt:
+            result = f"interrupted at t={_t(self.agent.now)}"
+        except Exception as e:  # the REPL never dies of a command
+            result = f"error: {type(e).__name__}: {_first_line(str(e))}"
+        lines = [*self._messages, result] if result else list(self._messages)
+        self._messages.clear()
+        return "\n".join(lines)
+
+    def _dispatch(self, line: str) -> str:
+        if not line or line.startswith("#"):
+            return ""
+        if line.startswith("?-"):
+            return self.cmd_query(line[2:])
+        if line[0] in "+-" and len(line) > 1:
+            return self.cmd_fact(line[0], line[1:])
+        word, _, rest = line.partition(" ")
+        rest = rest.strip()
+        method = getattr(self, f"cmd_{word}", None)
+        if word in COMMANDS and method is not None:
+            return method(rest)
+        if re.fullmatch(r"[a-z][A-Za-z0-9_]*", line) and not any(
+            name == line for name, _ in self.program.symbols.sigs
+        ):
+            return f"error: unknown command {line} (help lists the commands)"
+        return self.cmd_query(line)
+
+    def _format_outputs(self, outputs: list[CycleOutput], quiet: bool = False) -> str:
+        lines = []
+        for o in outputs:
+            change = [f"stop {a}" for a in o.stop] + [f"start {a}" for a in o.start]
+            lines.append(f"t={_t(o.time)}: {', '.join(change)}")
+        if not lines and not quiet:
+            lines.append("no action change")
+        if not quiet or lines:
+            lines.append(f"actions: {self._actions_text()}")
+        return "\n".join(lines)
+
+    def _actions_text(self) -> str:
+        return ", ".join(format_term(a) for a in self.agent.actions) or "(none)"
+
+    # ------------------------------------------------------------ commands
+
+    def cmd_query(self, text: str) -> str:
+        text = text.strip().rstrip(".").strip()
+        if not text:
+            return "error: ?- needs a guard"
+        solutions = query(self.agent, text)
+        if not solutions:
+            return "false."
+        return "\n".join(format_solution(s) for s in solutions)
+
+    def cmd_fact(self, sign: str, text: str) -> str:
+        text = text.strip()
+        fact = parse_term(text, allow_vars=sign == "-")
+        key = functor_of(fact)
+        sig = self.program.symbols.lookup(*key) if key else None
+        agent = self.agent
+        if sig is not None and sig.kind == BELIEF:
+            if sign == "+":
+                problem = _type_problem(self.program, fact, sig)
+                if problem:
+                    return f"error: {problem}"
+                if not agent.store.remember(fact):
+                    return f"{format_term(fact)} is already believed"
+            elif not agent.store.forget(fact):
+                return f"no belief matches {format_term(fact)}"
+            return self._format_outputs(agent.run_cycles())  # a belief change cycles
+        if sign == "+":
+            problem = self.program.check_percept(fact)
+            if problem:
+                return f"error: {problem}"
+            if fact in agent.store.percepts:
+                return f"{format_term(fact)} is already a percept"
+            return self._format_outputs(agent.sense(agent.now, add=[fact]))
+        if sig is None or sig.kind != PERCEPT:
+            return f"error: {key[0]}/{key[1]} is not a declared percept or belief"
+        gone = [p for p in agent.store.percepts if _matches(fact, p)]
+        if not gone:
+            return f"no percept matches {format_term(fact)}"
+        return self._format_outputs(agent.sense(agent.now, remove=gone))
+
+    def cmd_why(self, name: str) -> str:
+        if not name:
+            return "error: why needs a task name (see tasks)"
+        task = next((t for t in self.agent.tasks if t.name == name and not t.ended), None)
+        if task is None:
+            running = ", ".join(t.name for t in self.agent.tasks) or "none"
+            return f"error: no running task is named {name} (running: {running})"
+        source = self.program.source.splitlines()
+        lines = [f"task {task.name}: {format_term(task.call)}"]
+        for depth, sf in enumerate(task.stack):
+            indent = "  " * (depth + 1)
+            choice = sf.choice
+            if choice is None:
+                lines.append(f"{indent}{format_term(sf.call)}: no rule chosen yet")
+                continue
+            rule = choice.rule
+            text = (
+                " ".join(source[rule.line - 1].split("#")[0].split())
+                if rule.line <= len(source)
+                else ""
+            )
+            names = self._names.get((sf.proc.name, len(sf.args)), {}).get(rule.index)
+            if names is None or len(names) != len(choice.bindings):
+                names = [f"_{i + 1}" for i in range(len(choice.bindings))]
+            binds = ", ".join(
+                f"{n} = {format_term(v)}" for n, v in zip(names, choice.bindings, strict=True)
+            )
+            lines.append(
+                f"{indent}{format_term(sf.call)}: rule {rule.index} (line {rule.line}) "
+                f"fired at t={_t(choice.fired_at)}: {text}" + (f"  with {binds}" if binds else "")
+            )
+        if task.actions:
+            lines.append(f"  actions: {', '.join(format_term(a) for a in task.actions)}")
+        return "\n".join(lines)
+
+    def cmd_step(self, rest: str) -> str:
+        n = _number(rest, "step", int) if rest else 1
+        if n < 1:
+            return "error: step takes a positive number of timer events"
+        outputs: list[CycleOutput] = []
+        taken = 0
+        for _ in range(n):
+            due = self.agent.next_timer()
+            if due is None:
+                break
+            outputs.extend(self.agent.advance(due))
+            taken += 1
+        note = "" if taken == n else f"no timer pending after {taken} event(s)\n"
+        return note + self._format_outputs(outputs)
+
+    def cmd_run(self, rest: str) -> str:
+        agent = self.agent
+        if rest:
+            seconds = _number(rest, "run", float)
+            if seconds < 0:
+                return "error: run takes a non-negative number of seconds"
+            end = agent.now + seconds
+        else:
+            end = None
+        outputs: list[CycleOutput] = []
+        try:
+            for _ in range(MAX_RUN_EVENTS):
+                due = agent.next_timer()
+                if due is None or (end is not None and due > end):
+                    break
+                outputs.extend(agent.advance(due))
+            if end is not None:
+                outputs.extend(agent.advance(end))
+        except KeyboardInterrupt:
+            return f"{self._format_outputs(outputs)}\ninterrupted at t={_t(agent.now)}"
+        return self._format_outputs(outputs)
+
+    def cmd_pause(self, rest: str) -> str:
+        return f"paused at t={_t(self.agent.now)} (the clock moves only with step and run)"
+
+    def cmd_tasks(self, rest: str) -> str:
+        return self.agent.describe_tasks()
+
+    def cmd_start(self, rest: str) -> str:
+        from trlang.cli import parse_tasks
+
+        if not rest:
+            return "error: start takes NAME=CALL"
+        [(name, call)] = parse_tasks(self.program, [rest])
+        if self.agent.start_task(name, call) is None:
+            return ""  # the agent reported why
+        return f"started {name} = {format_term(call)}\n" + self._format_outputs(
+            self.agent.run_cycles()
+        )
+
+    def cmd_kill(self, rest: str) -> str:
+        if not rest:
+            return "error: kill takes a task name"
+        if not self.agent.kill_task(rest):
+            return ""
+        return f"killed {rest}\n" + self._format_outputs(self.agent.run_cycles())
+
+    def cmd_trace(self, rest: str) -> str:
+        if rest not in ("on", "off"):
+            return f"trace is {'on' if self.tracing else 'off'}; say trace on or trace off"
+        self.tracing = rest == "on"
+        return f"trace {rest}"
+
+    def cmd_actions(self, rest: str) -> str:
+        return self._actions_text()
+
+    def cmd_beliefs(self, rest: str) -> str:
+        pattern = parse_term(rest, allow_vars=True) if rest else None
+        store = self.agent.store
+        lines = []
+        for fact in store.all_facts():
+            if pattern is not None and not _matches(pattern, fact):
+                continue
+            kind = (
+                "percept"
+                if fact in store.percepts
+                else "belief"
+                if fact in store.beliefs
+                else "fact"
+            )
+            lines.append(f"{kind:8}{format_term(fact)}")
+        return "\n".join(lines) or "(none)"
+
+    def cmd_help(self, rest: str) -> str:
+        if rest:
+            key = rest if rest in HELP else rest[:2] if rest.startswith("?-") else rest[:1]
+            if key in HELP:
+                return HELP[key]
+            return f"error: no command {rest}; say help"
+        return "\n".join(HELP.values())
+
+    def cmd_quit(self, rest: str) -> str:
+        self.done = True
+        return ""
+
+    cmd_exit = cmd_quit
+
+
+def _number(text: str, command: str, kind: type) -> int | float:
+    try:
+        return kind(text)
+    except ValueError:
+        what = "a whole number" if kind is int else "a number of seconds"
+        raise TRError(f"{command} takes {what}, not {text!r}") from None
+
+
+def _first_line(text: str) -> str:
+    return text.strip().splitlines()[0] if text.strip() else "(no message)"
+
+
+def _matches(pattern: object, fact: object) -> bool:
+    trail: list[Var] = []
+    try:
+        return unify(pattern, fact, trail)
+    finally:
+        undo(trail, 0)
+
+
+def _type_problem(program: Program, fact: object, sig) -> str | None:
+    if not is_ground(fact):
+        return f"{format_term(fact)} must be ground"
+    if type(fact) is tuple:
+        for i, (arg, texpr) in enumerate(zip(fact[1:], sig.arg_types, strict=True)):
+            if not program.symbols.has_type(arg, texpr):
+                return (
+                    f"argument {i + 1} of {format_term(fact)}, {format_term(arg)}, "
+                    f"is not of the declared type {describe_type(texpr)}"
+                )
+    return None
+
+
+def _binding_names(program: Program) -> dict[tuple[str, int], dict[int, list[str]]]:
+    """The names of each rule's bindings (the compiled rules keep only slots),
+    recomputed from the source the way the compiler computes them."""
+    try:
+        tree = parse_program(program.source, program.file)
+    except Exception:
+        return {}
+    out: dict[tuple[str, int], dict[int, list[str]]] = {}
+    for item in tree.items:
+        if isinstance(item, ast.Proc):
+            params = {p.name for p in item.params}
+            out[(item.name, len(item.params))] = {
+                i + 1: [n for n in guard_vars(r.guard, []) if n not in params]
+                for i, r in enumerate(item.rules)
+            }
+    return out
+
+
+# ---------------------------------------------------------------- the terminal
+
+
+def _completer(program: Program):
+    from prompt_toolkit.completion import Completer, Completion
+
+    names = sorted({name for name, _ in program.symbols.sigs})
+
+    class ReplCompleter(Completer):
+        def get_completions(self, document, complete_event):
+            before = document.text_before_cursor
+            m = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", before)
+            word = m.group(0) if m else ""
+            first = before.strip() == word
+            words = (COMMANDS + names) if first else names
+            for w in words:
+                if w.startswith(word) and w != word:
+                    yield Completion(w, start_position=-len(word))
+
+    return ReplCompleter()
+
+
+def history_path() -> str:
+    return os.environ.get("TRLANG_HISTORY") or str(Path.home() / ".trlang_history")
+
+
+def run_repl(program: Program, args: argparse.Namespace) -> int:
+    from prompt_toolkit import PromptSession
+    from prompt_toolkit.history import FileHistory
+
+    from trlang.cli import parse_tasks
+
+    world = getattr(args, "world", None)
+    if world == "pybullet":
+        print("trc repl: --world pybullet is not available yet")
+        return 2
+    if world == "symbolic":
+        print("trc repl: --world symbolic is not available yet (robot/run.py has no driver)")
+        return 2
+    try:
+        specs = getattr(args, "task", None) or []
+        tasks = parse_tasks(program, specs) if specs else None
+    except TRError as e:
+        print(f"trc: {e}")
+        return 2
+    repl = Repl(program, tasks)
+    print(f"trlang REPL on {program.file}; help for the commands, quit or Ctrl-D to leave")
+    if repl.startup:
+        print(repl.startup)
+    try:
+        history = FileHistory(history_path())
+    except OSError:
+        history = None
+    session = PromptSession(history=history, completer=_completer(program))
+    while not repl.done:
+        try:
+            line = session.prompt(repl.prompt())
+        except KeyboardInterrupt:
+            continue
+        except EOFError:
+            break
+        out = repl.handle(line)
+        if out:
+            print(out, flush=True)
+    return 0

@@ -1,7 +1,8 @@
-"""The PyBullet robot: a two-armed world, its controller nodes and OpenCV vision.
+"""The robot backends: the symbolic blocks world, and the PyBullet robot.
 
-Section 4 of the paper, with two Franka Panda arms standing in for Baxter's.
-Modules, one concept each:
+``blocks`` and ``scenario`` are the symbolic world (fast, no physics). The
+rest is section 4 of the paper in PyBullet, two Franka Panda arms standing in
+for Baxter's; its modules, one concept each:
 
 - ``sim``: one physics client, so several worlds share a process.
 - ``scene``: table and block geometry that every world (real, mind's eye) builds.
@@ -11,6 +12,9 @@ Modules, one concept each:
 - ``kinematics``: the arm's own IK/FK, in a private world that holds only the arm.
 - ``vision``: finding and identifying blocks in a camera frame.
 - ``world``: the world node N0 and its sensing / task-parameter functions.
-- ``belief`` and ``controller``: the arm controller nodes.
+- ``belief`` and ``controller``: the arm controller nodes; ``grasp``: which way
+  to turn the (wide) hand over a block.
 - ``person``: a scripted person who helps and hinders.
+- ``rig``: the world node and both controllers wired as a hierarchy;
+  ``sequencer``: a node that feeds the controllers lists of goals (tests, demos).
 """

@@ -1,0 +1,144 @@
+"""The wrist camera: its calibration, where it sits on the hand, and rendering.
+
+``CameraSpec`` is the camera's calibration, known alike to the world (which
+renders with it) and to the controller (which reasons back from pixels to
+metres); both derive the pinhole intrinsics from the same PyBullet projection.
+The camera's pose is the hand link's pose: it sits in the palm between the
+fingers, looking along the hand's +z, image-up along the hand's +x. Renders are
+TinyRenderer, no shadows, light from straight above, so that every top face
+has one shade whatever its place in the image.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot.sim import Sim
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """Image size, vertical field of view (degrees) and clipping planes."""
+
+    width: int = 320
+    height: int = 240
+    fov: float = 60.0
+    near: float = 0.01
+    far: float = 2.0
+
+    @property
+    def aspect(self) -> float:
+        return self.width / self.height
+
+    @property
+    def focal(self) -> float:
+        """Focal length in pixels (square pixels: fx = fy)."""
+        return (self.height / 2.0) / math.tan(math.radians(self.fov) / 2.0)
+
+    @property
+    def principal(self) -> tuple[float, float]:
+        """The optical centre in pixel-index coordinates (pixel (i, j) centred at (i, j)).
+
+        Measured against TinyRenderer: its rows come out one pixel above the
+        ideal pinhole's, its columns where expected.
+        """
+        return self.width / 2.0, self.height / 2.0 - 1.0
+
+    def projection(self, sim: Sim) -> list[float]:
+        return sim.computeProjectionMatrixFOV(self.fov, self.aspect, self.near, self.far)
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Where the camera is and where it looks, in the world frame."""
+
+    eye: np.ndarray
+    forward: np.ndarray
+    up: np.ndarray
+
+    @property
+    def right(self) -> np.ndarray:
+        return np.cross(self.forward, self.up)
+
+    @staticmethod
+    def from_link(pos: Sequence[float], quat: Sequence[float]) -> CameraPose:
+        """The camera of a hand link at ``pos`` turned by quaternion ``quat`` (x, y, z, w)."""
+        rot = quat_matrix(quat)
+        return CameraPose(np.asarray(pos, float), rot[:, 2].copy(), rot[:, 0].copy())
+
+    def view_matrix(self, sim: Sim) -> list[float]:
+        target = self.eye + self.forward
+        return sim.computeViewMatrix(self.eye.tolist(), target.tolist(), self.up.tolist())
+
+    def ray(self, spec: CameraSpec, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """World directions (N, 3) of the rays through pixel coordinates ``u``, ``v``
+        (column and row, continuous, pixel (i, j) centred at (i, j))."""
+        cx, cy = spec.principal
+        x = (np.asarray(u, float) - cx) / spec.focal
+        y = (cy - np.asarray(v, float)) / spec.focal
+        return (
+            self.forward[None, :] + x[:, None] * self.right[None, :] + y[:, None] * self.up[None, :]
+        )
+
+    def project(self, spec: CameraSpec, points: np.ndarray) -> np.ndarray:
+        """Pixel coordinates (N, 2) of world points (N, 3) in front of the camera."""
+        d = np.asarray(points, float) - self.eye[None, :]
+        z = d @ self.forward
+        cx, cy = spec.principal
+        u = cx + spec.focal * (d @ self.right) / z
+        v = cy - spec.focal * (d @ self.up) / z
+        return np.stack([u, v], axis=1)
+
+
+def quat_matrix(quat: Sequence[float]) -> np.ndarray:
+    """The 3x3 rotation matrix of a quaternion (x, y, z, w)."""
+    x, y, z, w = quat
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def render(
+    sim: Sim,
+    spec: CameraSpec,
+    pose: CameraPose,
+    hidden: Iterable[int] = (),
+) -> np.ndarray:
+    """A BGR uint8 image of ``sim`` seen by the camera, the ``hidden`` bodies left out.
+
+    Hiding the arms (alpha 0 on every link for the render) is what makes the
+    wrist cameras fast: TinyRenderer skips invisible shapes, and the Panda
+    meshes are most of the scene's triangles.
+    """
+    restore = []
+    for body in hidden:
+        for shape in sim.getVisualShapeData(body):
+            restore.append((body, shape[1], shape[7]))
+            sim.changeVisualShape(body, shape[1], rgbaColor=(0, 0, 0, 0))
+    try:
+        _, _, rgba, _, _ = sim.getCameraImage(
+            spec.width,
+            spec.height,
+            viewMatrix=pose.view_matrix(sim),
+            projectionMatrix=spec.projection(sim),
+            renderer=sim.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=(0.0, 0.0, 1.0),
+            lightAmbientCoeff=0.6,
+            lightDiffuseCoeff=0.4,
+            lightSpecularCoeff=0.0,
+            flags=sim.ER_NO_SEGMENTATION_MASK,
+        )
+    finally:
+        for body, link, colour in restore:
+            sim.changeVisualShape(body, link, rgbaColor=colour)
+    img = np.reshape(np.asarray(rgba, np.uint8), (spec.height, spec.width, 4))
+    return np.ascontiguousarray(img[:, :, 2::-1])

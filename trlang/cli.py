@@ -77,7 +77,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.trace:
         trace_file = open(args.trace, "w", encoding="utf-8")  # noqa: SIM115
         trace.listeners.append(json_writer(trace_file))
-    agent = Agent(program, tasks=tasks, trace=trace, report=_err)
+    agent = Agent(program, tasks=tasks, trace=trace, report=_err, incremental=not args.full_eval)
     try:
         if args.realtime:
             from trlang.runtime.protocol import run_realtime
@@ -138,6 +138,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--state", action="store_true", help="print the tasks and resource queue at the end"
+    )
+    run.add_argument(
+        "--full-eval",
+        action="store_true",
+        help="re-evaluate every task every cycle (the same traces, slower: for checking)",
     )
     run.add_argument("--world", choices=["symbolic", "pybullet"])
     run.add_argument("--scenario", metavar="FILE")

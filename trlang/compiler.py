@@ -298,6 +298,7 @@ class CompiledRelation:
     name: str
     arity: int
     clauses: list[Clause] = field(default_factory=list)
+    reads: set[tuple[str, int]] = field(default_factory=set)  # by its clauses' bodies, directly
 
 
 class GuardCompiler:
@@ -698,6 +699,10 @@ class CompiledProc:
     atomic: bool
     rules: list[CompiledRule]
     span: Span
+    #: prefix_reads[i]: what choosing rule i+1 reads (its guard and every guard
+    #: above it, with continuation conditions, through relations): if none of
+    #: it changed, the frame would choose the same again
+    prefix_reads: list[frozenset[tuple[str, int]]] = field(default_factory=list)
 
     @property
     def arity(self) -> int:
@@ -788,6 +793,36 @@ def _reads(node: ast.GuardNode, symbols: Symbols) -> set[tuple[str, int]]:
     return out
 
 
+def close_reads(
+    procs: list[CompiledProc], relations: dict[tuple[str, int], CompiledRelation]
+) -> None:
+    """Replace each relation a rule reads by what the relation reads, to a
+    fixpoint (relations may be recursive), and fill ``prefix_reads``."""
+    closed = {key: set(rel.reads) for key, rel in relations.items()}
+    changed = True
+    while changed:
+        changed = False
+        for key, reads in closed.items():
+            for dep in [k for k in reads if k in closed and k != key]:
+                extra = closed[dep] - reads
+                if extra:
+                    reads |= extra
+                    changed = True
+    for proc in procs:
+        acc: set[tuple[str, int]] = set()
+        proc.prefix_reads = []
+        for rule in proc.rules:
+            expanded = set()
+            for key in rule.reads:
+                if key in closed:
+                    expanded |= closed[key]
+                else:
+                    expanded.add(key)
+            rule.reads = frozenset(k for k in expanded if k not in closed)
+            acc |= rule.reads
+            proc.prefix_reads.append(frozenset(acc))
+
+
 def compile_relation(
     key: tuple[str, int], clauses: list[ast.Clause | ast.Fact], gc: GuardCompiler
 ) -> CompiledRelation:
@@ -799,6 +834,8 @@ def compile_relation(
         builders = [compile_term(a, slots) for a in args]
         body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
         rel.clauses.append(Clause(builders, body, len(slots)))
+        if isinstance(item, ast.Clause):
+            rel.reads |= _reads(item.body, gc.symbols)
     return rel
 
 

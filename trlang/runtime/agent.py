@@ -27,6 +27,11 @@ from trlang.terms import Var, format_term, functor_of, resolve, undo
 
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
+#: pseudo-predicates for what guards read besides the store: the clock
+#: (``now/1``) and the set of tasks (``task/2``)
+NOW_KEY = ("now", 1)
+TASKS_KEY = ("task", 2)
+
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
 
@@ -54,7 +59,7 @@ class StackFrame:
     held: tuple = ()  # resources acquired at this (atomic) call
 
 
-@dataclass
+@dataclass(eq=False)
 class Task:
     name: str
     call: object
@@ -63,6 +68,10 @@ class Task:
     actions: tuple = ()
     ended: bool = False
     updates: list[Choice] = field(default_factory=list)  # rules fired this cycle with ++
+    # what the last evaluation depended on (incremental evaluation)
+    reads: frozenset = frozenset()
+    deadline: float | None = None  # the earliest timer of its stack
+    seen_version: int = -1  # the resource queue's version it last saw
 
     @property
     def held(self) -> tuple:
@@ -98,6 +107,7 @@ class Agent:
         tasks: Iterable[tuple[str, object]] | None = None,
         trace: Trace | None = None,
         report: Callable[[str], None] | None = None,
+        incremental: bool = True,
     ) -> None:
         self.program = program
         self.symbols = program.symbols
@@ -115,6 +125,17 @@ class Agent:
         self._due = False  # a cycle must follow at the current time
         self._released: set = set()
         self._waiting_call: dict[str, object] = {}  # waiting task -> the call it waits at
+        # Incremental evaluation: a task is evaluated only if something its
+        # last evaluation read changed, a timer of its ran out, or (waiting)
+        # the resource queue changed. ``incremental=False`` evaluates every
+        # task every cycle; both give the same traces (tested).
+        self.incremental = incremental and not self.trace.continued
+        self._readers: dict[tuple, set[Task]] = {}  # predicate -> tasks whose guards read it
+        self._fresh: list[Task] = []  # started, not yet evaluated
+        self._timed: set[Task] = set()  # tasks with a pending timer
+        self._last_time: float | None = None
+        self._tasks_changed = False
+        self._actions_changed = False
 
     # ------------------------------------------------------------ driving
 
@@ -220,6 +241,8 @@ class Agent:
         self._task_seq += 1
         task = Task(name, call, self._task_seq, [_frame(proc, call)])
         self.tasks.append(task)
+        self._fresh.append(task)
+        self._tasks_changed = True
         self._emit("task_start", task=name, call=format_term(call))
         self._due = True
         return task
@@ -246,6 +269,9 @@ class Agent:
             self.report(f"error: task {task.name} ended: {error}")
         self._emit("task_end", **event)
         self.tasks = [t for t in self.tasks if t is not task]
+        self._forget_deps(task)
+        self._tasks_changed = True
+        self._actions_changed = True
         self._due = True
 
     def _discard(self, task: Task, depth: int) -> None:
@@ -270,17 +296,106 @@ class Agent:
         """One evaluation cycle at the current time; the action change, if any."""
         self.cycle_no += 1
         self._released = set()
-        holders = [t for t in self.tasks if t.held]
-        waiting = [t for name in self.resources.queue for t in self.tasks if t.name == name]
-        others = [t for t in self.tasks if t not in holders and t not in waiting]
-        for task in holders + waiting + others:
+        changed = self.store.changed
+        self.store.changed = set()
+        if self._last_time != self.now:
+            changed.add(NOW_KEY)
+            self._last_time = self.now
+        if self._tasks_changed:
+            changed.add(TASKS_KEY)
+            self._tasks_changed = False
+        version = self.resources.version
+        if self.incremental:
+            dirty = self._dirty(changed)
+        else:
+            dirty = set(self.tasks)
+        queued = [t for name in self.resources.queue for t in self.tasks if t.name == name]
+        holders = sorted((t for t in dirty if t.stack and _holds(t)), key=_start_order)
+        waiting = set(queued)
+        others = sorted(
+            (t for t in dirty if t not in waiting and t not in holders), key=_start_order
+        )
+        for task in holders:
+            self._evaluate(task)
+        for task in queued:  # a release earlier in this cycle may admit them
+            if not task.ended and (task in dirty or task.seen_version != self.resources.version):
+                self._evaluate(task)
+        for task in others:
             if not task.ended:
-                self._run_task(task)
-        output = self._diff_actions()
+                self._evaluate(task)
+        output = None
+        if self._actions_changed:
+            self._actions_changed = False
+            output = self._diff_actions()
         self._run_updates()
-        if (self._released and self.resources.wanted(self._released)) or self._admissible():
+        if self.resources.version != version and (
+            (self._released and self.resources.wanted(self._released)) or self._admissible()
+        ):
             self._due = True
         return output
+
+    def _dirty(self, changed: set) -> set[Task]:
+        """The tasks that must be evaluated this cycle."""
+        dirty: set[Task] = set(self._fresh)
+        self._fresh = []
+        for key in changed:
+            readers = self._readers.get(key)
+            if readers:
+                dirty |= readers
+        for task in self._timed:
+            if task.deadline is not None and task.deadline <= self.now:
+                dirty.add(task)
+        return dirty
+
+    def _evaluate(self, task: Task) -> None:
+        before = task.actions
+        self._run_task(task)
+        if task.actions != before:
+            self._actions_changed = True
+        if not task.ended:
+            self._record_deps(task)
+
+    def _record_deps(self, task: Task) -> None:
+        """Note what this evaluation read and when its next timer runs out."""
+        reads: set = set()
+        deadline = None
+        stack = task.stack
+        for depth, sf in enumerate(stack):
+            choice = sf.choice
+            if choice is None:
+                continue
+            reads |= sf.proc.prefix_reads[choice.rule.index - 1]
+            if choice.min_until is not None and choice.min_until > self.now:
+                deadline = choice.min_until if deadline is None else min(deadline, choice.min_until)
+            if choice.steps and depth == len(stack) - 1:
+                _, boundary = _timed_step(choice, self.now)
+                if boundary is not None and (deadline is None or boundary < deadline):
+                    deadline = boundary
+        waiting_at = self._waiting_call.get(task.name)
+        if waiting_at is not None and self.resources.is_waiting(task.name):
+            reads |= self.program.procs[functor_of(waiting_at)].prefix_reads[0]  # its goal check
+        task.seen_version = self.resources.version
+        task.deadline = deadline
+        if deadline is None:
+            self._timed.discard(task)
+        else:
+            self._timed.add(task)
+        new = frozenset(reads)
+        old = task.reads
+        if new != old:
+            for key in old - new:
+                self._readers[key].discard(task)
+            for key in new - old:
+                self._readers.setdefault(key, set()).add(task)
+            task.reads = new
+
+    def _forget_deps(self, task: Task) -> None:
+        for key in task.reads:
+            self._readers[key].discard(task)
+        task.reads = frozenset()
+        self._timed.discard(task)
+        if task in self._fresh:
+            self._fresh.remove(task)
 
     def _diff_actions(self) -> CycleOutput | None:
         seen: dict[object, None] = {}
@@ -550,6 +665,14 @@ class Agent:
         lines.append("resources:")
         lines.append(self.resources.describe())
         return "\n".join(lines)
+
+
+def _holds(task: Task) -> bool:
+    return any(sf.held for sf in task.stack)
+
+
+def _start_order(task: Task) -> int:
+    return task.order
 
 
 def _frame(proc: CompiledProc, call: object) -> StackFrame:

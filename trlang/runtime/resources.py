@@ -17,6 +17,7 @@ class ResourceQueue:
         self.holder: dict[object, str] = {}  # resource -> task name
         self.queue: list[str] = []  # waiting task names, first come first
         self.wants: dict[str, tuple] = {}  # waiting task -> resources it waits for
+        self.version = 0  # counts changes of holders and queue: waiting tasks re-check on one
 
     def can_admit(self, task: str, need: tuple) -> bool:
         for r in need:
@@ -33,15 +34,19 @@ class ResourceQueue:
     def acquire(self, task: str, need: tuple) -> None:
         for r in need:
             self.holder[r] = task
+        self.version += 1
         self.leave(task)
 
     def release(self, task: str, held: tuple) -> None:
         for r in held:
             if self.holder.get(r) == task:
                 del self.holder[r]
+        self.version += 1
 
     def wait(self, task: str, need: tuple) -> bool:
         """Join the back of the queue (or update what is wanted); ``True`` if newly queued."""
+        if self.wants.get(task) != need:
+            self.version += 1
         self.wants[task] = need
         if task in self.queue:
             return False
@@ -52,6 +57,7 @@ class ResourceQueue:
         if task in self.wants:
             del self.wants[task]
             self.queue.remove(task)
+            self.version += 1
 
     def is_waiting(self, task: str) -> bool:
         return task in self.wants

@@ -1,0 +1,155 @@
+"""Incremental evaluation gives exactly the traces of full re-evaluation:
+on every golden case, and on random programs with random percept sequences."""
+
+import io
+import json
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tests.golden_cases import PROGRAMS, _program_of, cases
+from trlang.program import compile_source, load_program
+from trlang.runtime.agent import Agent
+from trlang.runtime.protocol import run_protocol
+from trlang.runtime.trace import Trace
+
+
+def run_both(program, drive) -> tuple[list, list]:
+    results = []
+    for incremental in (True, False):
+        trace = Trace(keep=True)
+        agent = Agent(program, trace=trace, incremental=incremental, report=lambda m: None)
+        outputs = drive(agent)
+        results.append((outputs, trace.events))
+    return results[0], results[1]
+
+
+@pytest.mark.parametrize("name", cases())
+def test_golden_cases_agree(name: str) -> None:
+    program = load_program(_program_of(name))
+    script = (PROGRAMS / f"{name}.jsonl").read_text(encoding="utf-8").splitlines()
+
+    def drive(agent: Agent) -> str:
+        out = io.StringIO()
+        run_protocol(agent, script, out, lambda m: None)
+        return out.getvalue()
+
+    incremental, full = run_both(program, drive)
+    assert incremental == full
+
+
+HEADER = """
+type res = {r1, r2}
+resource res
+percept p(int), q, r(int)
+belief  b(int)
+action  act(int)
+atomic proc hold(R: res) {
+    q     ~> ()
+    true  ~> act(9)
+}
+"""
+
+# (guard, variables it binds)
+GUARDS = [
+    ("p(X)", ["X"]),
+    ("p(X) & X > 1", ["X"]),
+    ("not q", []),
+    ("q", []),
+    ("r(Y) & p(Y)", ["Y"]),
+    ("b(Z)", ["Z"]),
+    ("not b(_)", []),
+    ("now(T) & T > 3", []),
+    ("task(t2, _)", []),
+    ("r(Y) & not p(Y)", ["Y"]),
+]
+CONDITIONS = ["q", "p(_)", "not r(_)", "b(_)"]
+
+
+@st.composite
+def programs(draw):
+    n_procs = draw(st.integers(1, 3))
+    lines = [HEADER]
+    for i in range(n_procs):
+        rules = []
+        for _ in range(draw(st.integers(1, 4))):
+            guard, bound = draw(st.sampled_from(GUARDS))
+            rules.append(rule(draw, guard, bound, i, n_procs))
+        if draw(st.integers(0, 4)) > 0:
+            rules.append(rule(draw, "true", [], i, n_procs))
+        lines.append(f"proc p{i} {{\n" + "\n".join(rules) + "\n}")
+    n_tasks = draw(st.integers(1, 3))
+    for t in range(1, n_tasks + 1):
+        lines.append(f"task t{t} = p{draw(st.integers(0, n_procs - 1))}")
+    return "\n".join(lines)
+
+
+def rule(draw, guard: str, bound: list[str], i: int, n_procs: int) -> str:
+    extra = draw(st.sampled_from(["", "or_while", "commit_while"]))
+    if extra:
+        guard += f" {extra} {draw(st.sampled_from(CONDITIONS))}"
+    if draw(st.integers(0, 3)) == 0:
+        guard += f" min_time {draw(st.integers(1, 3))}"
+    choices = ["act(1)", "act(2)", "()", "[act(3) : 1, act(4) : 2]", "[act(5) : 2, act(6)]"]
+    choices += [f"act({v})" for v in bound]
+    choices += ["hold(r1)", "hold(r2)"]
+    choices += [f"p{j}" for j in range(i + 1, n_procs)]
+    action = draw(st.sampled_from(choices))
+    update = draw(
+        st.sampled_from(["", " ++ remember(b(1))", " ++ forget(b(_))", " ++ remember(b(2))"])
+    )
+    if action.startswith("[") or action.startswith("p") or action.startswith("hold"):
+        update = "" if action.startswith("p") else update
+    return f"    {guard} ~> {action}{update}"
+
+
+facts = st.sampled_from([("p", 0), ("p", 1), ("p", 2), ("p", 3), "q", ("r", 1), ("r", 2), ("r", 3)])
+steps = st.lists(
+    st.tuples(st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.5]), st.lists(facts, max_size=4)),
+    min_size=1,
+    max_size=10,
+)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(programs(), steps)
+def test_random_programs_agree(source: str, script) -> None:
+    program = compile_source(source, "random.tr")
+
+    def drive(agent: Agent) -> list:
+        outputs, time = [], 0.0
+        for dt, snapshot in script:
+            time += dt
+            outputs += [o.as_dict() for o in agent.sense(time, percepts=snapshot)]
+        outputs += [o.as_dict() for o in agent.advance(time + 5)]
+        return outputs
+
+    incremental, full = run_both(program, drive)
+    assert incremental == full, json.dumps(full[1][-5:], indent=1)
+
+
+def test_a_waiting_task_is_admitted_when_a_release_is_caused_by_what_it_does_not_read() -> None:
+    program = compile_source(
+        HEADER
+        + """
+percept ga, gb
+proc pa { ga ~> hold(r1)
+          true ~> () }
+proc pb { gb ~> hold(r1)
+          true ~> () }
+task t1 = pa
+task t2 = pb
+""",
+        "release.tr",
+    )
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0, percepts=["ga", "gb"])
+        out += agent.sense(1, percepts=["gb"])  # t1 releases r1; t2 reads neither ga nor r1
+        return [o.as_dict() for o in out]
+
+    incremental, full = run_both(program, drive)
+    assert incremental == full
+    acquired = [(e["task"], e["time"]) for e in incremental[1] if e["event"] == "acquire"]
+    assert acquired == [("t1", 0.0), ("t2", 1.0)]

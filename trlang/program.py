@@ -16,8 +16,8 @@ from trlang.compiler import (
     CompiledProc,
     CompiledRelation,
     GuardCompiler,
-    compile_procedure,
     close_reads,
+    compile_procedure,
     compile_relation,
     constant_value,
 )

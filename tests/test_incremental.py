@@ -42,7 +42,7 @@ def test_golden_cases_agree(name: str) -> None:
 HEADER = """
 type res = {r1, r2}
 resource res
-percept p(int), q, r(int)
+percept p(int), q, r(int), s(int, int)
 belief  b(int)
 action  act(int)
 atomic proc hold(R: res) {
@@ -63,6 +63,10 @@ GUARDS = [
     ("now(T) & T > 3", []),
     ("task(t2, _)", []),
     ("r(Y) & not p(Y)", ["Y"]),
+    ("s(X, Y)", ["X", "Y"]),
+    ("s(1, Y)", ["Y"]),
+    ("s(X, 2) & not r(X)", ["X"]),
+    ("p(X) & s(X, Y)", ["X", "Y"]),
 ]
 CONDITIONS = ["q", "p(_)", "not r(_)", "b(_)"]
 
@@ -106,7 +110,7 @@ def rule(draw, guard: str, bound: list[str], i: int, n_procs: int) -> str:
 
 facts = st.sampled_from([("p", 0), ("p", 1), ("p", 2), ("p", 3), "q", ("r", 1), ("r", 2), ("r", 3)])
 steps = st.lists(
-    st.tuples(st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.5]), st.lists(facts, max_size=4)),
+    st.tuples(st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.5]), st.lists(facts, max_size=6)),
     min_size=1,
     max_size=10,
 )
@@ -127,6 +131,36 @@ def test_random_programs_agree(source: str, script) -> None:
 
     incremental, full = run_both(program, drive)
     assert incremental == full, json.dumps(full[1][-5:], indent=1)
+
+
+def test_a_new_order_of_the_same_facts_is_a_change_for_those_who_read_it() -> None:
+    program = compile_source(
+        HEADER + "proc first { p(X) ~> act(X) }\ntask t1 = first\n", "order.tr"
+    )
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0, percepts=[("p", 1), ("p", 2)])
+        out += agent.sense(1, percepts=[("p", 2), ("p", 1), "q"])  # q is new; p is reordered
+        return [o.as_dict() for o in out]
+
+    incremental, full = run_both(program, drive)
+    assert incremental == full
+    assert incremental[0][-1]["actions"] == ["act(2)"]
+
+
+def test_a_lookup_on_the_second_argument_sees_changes_to_it() -> None:
+    program = compile_source(
+        HEADER + "proc second { s(X, 2) ~> act(X)\n true ~> () }\ntask t1 = second\n", "s.tr"
+    )
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0, percepts=[("s", 1, 3)])
+        out += agent.sense(1, percepts=[("s", 1, 3), ("s", 3, 2)])
+        return [o.as_dict() for o in out]
+
+    incremental, full = run_both(program, drive)
+    assert incremental == full
+    assert incremental[0][-1]["actions"] == ["act(3)"]
 
 
 def test_a_waiting_task_is_admitted_when_a_release_is_caused_by_what_it_does_not_read() -> None:

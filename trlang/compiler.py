@@ -39,6 +39,10 @@ Builder = Callable[[Frame], object]
 Solve = Callable[..., Iterator[None]]
 Test = Callable[..., bool]
 
+#: what guards read besides the store: the clock (``now/1``) and the tasks (``task/2``)
+NOW_READ = (("now", 1), 0, None)
+TASKS_READ = (("task", 2), 0, None)
+
 ARITH_OPS = frozenset({"+", "-", "*", "/", "//", "mod", "abs", "min", "max", "sqrt"})
 COMPARE_OPS = frozenset({"<", ">", "=<", ">=", "=:=", "=\\="})
 
@@ -298,7 +302,6 @@ class CompiledRelation:
     name: str
     arity: int
     clauses: list[Clause] = field(default_factory=list)
-    reads: set[tuple[str, int]] = field(default_factory=set)  # by its clauses' bodies, directly
 
 
 class GuardCompiler:
@@ -474,12 +477,19 @@ def _indexable(t: object) -> bool:
 
 
 def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
-    """Match against the belief store's facts for ``key``, using the index on
-    the first argument when it is bound."""
+    """Match against the belief store's facts for ``key``, through the index on
+    the first argument, or else the second, when it is bound.
+
+    While the agent evaluates a task, ``ctx.reading`` collects what each call
+    looked at (the whole predicate, or one index bucket), so that the task need
+    not be evaluated again until one of those changes."""
     name, arity = key
+    whole = (key, 0, None)
     if arity == 0:
 
         def solve0(ctx, f, trail):
+            if ctx.reading is not None:
+                ctx.reading.add(whole)
             if name in ctx.store.table(key).facts:
                 yield
 
@@ -489,16 +499,28 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
         table = ctx.store.table(key)
         args = [deref(b(f)) for b in builders]
         first = args[0]
-        if all(_indexable(a) for a in args):
-            if (name, *args) in table.facts:
-                yield
-            return
+        reading = ctx.reading
         if _indexable(first):
+            if reading is not None:
+                reading.add((key, 1, first))
+            if arity == 1:
+                if (name, first) in table.facts:
+                    yield
+                return
             candidates = table.by_first.get(first)
             if not candidates:
                 return
             rest = range(2, arity + 1)
+        elif arity >= 2 and _indexable(args[1]):
+            if reading is not None:
+                reading.add((key, 2, args[1]))
+            candidates = table.by_second.get(args[1])
+            if not candidates:
+                return
+            rest = (1, *range(3, arity + 1))
         else:
+            if reading is not None:
+                reading.add(whole)
             candidates = table.facts
             rest = range(1, arity + 1)
         mark = len(trail)
@@ -614,6 +636,8 @@ def _length(lst: Builder, n: Builder) -> Solve:
 
 def _task(name: Builder, call: Builder) -> Solve:
     def solve(ctx, f, trail):
+        if ctx.reading is not None:
+            ctx.reading.add(TASKS_READ)
         nv, cv = name(f), call(f)
         mark = len(trail)
         for task_name, task_call in ctx.running_tasks():
@@ -626,6 +650,8 @@ def _task(name: Builder, call: Builder) -> Solve:
 
 def _now(t: Builder) -> Solve:
     def solve(ctx, f, trail):
+        if ctx.reading is not None:
+            ctx.reading.add(NOW_READ)
         mark = len(trail)
         if unify(t(f), ctx.now, trail):
             yield
@@ -677,7 +703,6 @@ class CompiledRule:
     call: Builder | None
     steps: list[TimedStepC]
     updates: list[UpdateC]
-    reads: frozenset[tuple[str, int]] = frozenset()
 
     @property
     def line(self) -> int:
@@ -699,10 +724,6 @@ class CompiledProc:
     atomic: bool
     rules: list[CompiledRule]
     span: Span
-    #: prefix_reads[i]: what choosing rule i+1 reads (its guard and every guard
-    #: above it, with continuation conditions, through relations): if none of
-    #: it changed, the frame would choose the same again
-    prefix_reads: list[frozenset[tuple[str, int]]] = field(default_factory=list)
 
     @property
     def arity(self) -> int:
@@ -750,9 +771,6 @@ def compile_rule(
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]
-    reads = frozenset(_reads(rule.guard, symbols))
-    if rule.while_cond is not None:
-        reads |= _reads(rule.while_cond, symbols)
     return CompiledRule(
         index=index,
         span=rule.span,
@@ -768,59 +786,7 @@ def compile_rule(
         call=call,
         steps=steps,
         updates=updates,
-        reads=reads,
     )
-
-
-def _reads(node: ast.GuardNode, symbols: Symbols) -> set[tuple[str, int]]:
-    """The predicates a guard reads directly (relations count as themselves)."""
-    out: set[tuple[str, int]] = set()
-
-    def walk(n: ast.GuardNode) -> None:
-        if isinstance(n, ast.AndGuard):
-            for p in n.parts:
-                walk(p)
-        elif isinstance(n, ast.NotGuard):
-            walk(n.guard)
-        elif isinstance(n, ast.ForallGuard):
-            walk(n.cond)
-            walk(n.then)
-        elif isinstance(n, ast.CallGuard):
-            t = n.term
-            out.add((t.name, 0) if isinstance(t, ast.Atom) else (t.functor, len(t.args)))
-
-    walk(node)
-    return out
-
-
-def close_reads(
-    procs: list[CompiledProc], relations: dict[tuple[str, int], CompiledRelation]
-) -> None:
-    """Replace each relation a rule reads by what the relation reads, to a
-    fixpoint (relations may be recursive), and fill ``prefix_reads``."""
-    closed = {key: set(rel.reads) for key, rel in relations.items()}
-    changed = True
-    while changed:
-        changed = False
-        for key, reads in closed.items():
-            for dep in [k for k in reads if k in closed and k != key]:
-                extra = closed[dep] - reads
-                if extra:
-                    reads |= extra
-                    changed = True
-    for proc in procs:
-        acc: set[tuple[str, int]] = set()
-        proc.prefix_reads = []
-        for rule in proc.rules:
-            expanded = set()
-            for key in rule.reads:
-                if key in closed:
-                    expanded |= closed[key]
-                else:
-                    expanded.add(key)
-            rule.reads = frozenset(k for k in expanded if k not in closed)
-            acc |= rule.reads
-            proc.prefix_reads.append(frozenset(acc))
 
 
 def compile_relation(
@@ -834,8 +800,6 @@ def compile_relation(
         builders = [compile_term(a, slots) for a in args]
         body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
         rel.clauses.append(Clause(builders, body, len(slots)))
-        if isinstance(item, ast.Clause):
-            rel.reads |= _reads(item.body, gc.symbols)
     return rel
 
 

@@ -16,7 +16,6 @@ from trlang.compiler import (
     CompiledProc,
     CompiledRelation,
     GuardCompiler,
-    close_reads,
     compile_procedure,
     compile_relation,
     constant_value,
@@ -126,7 +125,6 @@ def compile_source(source: str, file: str = "<string>") -> Program:
             procs[(cp.name, cp.arity)] = cp
         elif isinstance(item, ast.TaskDecl):
             tasks.append((item.name, _ground(item.call)))
-    close_reads(list(procs.values()), relations)
     assert all(s.kind != PROC or (s.name, s.arity) in procs for s in symbols.sigs.values())
     return Program(file, source, symbols, procs, relations, static, tasks, warnings)
 

@@ -17,7 +17,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from trlang.compiler import CompiledProc, CompiledRule, ground_value
+from trlang.compiler import NOW_READ, TASKS_READ, CompiledProc, CompiledRule, ground_value
 from trlang.errors import TRRuntimeError
 from trlang.program import Program
 from trlang.runtime.resources import ResourceQueue
@@ -27,10 +27,6 @@ from trlang.terms import Var, format_term, functor_of, resolve, undo
 
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
-#: pseudo-predicates for what guards read besides the store: the clock
-#: (``now/1``) and the set of tasks (``task/2``)
-NOW_KEY = ("now", 1)
-TASKS_KEY = ("task", 2)
 
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
@@ -69,7 +65,7 @@ class Task:
     ended: bool = False
     updates: list[Choice] = field(default_factory=list)  # rules fired this cycle with ++
     # what the last evaluation depended on (incremental evaluation)
-    reads: frozenset = frozenset()
+    reads: frozenset = frozenset()  # what its guards looked at (see compiler._fact_call)
     deadline: float | None = None  # the earliest timer of its stack
     seen_version: int = -1  # the resource queue's version it last saw
 
@@ -130,7 +126,8 @@ class Agent:
         # the resource queue changed. ``incremental=False`` evaluates every
         # task every cycle; both give the same traces (tested).
         self.incremental = incremental and not self.trace.continued
-        self._readers: dict[tuple, set[Task]] = {}  # predicate -> tasks whose guards read it
+        self._readers: dict[tuple, set[Task]] = {}  # a read -> the tasks that made it
+        self.reading: set | None = None  # collects the reads of the task being evaluated
         self._fresh: list[Task] = []  # started, not yet evaluated
         self._timed: set[Task] = set()  # tasks with a pending timer
         self._last_time: float | None = None
@@ -296,13 +293,12 @@ class Agent:
         """One evaluation cycle at the current time; the action change, if any."""
         self.cycle_no += 1
         self._released = set()
-        changed = self.store.changed
-        self.store.changed = set()
+        changed = self.store.take_changes()
         if self._last_time != self.now:
-            changed.add(NOW_KEY)
+            changed.add(NOW_READ)
             self._last_time = self.now
         if self._tasks_changed:
-            changed.add(TASKS_KEY)
+            changed.add(TASKS_READ)
             self._tasks_changed = False
         version = self.resources.version
         if self.incremental:
@@ -349,31 +345,30 @@ class Agent:
 
     def _evaluate(self, task: Task) -> None:
         before = task.actions
-        self._run_task(task)
+        self.reading = set() if self.incremental else None
+        try:
+            self._run_task(task)
+        finally:
+            reads, self.reading = self.reading, None
         if task.actions != before:
             self._actions_changed = True
-        if not task.ended:
-            self._record_deps(task)
+        if not task.ended and reads is not None:
+            self._record_deps(task, reads)
 
-    def _record_deps(self, task: Task) -> None:
+    def _record_deps(self, task: Task, reads: set) -> None:
         """Note what this evaluation read and when its next timer runs out."""
-        reads: set = set()
         deadline = None
         stack = task.stack
         for depth, sf in enumerate(stack):
             choice = sf.choice
             if choice is None:
                 continue
-            reads |= sf.proc.prefix_reads[choice.rule.index - 1]
             if choice.min_until is not None and choice.min_until > self.now:
                 deadline = choice.min_until if deadline is None else min(deadline, choice.min_until)
             if choice.steps and depth == len(stack) - 1:
                 _, boundary = _timed_step(choice, self.now)
                 if boundary is not None and (deadline is None or boundary < deadline):
                     deadline = boundary
-        waiting_at = self._waiting_call.get(task.name)
-        if waiting_at is not None and self.resources.is_waiting(task.name):
-            reads |= self.program.procs[functor_of(waiting_at)].prefix_reads[0]  # its goal check
         task.seen_version = self.resources.version
         task.deadline = deadline
         if deadline is None:

@@ -3,8 +3,8 @@
 Each predicate (name, arity) has one ``FactTable``: its facts in order (a dict
 used as an ordered set, so membership, insertion and removal are O(1)) and an
 index on the first argument, so that a query whose first argument is bound
-does not scan every fact. The store also records which predicates changed
-since the last cycle, which the agent uses to skip work.
+does not scan every fact. The store also records what changed since the last
+cycle, which the agent uses to skip tasks that read none of it.
 """
 
 from __future__ import annotations
@@ -15,12 +15,15 @@ from trlang.terms import Var, functor_of, undo, unify
 
 
 class FactTable:
-    __slots__ = ("key", "facts", "by_first")
+    """One predicate's facts, in order, indexed on the first and second argument."""
+
+    __slots__ = ("key", "facts", "by_first", "by_second")
 
     def __init__(self, key: tuple[str, int]) -> None:
         self.key = key
         self.facts: dict[object, None] = {}
         self.by_first: dict[object, dict[object, None]] = {}
+        self.by_second: dict[object, dict[object, None]] = {}
 
     def add(self, fact: object) -> bool:
         if fact in self.facts:
@@ -28,6 +31,8 @@ class FactTable:
         self.facts[fact] = None
         if type(fact) is tuple:
             self.by_first.setdefault(fact[1], {})[fact] = None
+            if len(fact) > 2:
+                self.by_second.setdefault(fact[2], {})[fact] = None
         return True
 
     def remove(self, fact: object) -> bool:
@@ -35,14 +40,25 @@ class FactTable:
             return False
         del self.facts[fact]
         if type(fact) is tuple:
-            bucket = self.by_first[fact[1]]
-            del bucket[fact]
-            if not bucket:
-                del self.by_first[fact[1]]
+            _drop(self.by_first, fact[1], fact)
+            if len(fact) > 2:
+                _drop(self.by_second, fact[2], fact)
         return True
+
+    def clear(self) -> None:
+        self.facts.clear()
+        self.by_first.clear()
+        self.by_second.clear()
 
     def __len__(self) -> int:
         return len(self.facts)
+
+
+def _drop(index: dict, value: object, fact: object) -> None:
+    bucket = index[value]
+    del bucket[fact]
+    if not bucket:
+        del index[value]
 
 
 class BeliefStore:
@@ -52,7 +68,10 @@ class BeliefStore:
         self.tables: dict[tuple[str, int], FactTable] = {}
         self.percepts: dict[object, None] = {}  # in the order of the last sensing update
         self.beliefs: dict[object, None] = {}  # in the order remembered
-        self.changed: set[tuple[str, int]] = set()
+        # what changed since the last cycle: facts added or removed, and the
+        # predicates whose facts changed order (see ``take_changes``)
+        self.touched: list[object] = []
+        self.reordered: set = set()
         for fact in static_facts:
             self.table(functor_of(fact)).add(fact)
 
@@ -63,14 +82,30 @@ class BeliefStore:
         return table
 
     def _add(self, fact: object) -> None:
-        key = functor_of(fact)
-        self.table(key).add(fact)
-        self.changed.add(key)
+        self.table(functor_of(fact)).add(fact)
+        self.touched.append(fact)
 
     def _remove(self, fact: object) -> None:
-        key = functor_of(fact)
-        self.table(key).remove(fact)
-        self.changed.add(key)
+        self.table(functor_of(fact)).remove(fact)
+        self.touched.append(fact)
+
+    def take_changes(self) -> set:
+        """What changed since the last call, as the reads it affects (the
+        whole predicate, and the index buckets of each fact's first and second
+        arguments, or of a new order); then forget it."""
+        reads = self.reordered
+        for fact in self.touched:
+            if type(fact) is tuple:
+                key = (fact[0], len(fact) - 1)
+                reads.add((key, 0, None))
+                reads.add((key, 1, fact[1]))
+                if len(fact) > 2:
+                    reads.add((key, 2, fact[2]))
+            else:
+                reads.add(((fact, 0), 0, None))
+        self.touched = []
+        self.reordered = set()
+        return reads
 
     # ------------------------------------------------------------ percepts
 
@@ -86,18 +121,33 @@ class BeliefStore:
         for fact in new:
             if fact not in self.percepts:
                 self._add(fact)
-        # reorder every table touched so that solutions follow the snapshot
-        for key in {functor_of(f) for f in new}:
-            table = self.table(key)
-            ordered = [f for f in new if functor_of(f) == key]
-            if list(table.facts) != ordered:
-                table.facts.clear()
-                table.by_first.clear()
-                for f in ordered:
-                    table.add(f)
-                self.changed.add(key)
         self.percepts = new
+        # solutions follow the snapshot's order
+        groups: dict[tuple[str, int], list[object]] = {}
+        for fact in new:
+            groups.setdefault(functor_of(fact), []).append(fact)
+        for key, ordered in groups.items():
+            table = self.tables[key]
+            if list(table.facts) != ordered:
+                self._reorder(table, ordered)
         return True
+
+    def _reorder(self, table: FactTable, ordered: list[object]) -> None:
+        """Put a table's facts in ``ordered`` order, noting which reads see a
+        new order (the whole predicate, and each index bucket whose order changed)."""
+        key = table.key
+        before = [
+            (i, {v: list(b) for v, b in index.items()})
+            for i, index in ((1, table.by_first), (2, table.by_second))
+        ]
+        table.clear()
+        for fact in ordered:
+            table.add(fact)
+        self.reordered.add((key, 0, None))
+        for (position, old), index in zip(before, (table.by_first, table.by_second), strict=True):
+            for value, bucket in index.items():
+                if value in old and old[value] != list(bucket):
+                    self.reordered.add((key, position, value))
 
     def edit_percepts(self, add: Iterable[object] = (), remove: Iterable[object] = ()) -> bool:
         """Remove, then add; ``True`` if the set of percepts changed."""

@@ -13,6 +13,7 @@ never reads a clock, so a run is a function of its inputs.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -80,9 +81,21 @@ class CycleOutput:
 
     time: float
     cycle: int
-    start: list[str]
-    stop: list[str]
-    actions: list[str]
+    start_terms: list
+    stop_terms: list
+    action_terms: tuple
+
+    @property
+    def start(self) -> list[str]:
+        return [_text(a) for a in self.start_terms]
+
+    @property
+    def stop(self) -> list[str]:
+        return [_text(a) for a in self.stop_terms]
+
+    @property
+    def actions(self) -> list[str]:
+        return [_text(a) for a in self.action_terms]
 
     def as_dict(self) -> dict:
         return {
@@ -92,6 +105,12 @@ class CycleOutput:
             "stop": self.stop,
             "actions": self.actions,
         }
+
+
+@functools.lru_cache(maxsize=4096)
+def _text(action: object) -> str:
+    """Actions recur: their printed form is cached."""
+    return format_term(action)
 
 
 class Agent:
@@ -132,7 +151,14 @@ class Agent:
         self._timed: set[Task] = set()  # tasks with a pending timer
         self._last_time: float | None = None
         self._tasks_changed = False
-        self._actions_changed = False
+        self._by_name: dict[str, Task] = {}
+        # the action diff, kept incrementally: how many tasks do each action
+        # now, the actions of the last output in order, and this cycle's moves
+        self._action_count: dict[object, int] = {}
+        self._active: dict[object, None] = {}
+        self._started: list[tuple[int, int, object]] = []
+        self._stopped: list[object] = []
+        self._updating: list[Task] = []  # tasks with updates to run this cycle
 
     # ------------------------------------------------------------ driving
 
@@ -184,6 +210,8 @@ class Agent:
 
     def next_timer(self) -> float | None:
         """The earliest time after now at which a timer runs out."""
+        if self.incremental:  # every task's next timer is kept up to date
+            return min((t.deadline for t in self._timed if t.deadline > self.now), default=None)
         best = None
         for task in self.tasks:
             if task.ended:
@@ -238,6 +266,7 @@ class Agent:
         self._task_seq += 1
         task = Task(name, call, self._task_seq, [_frame(proc, call)])
         self.tasks.append(task)
+        self._by_name[name] = task
         self._fresh.append(task)
         self._tasks_changed = True
         self._emit("task_start", task=name, call=format_term(call))
@@ -259,6 +288,7 @@ class Agent:
         self._discard(task, 0)
         self.resources.leave(task.name)
         task.ended = True
+        self._retally(task, task.actions, ())
         task.actions = ()
         event = {"task": task.name, "call": format_term(task.call), "reason": reason}
         if error:
@@ -266,9 +296,9 @@ class Agent:
             self.report(f"error: task {task.name} ended: {error}")
         self._emit("task_end", **event)
         self.tasks = [t for t in self.tasks if t is not task]
+        del self._by_name[task.name]
         self._forget_deps(task)
         self._tasks_changed = True
-        self._actions_changed = True
         self._due = True
 
     def _discard(self, task: Task, depth: int) -> None:
@@ -305,7 +335,7 @@ class Agent:
             dirty = self._dirty(changed)
         else:
             dirty = set(self.tasks)
-        queued = [t for name in self.resources.queue for t in self.tasks if t.name == name]
+        queued = [self._by_name[name] for name in self.resources.queue]
         holders = sorted((t for t in dirty if t.stack and _holds(t)), key=_start_order)
         waiting = set(queued)
         others = sorted(
@@ -319,11 +349,9 @@ class Agent:
         for task in others:
             if not task.ended:
                 self._evaluate(task)
-        output = None
-        if self._actions_changed:
-            self._actions_changed = False
-            output = self._diff_actions()
-        self._run_updates()
+        output = self._diff_actions() if self._started or self._stopped else None
+        if self._updating:
+            self._run_updates()
         if self.resources.version != version and (
             (self._released and self.resources.wanted(self._released)) or self._admissible()
         ):
@@ -350,8 +378,8 @@ class Agent:
             self._run_task(task)
         finally:
             reads, self.reading = self.reading, None
-        if task.actions != before:
-            self._actions_changed = True
+        if task.actions != before and not task.ended:
+            self._retally(task, before, task.actions)
         if not task.ended and reads is not None:
             self._record_deps(task, reads)
 
@@ -392,33 +420,48 @@ class Agent:
         if task in self._fresh:
             self._fresh.remove(task)
 
+    def _retally(self, task: Task, before: tuple, after: tuple) -> None:
+        """Count a task's change of actions: the diff costs what changed, not
+        the number of tasks."""
+        counts = self._action_count
+        for action in before:
+            left = counts[action] - 1
+            if left:
+                counts[action] = left
+            else:
+                del counts[action]
+                self._stopped.append(action)
+        for i, action in enumerate(after):
+            if action in counts:
+                counts[action] += 1
+            else:
+                counts[action] = 1
+                self._started.append((task.order, i, action))
+
     def _diff_actions(self) -> CycleOutput | None:
-        seen: dict[object, None] = {}
-        for task in self.tasks:
-            for action in task.actions:
-                seen.setdefault(action, None)
-        new = tuple(seen)
-        old = self.actions
-        if new == old:
-            return None
-        old_set = set(old)
-        new_set = set(seen)
-        start = [a for a in new if a not in old_set]
-        stop = [a for a in old if a not in new_set]
-        self.actions = new
-        for a in stop:
-            self._emit("stop", action=format_term(a))
-        for a in start:
-            self._emit("start", action=format_term(a))
+        """``start`` and ``stop`` of this cycle. The actions are listed in the
+        order they started; those started in one cycle in the tasks' order."""
+        counts, active = self._action_count, self._active
+        stop = [a for a in dict.fromkeys(self._stopped) if a not in counts and a in active]
+        start = [a for _, _, a in sorted(self._started, key=_by_task) if a not in active]
+        start = [a for a in dict.fromkeys(start) if a in counts]
+        self._started, self._stopped = [], []
         if not start and not stop:
             return None
-        return CycleOutput(
-            self.now,
-            self.cycle_no,
-            [format_term(a) for a in start],
-            [format_term(a) for a in stop],
-            [format_term(a) for a in new],
-        )
+        if len(stop) > 1:
+            position = {a: i for i, a in enumerate(active)}
+            stop.sort(key=position.__getitem__)
+        for a in stop:
+            del active[a]
+        for a in start:
+            active[a] = None
+        self.actions = tuple(active)
+        if self.trace.active:
+            for a in stop:
+                self._emit("stop", action=_text(a))
+            for a in start:
+                self._emit("start", action=_text(a))
+        return CycleOutput(self.now, self.cycle_no, start, stop, self.actions)
 
     def _run_task(self, task: Task) -> None:
         try:
@@ -448,6 +491,8 @@ class Agent:
                 self._emit_rule(status, task, sf, choice)
                 self._discard(task, depth + 1)
                 if choice.rule.updates:
+                    if not task.updates:
+                        self._updating.append(task)
                     task.updates.append(choice)
             if choice.rule.action_kind != "call":
                 task.actions = _current_actions(choice, self.now)
@@ -580,7 +625,10 @@ class Agent:
     # ------------------------------------------------------------ updates
 
     def _run_updates(self) -> None:
-        for task in sorted(self.tasks, key=lambda t: t.order):
+        updating, self._updating = self._updating, []
+        for task in sorted(updating, key=_start_order):
+            if task.ended:
+                continue
             pending, task.updates = task.updates, []
             for choice in pending:
                 for update in choice.rule.updates:
@@ -668,6 +716,10 @@ def _holds(task: Task) -> bool:
 
 def _start_order(task: Task) -> int:
     return task.order
+
+
+def _by_task(started: tuple[int, int, object]) -> tuple[int, int]:
+    return started[0], started[1]
 
 
 def _frame(proc: CompiledProc, call: object) -> StackFrame:

@@ -215,6 +215,7 @@ def simulate(
     trace: Trace | None = None,
     report: Callable[[str], None] | None = None,
     on_update: Callable[[BlocksWorld, Agent], None] | None = None,
+    incremental: bool = True,
 ) -> RunResult:
     """Run ``program`` with ``tasks`` on ``world`` (mutated in place) until the
     ``goals`` hold and all is quiet, or ``time_limit`` simulated seconds.
@@ -228,7 +229,14 @@ def simulate(
     def wake() -> float | None:
         return agent.next_timer() if agent is not None else None
 
-    tr = TRNode(program, clock=lambda: world.time, tasks=tasks, trace=trace, report=report)
+    tr = TRNode(
+        program,
+        clock=lambda: world.time,
+        tasks=tasks,
+        trace=trace,
+        report=report,
+        incremental=incremental,
+    )
     hierarchy = Hierarchy(
         [_EventWorldNode(world, wake, time_limit), tr],
         world="world",

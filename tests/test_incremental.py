@@ -187,3 +187,26 @@ task t2 = pb
     assert incremental == full
     acquired = [(e["task"], e["time"]) for e in incremental[1] if e["event"] == "acquire"]
     assert acquired == [("t1", 0.0), ("t2", 1.0)]
+
+
+@pytest.mark.parametrize("scenario", ["paper_labcot", "shared_start", "one_two_towers"])
+def test_tower_builders_on_the_symbolic_world_agree(scenario: str) -> None:
+    from robot.run import name_tasks, simulate
+    from robot.scenario import load_scenario
+
+    runs = []
+    for incremental in (True, False):
+        sc = load_scenario(scenario)
+        trace = Trace(keep=True)
+        program = load_program(sc.program())
+        result = simulate(
+            program,
+            sc.make_world(),
+            name_tasks(sc.tasks()),
+            sc.goals,
+            trace=trace,
+            incremental=incremental,
+        )
+        runs.append((result.reached, trace.events))
+    assert runs[0] == runs[1]
+    assert runs[0][0]

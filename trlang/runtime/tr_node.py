@@ -32,8 +32,10 @@ class TRNode(Node[Agent, object, object, object]):
         name: str = "tr",
         trace: Trace | None = None,
         report: Callable[[str], None] | None = None,
+        incremental: bool = True,
     ) -> None:
         super().__init__(name)
+        self.incremental = incremental
         self.program = program
         self.clock = clock
         self.tasks = None if tasks is None else list(tasks)
@@ -42,7 +44,13 @@ class TRNode(Node[Agent, object, object, object]):
         self.outputs: list[CycleOutput] = []  # every action change, for progress output
 
     def initial_belief(self) -> Agent:
-        return Agent(self.program, tasks=self.tasks, trace=self.trace, report=self.report)
+        return Agent(
+            self.program,
+            tasks=self.tasks,
+            trace=self.trace,
+            report=self.report,
+            incremental=self.incremental,
+        )
 
     def initial_policy(self) -> Policy:
         return _current_actions

@@ -17,4 +17,9 @@ for Baxter's; its modules, one concept each:
 - ``person``: a scripted person who helps and hinders.
 - ``rig``: the world node and both controllers wired as a hierarchy;
   ``sequencer``: a node that feeds the controllers lists of goals (tests, demos).
+- ``spatial``: the spatial node, the mind's eye (a second PyBullet world with
+  object permanence) between the controllers and the TR node.
+- ``demo_person``: a scenario's symbolic person edits carried out on real blocks.
+- ``pybullet_run``: the whole of Figure 3 on a scenario (``run_pybullet``);
+  ``video``: the world beside the mind's eye, for ``--record`` and ``--snapshot``.
 """

@@ -10,6 +10,9 @@ its own kinematic model (``kinematics.ArmModel``).
 Its task parameters are quantitative goals from the node above:
 
 - ``("home",)``: go to the home pose over its own table (and look).
+- ``("look", x, y)``: go to travel height over (x, y), the hand square to the
+  robot, and hold still there (a survey, so that the node above learns a table
+  no arm's home overlooks).
 - ``("pickup", x, y, z)``: pick up the block whose centre is about there, by
   visual servoing: centre it under the camera, turn the hand to its yaw (any
   yaw: the paper's grasp failed on blocks not square to the robot, ours
@@ -156,7 +159,12 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             )
         (goal,) = task_parameters
         kind = goal[0] if goal else None
-        policy = {"home": self._home, "pickup": self._pickup, "putdown": self._putdown}.get(kind)
+        policy = {
+            "home": self._home,
+            "look": self._look,
+            "pickup": self._pickup,
+            "putdown": self._putdown,
+        }.get(kind)
         if policy is None:
             raise HierarchyError(f"{self.name}: unknown goal {goal!r}")
         return partial(policy, tuple(goal))
@@ -234,6 +242,14 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         if _at(b, self.home, 0.0) and b.settled:
             return frozenset({Mark(goal, DONE)})
         return frozenset({self._move(b, self.home, 0.0, SPEED), Mark(goal, BUSY)})
+
+    def _look(self, goal: Goal, b: ControllerBelief) -> frozenset[Action]:
+        if len(goal) < 3:
+            raise HierarchyError(f"goal {goal!r} needs a position (x, y)")
+        at = (float(goal[1]), float(goal[2]), TRAVEL_Z)
+        if _at(b, at, 0.0) and b.settled:
+            return frozenset({Mark(goal, DONE)})
+        return frozenset({self._move(b, at, 0.0, SPEED), Mark(goal, BUSY)})
 
     def _pickup(self, goal: Goal, b: ControllerBelief) -> frozenset[Action]:
         target = _point(goal)
@@ -399,13 +415,27 @@ class ArmReport:
     effort: float
     goal: Goal | None
     status: str
+    joints: tuple[float, ...] = ()
+    """The last commanded joint angles: with ``settled``, where the camera looks."""
+    settled: bool = False
 
 
 def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport]]:
     """phi_{arm controller, above}: the controller's belief as an ``ArmReport``."""
 
     def sense(b: ControllerBelief) -> frozenset[ArmReport]:
-        report = ArmReport(arm, b.reported(), b.arm, b.yaw, b.gripper, b.effort, b.goal, b.status)
+        report = ArmReport(
+            arm,
+            b.reported(),
+            b.arm,
+            b.yaw,
+            b.gripper,
+            b.effort,
+            b.goal,
+            b.status,
+            b.joints,
+            b.settled,
+        )
         return frozenset({report})
 
     sense.__name__ = f"report_sensing_{arm}"

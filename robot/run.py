@@ -378,11 +378,9 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     out = sys.stdout
     err = sys.stderr
     if args.world == "pybullet":
-        print(
-            "trc run: the pybullet world is not available yet; use --world symbolic",
-            file=err,
-        )
-        return 2
+        from robot.pybullet_run import run_pybullet  # loads PyBullet only when asked for
+
+        return run_pybullet(program, tasks, args)
     from robot.scenario import ScenarioError, load_scenario
 
     if not getattr(args, "scenario", None):

@@ -422,11 +422,11 @@ def test_the_programs_run_on_their_own_as_agents(tmp_path: Path, capsys) -> None
     assert lines[0]["start"] == ["pickup(left, b)"]  # b first, for LAB, via the shared table
 
 
-def test_the_pybullet_world_is_not_available_yet(capsys) -> None:
+def test_the_pybullet_world_is_dispatched_and_reports_a_bad_scenario(capsys) -> None:
     program = load_program(ROOT / "programs" / "towers.tr")
-    args = argparse.Namespace(world="pybullet", scenario="paper_labcot", quiet=True, trace=None)
+    args = argparse.Namespace(world="pybullet", scenario="no_such_scenario", quiet=True, trace=None)
     assert run_world(program, None, args) == 2
-    assert "not available yet" in capsys.readouterr().err
+    assert "no_such_scenario" in capsys.readouterr().err
 
 
 def test_unknown_blocks_are_reported_once_and_the_run_goes_on(tmp_path: Path, capsys) -> None:

@@ -1,0 +1,362 @@
+"""The tower demonstration on the PyBullet robot: ``trc run ... --world pybullet``.
+
+The hierarchy is the paper's Figure 3, built with the framework: the world node
+(PyBullet, two Panda arms, a scripted person), a controller per arm, the
+spatial node (the mind's eye) and the TR node running the tower program, one
+task per tower. Each ``update()`` is one 50 ms control period of simulated
+time; the TR node's clock is the world's. The run stops when the towers stand
+in the real world, the program has nothing left to do and the person has no
+edit still to come, or at a time limit.
+
+The scenario's person edits are symbolic and timed for the symbolic world,
+whose moves take 1 s; a robot's pick-and-place takes several, so their times
+are scaled by ``PERSON_SCALE`` (``args.person_scale``) to land at the same
+stage of the work.
+"""
+
+from __future__ import annotations
+
+import sys
+import time as wallclock
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from robot import scene
+from robot.blocks import GoalTower, towers_stand
+from robot.controller import report_sensing
+from robot.demo_person import ScenarioPerson
+from robot.rig import Rig
+from robot.scenario import Scenario, ScenarioError, load_scenario
+from robot.spatial import ARMS, MindsEye, SpatialNode, arm_goals, support_of, tr_facts
+from robot.world import World
+from trlang.program import Program
+from trlang.runtime.agent import Agent
+from trlang.runtime.hierarchy import Connection
+from trlang.runtime.tr_node import TRNode
+from trlang.runtime.trace import Trace
+from trlang.terms import format_term
+
+__all__ = ["Demo", "DemoResult", "build_world", "real_layout", "run_pybullet", "simulate_pybullet"]
+
+TIME_LIMIT = 600.0
+PERSON_SCALE = 6.0
+"""Simulated seconds of the robot per second of the scenario's (symbolic) script."""
+DEFAULT_SCENARIO = "paper_labcot"
+PROGRESS_EVERY = 10.0
+"""Simulated seconds between progress lines."""
+
+
+def build_world(scenario: Scenario, seed: int = 0) -> World:
+    """The real world in the scenario's initial layout: each stack at a random spot
+    of its table, turned a little (seeded)."""
+    if scenario.kind.name != "two_arm":
+        raise ScenarioError(f"{scenario.name}: the PyBullet robot is the two-arm world")
+    if scenario.holding:
+        raise ScenarioError(f"{scenario.name}: the PyBullet robot starts with empty hands")
+    rng = np.random.default_rng(seed)
+    world = World()
+    stacks: dict[str, list[list[str]]] = {}
+    bottoms = [b for b, p in scenario.on.items() if p in scene.TABLES]
+    for bottom in sorted(bottoms):
+        stack = [bottom]
+        while True:
+            above = [b for b, p in scenario.on.items() if p == stack[-1]]
+            if not above:
+                break
+            stack.append(above[0])
+        stacks.setdefault(scenario.on[bottom], []).append(stack)
+    for table in sorted(stacks):
+        spots = scene.scatter(rng, len(stacks[table]), table, min_dist=0.1)
+        for (x, y), stack in zip(spots, stacks[table], strict=True):
+            yaw = float(rng.uniform(-0.25, 0.25))
+            for level, label in enumerate(stack, start=1):
+                world.add_block(label, (x, y, scene.level_z(level) + 0.0005), yaw)
+    world.settle(0.3)
+    return world
+
+
+def real_layout(world: World) -> dict[str, str]:
+    """Ground truth, abstracted as the spatial node abstracts its scene: block -> place
+    (blocks in a hand or falling are left out)."""
+    positions = {b: world.block_pose(b)[0] for b in sorted(world.blocks)}
+    layout = {b: support_of(b, positions) for b in positions}
+    return {b: p for b, p in layout.items() if p is not None}
+
+
+def real_goal_reached(world: World, goals: Sequence[GoalTower]) -> bool:
+    """BLOCKS.md's finished state in the real world: the towers stand alone, no block held."""
+    layout = real_layout(world)
+    return len(layout) == len(world.blocks) and towers_stand(layout, goals)
+
+
+class Demo:
+    """The five-node hierarchy on a scenario; ``update()`` is one control period."""
+
+    def __init__(
+        self,
+        program: Program,
+        scenario: Scenario,
+        tasks: Sequence[tuple[str, object]] | None = None,
+        *,
+        seed: int = 0,
+        person: bool = True,
+        person_scale: float = PERSON_SCALE,
+        trace: Trace | None = None,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        from robot.run import name_tasks
+
+        self.scenario = scenario
+        self.tasks = list(tasks) if tasks is not None else name_tasks(scenario.tasks())
+        self.world = build_world(scenario, seed)
+        self.person = ScenarioPerson(scenario.edits if person else (), seed, person_scale)
+        self.world.actors.append(self.person)
+        self.spatial = SpatialNode(self.world.spec)
+        self.tr = TRNode(
+            program, clock=lambda: self.world.time, tasks=self.tasks, trace=trace, report=report
+        )
+        connections = [
+            Connection(f"{arm}_controller", self.spatial.name, report_sensing(arm), arm_goals(arm))
+            for arm in ARMS
+        ]
+        connections.append(Connection(self.spatial.name, self.tr.name, tr_facts, frozenset))
+        self.rig = Rig(self.world, [self.spatial, self.tr], connections)
+        self.start_time = self.world.time
+
+    @property
+    def eye(self) -> MindsEye:
+        return self.rig.active.node(self.spatial.name).belief
+
+    @property
+    def agent(self) -> Agent:
+        return self.rig.active.node(self.tr.name).belief
+
+    def update(self) -> None:
+        self.rig.update()
+
+    def reached(self) -> bool:
+        return real_goal_reached(self.world, self.scenario.goals)
+
+    def finished(self) -> bool:
+        """The towers stand, the program rests and the person is done."""
+        return not self.agent.actions and not self.person.pending and self.reached()
+
+    def close(self) -> None:
+        self.spatial.close()
+        self.rig.close()
+
+    def __enter__(self) -> Demo:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class DemoResult:
+    reached: bool
+    sim_time: float
+    wall_time: float
+    updates: int
+    moves: int
+    pickups: int
+    failures: int
+    interventions: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    layout: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def ratio(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.sim_time / self.wall_time if self.wall_time > 0 else float("inf")
+
+
+def simulate_pybullet(
+    demo: Demo,
+    *,
+    time_limit: float = TIME_LIMIT,
+    on_update: Callable[[Demo], None] | None = None,
+) -> DemoResult:
+    """Run ``demo`` until it has finished or ``time_limit`` simulated seconds."""
+    t0 = wallclock.perf_counter()
+    while demo.world.time < time_limit:
+        demo.update()
+        if on_update is not None:
+            on_update(demo)
+        if demo.finished():
+            break
+    wall = wallclock.perf_counter() - t0
+    eye = demo.eye
+    log = demo.person.log
+    return DemoResult(
+        reached=demo.reached(),
+        sim_time=demo.world.time - demo.start_time,
+        wall_time=wall,
+        updates=demo.rig.active.steps,
+        moves=eye.moves,
+        pickups=eye.pickups,
+        failures=eye.failures,
+        interventions=[f"[{i.time:7.2f}] {i.text}" for i in log if i.applied],
+        skipped=[f"[{i.time:7.2f}] {i.text}" for i in log if not i.applied],
+        layout=real_layout(demo.world),
+    )
+
+
+# ---------------------------------------------------------------- trc run --world pybullet
+
+
+class _Progress:
+    """Progress output: rules firing and resource waits (from the trace), the spatial
+    node's events, the person's interventions, and a status line every so often."""
+
+    def __init__(self, program: Program, out: IO[str], quiet: bool) -> None:
+        self.out = out
+        self.quiet = quiet
+        self.source = program.source.splitlines()
+        self.seen_person = 0
+        self.next_line = 0.0
+        self.time = 0.0
+
+    def trace_event(self, event: dict[str, Any]) -> None:
+        kind = event["event"]
+        when = f"[{event['time']:7.2f}]"
+        if kind in ("fired", "refired"):
+            args = event.get("args") or []
+            call = f"{event['proc']}({', '.join(args)})" if args else event["proc"]
+            line = event.get("line")
+            text = " ".join(self.source[line - 1].split()) if line else ""
+            verb = "fires" if kind == "fired" else "re-fires"
+            self.write(f"{when} {event['task']}: {call} {verb} rule {event['rule']}: {text}")
+        elif kind in ("wait", "acquire"):
+            verb = "waits for" if kind == "wait" else "acquires"
+            self.write(f"{when} {event['task']}: {verb} {', '.join(event['resources'])}")
+        elif kind in ("task_start", "task_end"):
+            self.write(f"{when} {kind.replace('_', ' ')} {event['task']}: {event['call']}")
+
+    def write(self, text: str) -> None:
+        if not self.quiet:
+            self.out.write(text + "\n")
+
+    def update(self, demo: Demo) -> list[str]:
+        """Write what happened this update; returns the person's new interventions."""
+        now = demo.world.time
+        for text in demo.eye.events:
+            self.write(f"[{now:7.2f}] {text}")
+        demo.eye.events.clear()
+        new = demo.person.log[self.seen_person :]
+        self.seen_person = len(demo.person.log)
+        for i in new:
+            self.write(f"[{i.time:7.2f}] person{'' if i.applied else ' (skipped)'}: {i.text}")
+        if now >= self.next_line:
+            self.next_line = now + PROGRESS_EVERY
+            facts = " ".join(format_term(f) for f in demo.eye.facts())
+            self.write(f"[{now:7.2f}] progress: {demo.eye.moves} moves; believes {facts}")
+        if not self.quiet:
+            self.out.flush()
+        return [i.text for i in new]
+
+
+def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args: Any) -> int:
+    """``trc run PROGRAM --world pybullet [--scenario S] [--seed N] [--record FILE.mp4]
+    [--snapshot DIR] [--quiet]``: the tower demonstration on the PyBullet robot.
+
+    Prints progress (rules firing, the mind's eye's changes, the person's
+    interventions, a status line every 10 simulated seconds) unless quiet, then
+    a summary. Returns 0 if the goal was reached, 1 if not, 2 if the run could
+    not start.
+    """
+    out, err = sys.stdout, sys.stderr
+    try:
+        scenario = load_scenario(getattr(args, "scenario", None) or DEFAULT_SCENARIO)
+    except ScenarioError as e:
+        print(f"trc run: {e}", file=err)
+        return 2
+    quiet = bool(getattr(args, "quiet", False))
+    seed = int(getattr(args, "seed", None) or 0)
+    scale = float(getattr(args, "person_scale", None) or PERSON_SCALE)
+    limit = float(getattr(args, "time_limit", None) or TIME_LIMIT)
+    record = getattr(args, "record", None)
+    snap_dir = getattr(args, "snapshot", None)
+    progress = _Progress(program, out, quiet)
+    trace = Trace()
+    trace.listeners.append(progress.trace_event)
+    try:
+        demo = Demo(
+            program,
+            scenario,
+            tasks,
+            seed=seed,
+            person_scale=scale,
+            trace=trace,
+            report=lambda m: print(f"[{progress.time:7.2f}] {m}", file=err),
+        )
+    except ScenarioError as e:
+        print(f"trc run: {e}", file=err)
+        return 2
+    from robot import video
+
+    recorder = video.Recorder(record) if record else None
+    source = program.source.splitlines()
+    shots = 0
+
+    def on_update(d: Demo) -> None:
+        nonlocal shots
+        progress.time = d.world.time
+        new = progress.update(d)
+        frame = None
+        if recorder is not None and d.rig.active.steps % 5 == 0:
+            frame = video.compose(d.world, d.eye, d.agent, source)
+            recorder.add(frame)
+        if snap_dir and new:
+            frame = frame if frame is not None else video.compose(d.world, d.eye, d.agent, source)
+            shots += 1
+            video.snapshot(
+                frame, Path(snap_dir) / f"intervention_{shots:02d}_{d.world.time:06.2f}.png"
+            )
+
+    with demo:
+        if not quiet:
+            out.write(
+                f"{scenario.name} on the PyBullet robot (seed {seed}): {scenario.description}\n"
+            )
+            out.write(f"goal: {'; '.join(str(g) for g in scenario.goals)}\n")
+            out.write(f"tasks: {', '.join(f'{n} = {format_term(c)}' for n, c in demo.tasks)}\n")
+            out.write(demo.rig.hierarchy.describe() + "\n")
+        try:
+            result = simulate_pybullet(demo, time_limit=limit, on_update=on_update)
+        finally:
+            if recorder is not None:
+                recorder.close()
+        _summary(result, scenario.name, demo, out)
+        if recorder is not None:
+            out.write(f"  video: {record} ({recorder.frames} frames)\n")
+        if snap_dir:
+            out.write(f"  snapshots: {shots} in {snap_dir}\n")
+    return 0 if result.reached else 1
+
+
+def _summary(result: DemoResult, name: str, demo: Demo, out: IO[str]) -> None:
+    verdict = "REACHED" if result.reached else "NOT reached"
+    out.write(f"\n{name}: goal {verdict} at {result.sim_time:.2f} s simulated\n")
+    stacks = " ".join(f"on({b}, {p})" for b, p in sorted(result.layout.items()))
+    out.write(f"  final (real world): {stacks}\n")
+    out.write(
+        f"  {result.moves} moves ({result.pickups} pickups), {result.failures} failed "
+        f"controller goals, {result.updates} hierarchy updates, "
+        f"{demo.agent.cycle_no} program cycles\n"
+    )
+    out.write(
+        f"  wall {result.wall_time:.1f} s, {result.ratio:.2f} simulated seconds per wall second\n"
+    )
+    out.write(
+        f"  person: {len(result.interventions)} interventions handled, "
+        f"{len(result.skipped)} skipped (illegal when due)\n"
+    )
+    if not result.reached:
+        out.write("  tasks at the end:\n")
+        for line in demo.agent.describe_tasks().splitlines():
+            out.write(f"    {line}\n")

@@ -1,0 +1,636 @@
+"""The spatial node: the robot's mind's eye, between the arm controllers and the TR node.
+
+Paper, section 4 ("Spatial Node"). Its belief is a second PyBullet world
+(``MindsEye``) holding the tables, the blocks it believes in, where each
+camera looks and what each gripper holds. It never reads the real world: only
+the controllers' ``ArmReport``s (blocks at full visual persistence, the arm's
+commanded pose, gripper, goal status).
+
+- Observation update: a block a camera reports is created, or moved, in the
+  mind's eye; a block a camera should see (in its field of view, its top face
+  not hidden by another believed block or a held one) but that no camera
+  reports for ``MISS_LIMIT`` updates is removed; any other block is kept
+  (object permanence). The block in a hand is taken out of the physics and
+  carried with the hand; the camera's sighting of it is ignored.
+- Action update: gravity settles what it believes (a block created a little
+  high comes to rest on the one below).
+- Task-parameter function and policies: the TR node's durative
+  ``pickup(Arm, Block)`` / ``putdown(Arm, Place)`` become a *job* per arm: the
+  controller goal computed once from the mind's eye when the command starts
+  (the block's position; a clear spot on a table or the top of a block, with
+  the hand yaw from ``grasp.choose_hand_yaw`` on everything remembered), then,
+  after a put-down, the way home over the arm's own table, where the camera
+  refreshes the model. The job goes on while the command stays on.
+- Sensing upward (``tr_facts``): the scene abstracted into BLOCKS.md's
+  ``on(Block, Place)`` and ``holding(Arm, Block)``. A put-down completes for
+  the TR node only when its arm is home again: until then its block is still
+  reported held, so the program keeps the tables it holds until that arm is
+  clear of them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from functools import partial
+
+import numpy as np
+
+from robot import grasp, scene
+from robot.belief import DONE, FAILED
+from robot.camera import CameraPose, CameraSpec
+from robot.controller import GRASP_OFFSET, TRAVEL_Z, ArmReport
+from robot.kinematics import ArmModel
+from robot.sim import Sim
+from trlang.runtime.hierarchy import Node, Policy
+
+ARMS = ("left", "right")
+MISS_LIMIT = 8
+"""Updates a block must go unreported while in plain view before it is removed: longer
+than the controllers' persistence takes to climb back to 4 after a blink."""
+MOVE_TOLERANCE = 0.006
+"""A sighting this far (m) from the believed position moves the block in the mind's eye."""
+CREATE_LIFT = 0.002
+"""Blocks are created this much above where they were seen; gravity brings them down."""
+LOOK_HEIGHT = TRAVEL_Z - 0.05
+"""Only a camera at least this high (and still) is trusted to say a block is gone."""
+BORDER_PX = 6.0
+DWELL = 6
+"""Updates to stay at a look pose once there, so that what is in view reaches persistence 4."""
+SETTLE_STEPS = 12
+SPOT_GAP = 0.085
+"""The least distance (m) between a put-down spot on a table and any believed block."""
+
+Goal = tuple[object, ...]
+Command = tuple[str, str, str]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One TR command being carried out by one arm: its controller goal and phase.
+
+    Phases: ``act`` (the pick or place), ``home`` (back over the arm's table after a
+    put-down), ``retry`` (home after a failed goal, then start again from the refreshed
+    model), ``done`` (waiting for the TR node to move on), ``refused`` (the command's
+    conditions do not hold in the mind's eye: the arm waits at home).
+    """
+
+    command: Command
+    goal: Goal | None
+    phase: str
+    dwell: int = 0
+
+
+class MindsEye:
+    """The spatial node's belief: a PyBullet world of what the robot believes, plus
+    the arms' last reports and the jobs in hand. Mutable, like the paper's Gazebo."""
+
+    def __init__(self, spec: CameraSpec | None = None, survey: bool = True) -> None:
+        self.spec = spec or CameraSpec()
+        self.sim = Sim()
+        scene.configure_physics(self.sim)
+        self.floor = scene.add_floor(self.sim)
+        self.tables = scene.add_tables(self.sim)
+        self.blocks: dict[str, int] = {}
+        self.anchored: set[str] = set()
+        """Blocks seen standing above the table on something not (yet) believed in: held
+        where seen (static) rather than dropped by gravity, and told to the TR node as
+        standing on the table under them until their support is seen."""
+        self.held: dict[str, str | None] = {arm: None for arm in ARMS}
+        self.ghosts: dict[str, int] = {}
+        """A collision-free copy of each held block, carried with its hand (to be drawn)."""
+        self.pending: dict[str, str | None] = {arm: None for arm in ARMS}
+        """A block put down whose job is not finished: still reported held."""
+        self.reports: dict[str, ArmReport | None] = {arm: None for arm in ARMS}
+        self.cameras: dict[str, CameraPose | None] = {arm: None for arm in ARMS}
+        self.jobs: dict[str, Job | None] = {arm: None for arm in ARMS}
+        self.misses: dict[str, int] = {}
+        self.survey: dict[str, tuple[tuple[float, float], ...]] = {arm: () for arm in ARMS}
+        if survey:  # the shared table is no arm's home: the left arm looks at it first
+            self.survey["left"] = (scene.TABLES["shared_table"].centre,)
+        self.events: list[str] = []
+        """Creations, removals and job changes, for progress output (the runner drains it)."""
+        self.updates = 0
+        self.pickups = 0
+        self.moves = 0
+        """Put-downs completed (their arm home again): the symbolic world's ``moves``."""
+        self.failures = 0
+
+    def close(self) -> None:
+        self.sim.close()
+
+    # -- blocks --------------------------------------------------------------------------
+
+    def pose(self, label: str) -> tuple[tuple[float, float, float], float]:
+        pos, quat = self.sim.getBasePositionAndOrientation(self.blocks[label])
+        return (pos[0], pos[1], pos[2]), self.sim.getEulerFromQuaternion(quat)[2]
+
+    def positions(self) -> dict[str, tuple[float, float, float]]:
+        """Every block the mind's eye holds in its physics (not the held ones), by label."""
+        return {label: self.pose(label)[0] for label in sorted(self.blocks)}
+
+    def add(
+        self, label: str, pos: tuple[float, float, float], yaw: float, *, seen: bool = False
+    ) -> None:
+        """Believe in ``label`` at ``pos``; a block ``seen`` there with nothing believed
+        under it is anchored (see ``anchored``)."""
+        static = seen and self._unsupported(label, pos)
+        mass = 0.0 if static else scene.BLOCK_MASS
+        self.blocks[label] = scene.add_block(self.sim, label, pos, yaw, mass=mass)
+        self.misses[label] = 0
+        if static:
+            self.anchored.add(label)
+
+    def _unsupported(self, label: str, pos: tuple[float, float, float]) -> bool:
+        positions = {**self.positions(), label: pos}
+        return support_of(label, positions) is None and pos[2] > scene.level_z(1) + 0.02
+
+    def place(self, label: str, pos: tuple[float, float, float], yaw: float) -> None:
+        """A camera saw ``label`` at ``pos``: create it, or move it there."""
+        if label in self.blocks:
+            self.remove(label)
+        self.add(label, pos, yaw, seen=True)
+        self.unanchor()
+
+    def unanchor(self) -> None:
+        """Give gravity back to anchored blocks whose support is now believed in."""
+        for label in sorted(self.anchored):
+            pos, yaw = self.pose(label)
+            if not self._unsupported(label, pos):
+                self.remove(label)
+                self.add(label, pos, yaw)
+
+    def move(self, label: str, pos: tuple[float, float, float], yaw: float) -> None:
+        body = self.blocks[label]
+        quat = self.sim.getQuaternionFromEuler((0.0, 0.0, yaw))
+        self.sim.resetBasePositionAndOrientation(body, pos, quat)
+        self.sim.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0))
+
+    def remove(self, label: str) -> None:
+        self.sim.removeBody(self.blocks.pop(label))
+        self.misses.pop(label, None)
+        self.anchored.discard(label)
+
+    def grab(self, arm: str, label: str) -> None:
+        """``label`` is now in ``arm``'s hand: out of the physics, a ghost in the hand."""
+        yaw = self.pose(label)[1] if label in self.blocks else 0.0
+        if label in self.blocks:
+            self.remove(label)
+        ghost = scene.add_block(self.sim, label, (0.0, 0.0, -1.0), yaw, mass=0.0)
+        self.sim.setCollisionFilterGroupMask(ghost, -1, 0, 0)
+        self.ghosts[arm] = ghost
+        self.held[arm] = label
+        self.pickups += 1
+
+    def release(self, arm: str, report: ArmReport) -> str | None:
+        """The hand let go: the block reappears under it, for gravity to settle."""
+        label = self.held[arm]
+        self.held[arm] = None
+        if arm in self.ghosts:
+            self.sim.removeBody(self.ghosts.pop(arm))
+        if label is not None:
+            x, y, z = report.position
+            self.add(label, (x, y, z + GRASP_OFFSET + CREATE_LIFT), report.yaw)
+            self.unanchor()
+        return label
+
+    def carry(self, arm: str, report: ArmReport) -> None:
+        if arm in self.ghosts:
+            x, y, z = report.position
+            quat = self.sim.getQuaternionFromEuler((0.0, 0.0, report.yaw))
+            self.sim.resetBasePositionAndOrientation(
+                self.ghosts[arm], (x, y, z + GRASP_OFFSET), quat
+            )
+
+    def step(self, n: int = SETTLE_STEPS) -> None:
+        for _ in range(n):
+            self.sim.stepSimulation()
+
+    # -- the symbolic view ---------------------------------------------------------------
+
+    def layout(self) -> dict[str, str]:
+        """Block -> what it stands on (a block right under it, or a table), for every
+        block in the physics that stands on something; an anchored block on the table
+        under it."""
+        positions = self.positions()
+        out = {}
+        for label, (x, y, _) in positions.items():
+            place = support_of(label, positions)
+            if place is None and label in self.anchored:
+                table = scene.table_at(x, y)
+                place = table.name if table else None
+            if place is not None:
+                out[label] = place
+        return out
+
+    def reported_held(self) -> dict[str, str]:
+        """Arm -> the block the TR node is told it holds."""
+        out = {}
+        for arm in ARMS:
+            label = self.held[arm] or self.pending[arm]
+            if label is not None:
+                out[arm] = label
+        return out
+
+    def facts(self) -> list[tuple[str, str, str]]:
+        """BLOCKS.md's snapshot: ``on`` for each block not held, in label order, then
+        ``holding`` per arm."""
+        held = self.reported_held()
+        layout = self.layout()
+        out: list[tuple[str, str, str]] = []
+        for label in sorted(layout):
+            if label not in held.values():
+                out.append(("on", label, layout[label]))
+        out += [("holding", arm, held[arm]) for arm in sorted(held)]
+        return out
+
+    def render(self, pose: CameraPose, spec: CameraSpec) -> np.ndarray:
+        from robot import camera
+
+        return camera.render(self.sim, spec, pose, (self.floor,))
+
+
+def support_of(label: str, positions: Mapping[str, tuple[float, float, float]]) -> str | None:
+    """What the block at ``positions[label]`` stands on, from block centres alone:
+    the block whose top is at its bottom and under its centre, else the table under it
+    if it stands on the table top. Used on the mind's eye and, by tests and the runner,
+    on the real world's ground truth."""
+    x, y, z = positions[label]
+    best, best_dz = None, 0.02
+    for other, (ox, oy, oz) in positions.items():
+        if other == label:
+            continue
+        if abs(ox - x) < 0.6 * scene.BLOCK_SIZE and abs(oy - y) < 0.6 * scene.BLOCK_SIZE:
+            dz = abs(z - oz - scene.BLOCK_SIZE)
+            if dz < best_dz:
+                best, best_dz = other, dz
+    if best is not None:
+        return best
+    table = scene.table_at(x, y)
+    if table is not None and abs(z - scene.level_z(1)) < 0.015:
+        return table.name
+    return None
+
+
+# -- seeing --------------------------------------------------------------------------------
+
+
+def _top_points(pos: tuple[float, float, float], yaw: float, inset: float) -> np.ndarray:
+    """The centre and four corners (``inset`` of the half-side in) of a block's top face."""
+    h = scene.BLOCK_SIZE / 2
+    c, s = math.cos(yaw), math.sin(yaw)
+    pts = [(0.0, 0.0)] + [(sx * h * inset, sy * h * inset) for sx in (-1, 1) for sy in (-1, 1)]
+    return np.array([(pos[0] + c * a - s * b, pos[1] + s * a + c * b, pos[2] + h) for a, b in pts])
+
+
+def _segment_hits_box(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether the segment p-q passes through the box [lo, hi] (slab method)."""
+    d = q - p
+    t0, t1 = 0.0, 1.0
+    for k in range(3):
+        if abs(d[k]) < 1e-12:
+            if p[k] < lo[k] or p[k] > hi[k]:
+                return False
+            continue
+        a, b = (lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]
+        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+        if t0 > t1:
+            return False
+    return True
+
+
+def should_see(eye: MindsEye, arm: str, label: str) -> bool:
+    """Whether ``arm``'s camera, still and high, must see ``label``'s top face whole:
+    inside the image clear of its border (vision ignores faces that touch it) and no
+    other believed block, held ones included, between the camera and any of it."""
+    cam = eye.cameras[arm]
+    if cam is None or label not in eye.blocks:
+        return False
+    pos, yaw = eye.pose(label)
+    corners = _top_points(pos, yaw, 1.0)
+    if np.any((corners - cam.eye) @ cam.forward <= 0.0):
+        return False
+    uv = cam.project(eye.spec, corners)
+    w, h = eye.spec.width, eye.spec.height
+    if uv[:, 0].min() < BORDER_PX or uv[:, 0].max() > w - 1 - BORDER_PX:
+        return False
+    if uv[:, 1].min() < BORDER_PX or uv[:, 1].max() > h - 1 - BORDER_PX:
+        return False
+    boxes = [eye.sim.getAABB(b) for other, b in eye.blocks.items() if other != label]
+    boxes += [eye.sim.getAABB(g) for g in eye.ghosts.values()]
+    targets = _top_points(pos, yaw, 0.7) + np.array([0.0, 0.0, 0.001])
+    for lo, hi in boxes:
+        lo, hi = np.asarray(lo), np.asarray(hi)
+        if any(_segment_hits_box(cam.eye, t, lo, hi) for t in targets):
+            return False
+    return True
+
+
+# -- choosing places -----------------------------------------------------------------------
+
+
+def _obstacles(eye: MindsEye, skip: tuple[str, ...]) -> list[grasp.Obstacle]:
+    return [
+        (x, y, z + scene.BLOCK_SIZE / 2)
+        for label, (x, y, z) in eye.positions().items()
+        if label not in skip
+    ]
+
+
+def free_spot(eye: MindsEye, table: str, skip: tuple[str, ...] = ()) -> tuple[float, float] | None:
+    """A clear spot on ``table`` for a block: the grid point farthest from the believed
+    blocks (and the hand clearest of them), ties to the table's centre; None if full."""
+    (x0, x1), (y0, y1) = scene.TABLES[table].block_region()
+    cx, cy = scene.TABLES[table].centre
+    at_z = scene.level_z(1) - GRASP_OFFSET
+    obstacles = _obstacles(eye, skip)
+    best, best_score = None, None
+    for x in np.linspace(x0, x1, 7):
+        for y in np.linspace(y0, y1, 7):
+            gap = min((math.hypot(x - ox, y - oy) for ox, oy, _ in obstacles), default=1.0)
+            if gap < SPOT_GAP:
+                continue
+            at = (float(x), float(y), at_z)
+            clear = max(grasp.clearance(c, at, obstacles) for c in grasp.candidates(0.0))
+            score = (round(min(gap, 0.12) + min(clear, 0.0), 4), -math.hypot(x - cx, y - cy))
+            if best_score is None or score > best_score:
+                best, best_score = (float(x), float(y)), score
+    return best
+
+
+def table_under(eye: MindsEye, label: str) -> str | None:
+    """The table the stack holding ``label`` stands on."""
+    layout = eye.layout()
+    seen = set()
+    while label not in scene.TABLES and label not in seen:
+        seen.add(label)
+        place = layout.get(label)
+        if place is None:
+            return None
+        label = place
+    return label if label in scene.TABLES else None
+
+
+def task_goal(eye: MindsEye, arm: str, command: Command) -> Goal | None:
+    """The controller goal for a TR command, or None if its conditions do not hold
+    in the mind's eye (BLOCKS.md: then the action does nothing)."""
+    kind, _, target = command
+    report = eye.reports[arm]
+    current = report.yaw if report else 0.0
+    if kind == "pickup":
+        if eye.held[arm] or eye.pending[arm] or target not in eye.blocks:
+            return None
+        if any(place == target for _, _, place in eye.facts() if _ == "on"):
+            return None
+        if table_under(eye, target) not in scene.REACH[arm]:
+            return None
+        x, y, z = eye.pose(target)[0]
+        return ("pickup", x, y, z)
+    if kind == "putdown":
+        held = eye.held[arm]
+        if held is None:
+            return None
+        if target in scene.TABLES:
+            if target not in scene.REACH[arm]:
+                return None
+            spot = free_spot(eye, target, skip=(held,))
+            if spot is None:
+                return None
+            x, y, z, block_yaw = spot[0], spot[1], scene.level_z(1), current
+        else:
+            if target not in eye.blocks or table_under(eye, target) not in scene.REACH[arm]:
+                return None
+            if any(place == target for _, _, place in eye.facts() if _ == "on"):
+                return None
+            (x, y, below_z), block_yaw = eye.pose(target)
+            z = below_z + scene.BLOCK_SIZE
+        at = (x, y, z - GRASP_OFFSET)
+        yaw = grasp.choose_hand_yaw(block_yaw, at, _obstacles(eye, (held, target)), current)
+        return ("putdown", x, y, z, yaw)
+    return None
+
+
+# -- the node ------------------------------------------------------------------------------
+
+
+class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
+    """The mind's eye as a node: reports from the controllers in, facts up, goals down."""
+
+    def __init__(
+        self, spec: CameraSpec | None = None, name: str = "spatial", survey: bool = True
+    ) -> None:
+        super().__init__(name)
+        self.spec = spec or CameraSpec()
+        self.survey = survey
+        self.models = {arm: ArmModel(scene.ARM_BASES[arm]) for arm in ARMS}
+        self.eye: MindsEye | None = None
+
+    def close(self) -> None:
+        for model in self.models.values():
+            model.close()
+        if self.eye is not None:
+            self.eye.close()
+
+    def initial_belief(self) -> MindsEye:
+        self.eye = MindsEye(self.spec, survey=self.survey)
+        return self.eye
+
+    def initial_policy(self) -> Policy[MindsEye, tuple]:
+        return partial(self._policy, {})
+
+    def select_policy(self, task_parameters: frozenset[Command]) -> Policy[MindsEye, tuple]:
+        commands: dict[str, Command] = {}
+        for term in sorted(task_parameters, key=repr):
+            if isinstance(term, tuple) and len(term) == 3 and term[1] in ARMS:
+                commands.setdefault(str(term[1]), (str(term[0]), str(term[1]), str(term[2])))
+        return partial(self._policy, commands)
+
+    # -- observation update ----------------------------------------------------------------
+
+    def observation_update(self, observations: frozenset[ArmReport], eye: MindsEye) -> MindsEye:
+        reports = {r.arm: r for r in observations if isinstance(r, ArmReport)}
+        for arm in ARMS:
+            r = reports.get(arm)
+            if r is None:
+                continue
+            eye.reports[arm] = r
+            high = r.settled and r.position[2] >= LOOK_HEIGHT and r.joints
+            eye.cameras[arm] = self.models[arm].camera(r.joints) if high else None
+            self._grip(eye, arm, r)
+            eye.carry(arm, r)
+        held = {label for label in eye.held.values() if label}
+        held |= {eye.jobs[arm].command[2] for arm in ARMS if _picking(eye, arm)}
+        sighted: set[str] = set()
+        for arm in ARMS:
+            r = reports.get(arm)
+            for s in r.blocks if r else ():
+                if s.label in held or s.label in sighted:
+                    continue
+                sighted.add(s.label)
+                pos = (s.x, s.y, s.z + CREATE_LIFT)
+                if s.label not in eye.blocks:
+                    eye.place(s.label, pos, s.yaw)
+                    eye.events.append(f"mind's eye: {s.label} seen by the {arm} camera, created")
+                elif math.dist(eye.pose(s.label)[0], s.position) > MOVE_TOLERANCE:
+                    eye.place(s.label, pos, s.yaw)
+                eye.misses[s.label] = 0
+        for label in sorted(set(eye.blocks) - sighted - held):
+            if any(should_see(eye, arm, label) for arm in ARMS):
+                eye.misses[label] = eye.misses.get(label, 0) + 1
+                if eye.misses[label] >= MISS_LIMIT:
+                    eye.remove(label)
+                    eye.events.append(f"mind's eye: {label} not where a camera looks, removed")
+            else:
+                eye.misses[label] = 0
+        eye.updates += 1
+        return eye
+
+    def _grip(self, eye: MindsEye, arm: str, r: ArmReport) -> None:
+        """Follow the gripper: a block taken (the one the job picks, else the nearest),
+        or let go (a put-down's block stays reported held until its job ends)."""
+        if r.gripper and eye.held[arm] is None:
+            job = eye.jobs[arm]
+            if _picking(eye, arm):
+                # The fingers may touch the block for a moment and slip: the block is
+                # taken only when the controller's pick is done, lifted with it.
+                if r.goal == job.goal and r.status == DONE and job.command[2] in eye.blocks:
+                    eye.grab(arm, job.command[2])
+                return
+            label = _nearest(eye, r.position)
+            if label is not None:
+                eye.grab(arm, label)
+        elif not r.gripper and eye.held[arm] is not None:
+            label = eye.release(arm, r)
+            job = eye.jobs[arm]
+            if job and job.command[0] == "putdown" and job.phase == "act":
+                eye.pending[arm] = label
+
+    # -- policy ----------------------------------------------------------------------------
+
+    def _policy(self, commands: Mapping[str, Command], eye: MindsEye) -> frozenset[tuple]:
+        out: set[tuple] = set()
+        surveying = any(eye.survey.values())
+        for arm in ARMS:
+            if surveying:
+                out |= self._survey(eye, arm)
+            else:
+                out |= self._arm_policy(eye, arm, commands.get(arm))
+        return frozenset(out)
+
+    def _survey(self, eye: MindsEye, arm: str) -> set[tuple]:
+        r = eye.reports[arm]
+        if not eye.survey[arm]:
+            return {("goal", arm, ("home",))}
+        x, y = eye.survey[arm][0]
+        goal = ("look", x, y)
+        dwell = eye.jobs[arm].dwell if eye.jobs[arm] else 0
+        if r is not None and r.goal == goal and r.status == DONE:
+            if dwell >= DWELL:
+                return {("survey_done", arm), ("job", arm, None)}
+            return {
+                ("goal", arm, goal),
+                ("job", arm, Job(("look", arm, ""), goal, "act", dwell + 1)),
+            }
+        return {("goal", arm, goal)}
+
+    def _arm_policy(self, eye: MindsEye, arm: str, cmd: Command | None) -> set[tuple]:
+        job = eye.jobs[arm]
+        r = eye.reports[arm]
+        out: set[tuple] = set()
+        if job is not None and job.command != cmd:
+            if eye.pending[arm]:
+                out.add(("flush", arm))
+            job = None
+        if cmd is None:
+            return out | {("goal", arm, ("home",)), ("job", arm, None)}
+        if job is None or job.phase == "refused":
+            goal = task_goal(eye, arm, cmd)
+            job = Job(cmd, goal, "act" if goal else "refused")
+        if job.phase == "refused":
+            return out | {("goal", arm, ("home",)), ("job", arm, job)}
+        status = r.status if r is not None and r.goal == job.goal else None
+        if job.phase == "act":
+            if status == DONE:
+                job = replace(job, phase="done" if cmd[0] == "pickup" else "home")
+            elif status == FAILED:
+                job = replace(job, phase="retry")
+                out.add(("failed", arm, cmd))
+        if job.phase == "act":
+            return out | {("goal", arm, job.goal), ("job", arm, job)}
+        if job.phase in ("home", "retry"):
+            home = r is not None and r.goal == ("home",) and r.status == DONE
+            if home and job.dwell >= DWELL:
+                if eye.pending[arm]:
+                    out.add(("flush", arm))
+                job = None if job.phase == "retry" else replace(job, phase="done")
+                return out | {("job", arm, job), ("goal", arm, ("home",))}
+            job = replace(job, dwell=job.dwell + 1) if home else job
+            return out | {("goal", arm, ("home",)), ("job", arm, job)}
+        return out | {("job", arm, job)}  # done: hold still until the TR node moves on
+
+    # -- action update ---------------------------------------------------------------------
+
+    def action_update(self, actions: frozenset[tuple], eye: MindsEye) -> MindsEye:
+        for a in sorted(actions, key=repr):
+            if a[0] == "job":
+                old = eye.jobs[a[1]]
+                eye.jobs[a[1]] = a[2]
+                if (
+                    a[2] is not None
+                    and a[2].phase == "done"
+                    and (old is None or old.phase != "done")
+                ):
+                    if a[2].command[0] == "putdown":
+                        eye.moves += 1
+                if a[2] is not None and (old is None or old.command != a[2].command):
+                    if a[2].command[0] != "look":
+                        eye.events.append(f"spatial: {_show_job(a[1], a[2])}")
+            elif a[0] == "flush":
+                eye.pending[a[1]] = None
+            elif a[0] == "survey_done":
+                eye.survey[a[1]] = eye.survey[a[1]][1:]
+            elif a[0] == "failed":
+                eye.failures += 1
+                eye.events.append(f"spatial: {a[1]} arm failed {a[2][0]} of {a[2][2]}: retrying")
+        eye.step()
+        return eye
+
+
+def _show_job(arm: str, job: Job) -> str:
+    kind, _, target = job.command
+    if job.goal is None:
+        return f"{kind}({arm}, {target}) refused: its conditions do not hold in the mind's eye"
+    xyz = ", ".join(f"{float(v):.3f}" for v in job.goal[1:4])
+    yaw = f", hand yaw {float(job.goal[4]):+.2f}" if len(job.goal) > 4 else ""
+    return f"{kind}({arm}, {target}) -> {job.goal[0]} at ({xyz}){yaw}"
+
+
+def _picking(eye: MindsEye, arm: str) -> bool:
+    """Whether ``arm`` is in the middle of a pick (its camera sees the block rise with it)."""
+    job = eye.jobs[arm]
+    return job is not None and job.command[0] == "pickup" and job.phase == "act"
+
+
+def _nearest(eye: MindsEye, at: tuple[float, float, float]) -> str | None:
+    best, best_d = None, 0.04
+    for label, pos in eye.positions().items():
+        d = math.dist(pos, (at[0], at[1], at[2] + GRASP_OFFSET))
+        if d < best_d:
+            best, best_d = label, d
+    return best
+
+
+def tr_facts(eye: MindsEye) -> frozenset:
+    """phi_{spatial,tr}: the mind's eye as BLOCKS.md's percepts."""
+    return frozenset(eye.facts())
+
+
+def arm_goals(arm: str) -> Callable[[frozenset[tuple]], frozenset[Goal]]:
+    """psi_{spatial,arm controller}: the goal the spatial node sends this arm."""
+
+    def goals(actions: frozenset[tuple]) -> frozenset[Goal]:
+        return frozenset(a[2] for a in actions if a[0] == "goal" and a[1] == arm)
+
+    goals.__name__ = f"arm_goals_{arm}"
+    return goals

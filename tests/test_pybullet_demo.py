@@ -1,0 +1,112 @@
+"""The tower demonstration end to end on the PyBullet robot (Figure 3's hierarchy).
+
+``two_small`` (two towers of two blocks, one hindrance) runs in CI; the paper's
+LAB/COT demonstration is marked slow (and is what ``bench/bench_demo.py`` times).
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import cv2
+import pytest
+
+from robot.pybullet_run import Demo, run_pybullet, simulate_pybullet
+from robot.scenario import load_scenario
+from trlang.program import load_program
+
+PERSON_GRACE = 15.0
+"""Seconds after the person moves a block during which the mind's eye may still be
+catching up with it (it learns of the move only when a camera next looks there)."""
+
+
+def _check_agreement(demo: Demo, seen: dict[str, int], failures: list[str]) -> None:
+    """After each completed move: the mind's eye holds the same blocks as the world,
+    each within 1 cm of where it really is."""
+    eye = demo.eye
+    if eye.moves == seen["moves"]:
+        return
+    seen["moves"] = eye.moves
+    now = demo.world.time
+    fresh = {i.edit.block for i in demo.person.log if i.applied and now - i.time < PERSON_GRACE}
+    # A block being picked up stays where it was in the mind's eye until the pick is
+    # done (BLOCKS.md: an action's effect comes at its end), though it is rising.
+    fresh |= {
+        j.command[2]
+        for j in eye.jobs.values()
+        if j and j.command[0] == "pickup" and j.phase == "act"
+    }
+    believed = set(eye.blocks) | {b for b in eye.held.values() if b}
+    if believed != set(demo.world.blocks):
+        failures.append(
+            f"{now:.2f}: believes {sorted(believed)}, world {sorted(demo.world.blocks)}"
+        )
+    for label in sorted(set(eye.blocks) - fresh):
+        if label not in demo.world.blocks:
+            continue
+        d = math.dist(eye.pose(label)[0], demo.world.block_pose(label)[0])
+        if d > 0.01:
+            failures.append(f"{now:.2f}: {label} is {d * 100:.1f} cm off in the mind's eye")
+
+
+def _demo(name: str, limit: float) -> None:
+    program = load_program("programs/towers.tr")
+    scenario = load_scenario(name)
+    seen = {"moves": 0}
+    failures: list[str] = []
+    with Demo(program, scenario, seed=0) as demo:
+        result = simulate_pybullet(
+            demo, time_limit=limit, on_update=lambda d: _check_agreement(d, seen, failures)
+        )
+        assert result.reached, f"{name}: not reached in {limit} s: {result.layout}"
+        assert not failures, failures
+        assert result.moves >= len(scenario.goals)
+        assert result.interventions, "the person never acted"
+        assert all(h is None for h in demo.eye.held.values())
+    print(
+        f"\n{name}: {result.moves} moves, {result.sim_time:.1f} s simulated, "
+        f"{result.wall_time:.1f} s wall ({result.ratio:.2f}x)"
+    )
+
+
+def test_two_small_completes_on_the_robot() -> None:
+    _demo("two_small", 120.0)
+
+
+@pytest.mark.slow
+def test_paper_demonstration_completes_on_the_robot() -> None:
+    _demo("paper_labcot", 400.0)
+
+
+def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -> None:
+    """``--record`` and ``--snapshot``, a short run cut off by its time limit (exit 1)."""
+    program = load_program("programs/towers.tr")
+    video = tmp_path / "demo.mp4"
+    shots = tmp_path / "shots"
+    args = types.SimpleNamespace(
+        scenario="two_small",
+        seed=0,
+        record=str(video),
+        snapshot=str(shots),
+        quiet=True,
+        person_scale=0.2,  # the hindrance at 0.8 s, so that a snapshot is taken
+        time_limit=3.0,
+    )
+    assert run_pybullet(program, None, args) == 1
+    out = capsys.readouterr().out
+    assert "goal NOT reached" in out
+    cap = cv2.VideoCapture(str(video))
+    ok, frame = cap.read()
+    frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    cap.release()
+    assert ok and frame.shape[1] == 800 and frames >= 5
+    pngs = sorted(shots.glob("*.png"))
+    assert len(pngs) == 1 and cv2.imread(str(pngs[0])) is not None
+
+
+def test_unknown_scenario_is_refused(capsys) -> None:
+    program = load_program("programs/towers.tr")
+    args = types.SimpleNamespace(scenario="no_such_scenario", quiet=True)
+    assert run_pybullet(program, None, args) == 2
+    assert "no_such_scenario" in capsys.readouterr().err

@@ -92,7 +92,9 @@ def measure(n_blocks: int, n_tasks: int, incremental: bool, rounds: int = 5, n: 
 
 def main() -> None:
     print("two-arm tower program: microseconds per sensing update and its cycle")
-    print(f"{'blocks':>6} {'tasks':>5} {'relevant':>9} {'irrelevant':>10}   {'full re-evaluation':>18}")
+    print(
+        f"{'blocks':>6} {'tasks':>5} {'relevant':>9} {'irrelevant':>10}   {'full re-evaluation':>18}"
+    )
     for n_blocks in (6, 30, 100):
         for n_tasks in (2, 10, 30):
             inc = measure(n_blocks, n_tasks, True)

@@ -26,6 +26,7 @@ from trlang.terms import (
     Var,
     deref,
     format_term,
+    ground_or_none,
     is_ground,
     list_items,
     make_list,
@@ -149,7 +150,7 @@ def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
         if node.name == "_":
             return lambda f: Var("_")
         i = slots.slot(node.name)
-        return lambda f: f[i]
+        return lambda f: deref(f[i])  # so that built terms hold no bound variables
     if isinstance(node, ast.Compound):
         name = node.functor
         parts = [compile_term(a, slots) for a in node.args]
@@ -540,9 +541,57 @@ def _relation_call(
     key: tuple[str, int],
     builders: list[Builder],
 ) -> Solve:
+    """Clauses in source order. A call whose arguments are all ground is a
+    test: its answer is kept in ``ctx.relation_cache`` (when the agent keeps
+    one) with what it read, until one of those reads changes; so a recursive
+    relation over a tower re-proves only the part that changed."""
+
+    def solve_clauses(ctx, args, trail):
+        mark = len(trail)
+        for clause in relations[key].clauses:
+            cf = new_frame(clause.n_slots)
+            for arg, head in zip(args, clause.head, strict=True):
+                if not unify(arg, head(cf), trail):
+                    break
+            else:
+                yield from clause.body.solutions(ctx, cf, trail)
+            undo(trail, mark)
+
     def solve_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        mark = len(trail)
+        cache = ctx.relation_cache
+        if cache is not None:
+            ground = []
+            for a in args:
+                a = ground_or_none(a)
+                if a is None or type(a) is float:
+                    break
+                ground.append(a)
+            else:
+                call = (key, *ground)
+                hit = cache.get(call)
+                if hit is None:
+                    outer = ctx.reading
+                    ctx.reading = set()
+                    mark = len(trail)
+                    try:
+                        found = False
+                        for _ in solve_clauses(ctx, ground, trail):
+                            found = True
+                            break
+                        undo(trail, mark)
+                        reads = ctx.reading
+                    finally:
+                        ctx.reading = outer
+                    ctx.remember_relation(call, found, reads)
+                else:
+                    found, reads = hit
+                if ctx.reading is not None:
+                    ctx.reading |= reads
+                if found:
+                    yield
+                return
+        mark = len(trail)  # (solve_clauses inlined: one frame less per level of recursion)
         for clause in relations[key].clauses:
             cf = new_frame(clause.n_slots)
             for arg, head in zip(args, clause.head, strict=True):

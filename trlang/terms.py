@@ -120,15 +120,72 @@ def unify(a: object, b: object, trail: list[Var]) -> bool:
 
 
 def resolve(t: object) -> object:
-    """The term with every bound variable replaced by its value."""
+    """The term with every bound variable replaced by its value (list tails
+    iteratively, so that long lists do not exhaust Python's stack)."""
     t = deref(t)
-    if type(t) is tuple:
-        return tuple([t[0], *[resolve(x) for x in t[1:]]])
-    return t
+    if type(t) is not tuple:
+        return t
+    if t[0] == CONS and len(t) == 3:
+        items = []
+        while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+            items.append(resolve(t[1]))
+            t = deref(t[2])
+        return make_list(items, resolve(t))
+    return tuple([t[0], *[resolve(x) for x in t[1:]]])
+
+
+def _no_vars(t: tuple) -> bool:
+    """Whether a compound term holds no variable at all (bound or not): then
+    it is its own resolved, ground form and need not be copied."""
+    while True:
+        last = len(t) - 1
+        for i in range(1, last):
+            x = t[i]
+            if type(x) is Var or (type(x) is tuple and not _no_vars(x)):
+                return False
+        x = t[last]
+        if type(x) is Var:
+            return False
+        if type(x) is not tuple:
+            return True
+        t = x  # the last argument (a list's tail) iteratively
+
+
+def ground_or_none(t: object) -> object:
+    """``resolve(t)`` if that is ground, else ``None``."""
+    t = deref(t)
+    tt = type(t)
+    if tt is Var:
+        return None
+    if tt is not tuple:
+        return t
+    if _no_vars(t):
+        return t
+    if t[0] == CONS and len(t) == 3:
+        items = []
+        while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+            item = ground_or_none(t[1])
+            if item is None:
+                return None
+            items.append(item)
+            t = deref(t[2])
+        tail = ground_or_none(t)
+        return None if tail is None else make_list(items, tail)
+    out = [t[0]]
+    for x in t[1:]:
+        x = ground_or_none(x)
+        if x is None:
+            return None
+        out.append(x)
+    return tuple(out)
 
 
 def is_ground(t: object) -> bool:
     t = deref(t)
+    while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+        if not is_ground(t[1]):
+            return False
+        t = deref(t[2])
     if type(t) is Var:
         return False
     if type(t) is tuple:

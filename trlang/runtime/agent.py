@@ -29,6 +29,9 @@ from trlang.terms import Var, format_term, functor_of, resolve, undo
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
 
+#: ground relation answers kept before the cache is emptied (a bound on memory)
+RELATION_CACHE_SIZE = 100_000
+
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
 
@@ -147,6 +150,11 @@ class Agent:
         self.incremental = incremental and not self.trace.continued
         self._readers: dict[tuple, set[Task]] = {}  # a read -> the tasks that made it
         self.reading: set | None = None  # collects the reads of the task being evaluated
+        # ground relation calls answered, with what they read (see compiler._relation_call)
+        self.relation_cache: dict[tuple, tuple[bool, frozenset]] | None = (
+            {} if self.incremental else None
+        )
+        self._cache_readers: dict[tuple, set[tuple]] = {}
         self._fresh: list[Task] = []  # started, not yet evaluated
         self._timed: set[Task] = set()  # tasks with a pending timer
         self._last_time: float | None = None
@@ -332,6 +340,7 @@ class Agent:
             self._tasks_changed = False
         version = self.resources.version
         if self.incremental:
+            self._invalidate(changed)
             dirty = self._dirty(changed)
         else:
             dirty = set(self.tasks)
@@ -357,6 +366,25 @@ class Agent:
         ):
             self._due = True
         return output
+
+    def remember_relation(self, call: tuple, found: bool, reads: set) -> None:
+        """Keep a ground relation call's answer until something it read changes."""
+        cache = self.relation_cache
+        if len(cache) >= RELATION_CACHE_SIZE:
+            cache.clear()
+            self._cache_readers.clear()
+        reads = frozenset(reads)
+        cache[call] = (found, reads)
+        for read in reads:
+            self._cache_readers.setdefault(read, set()).add(call)
+
+    def _invalidate(self, changed: set) -> None:
+        cache = self.relation_cache
+        for read in changed:
+            calls = self._cache_readers.pop(read, None)
+            if calls:
+                for call in calls:
+                    cache.pop(call, None)
 
     def _dirty(self, changed: set) -> set[Task]:
         """The tasks that must be evaluated this cycle."""

@@ -34,7 +34,9 @@ def fair() -> Repl:
 
 
 def args(**kw) -> argparse.Namespace:
-    return argparse.Namespace(world=kw.get("world"), scenario=None, task=kw.get("task", []))
+    return argparse.Namespace(
+        world=kw.get("world"), scenario=kw.get("scenario"), task=kw.get("task", [])
+    )
 
 
 # ---------------------------------------------------------------- queries
@@ -245,10 +247,175 @@ def test_session_ends_on_eof_with_tasks(capsys, monkeypatch, tmp_path):
     assert "task z (running): worker(z)" in out and "task a" not in out
 
 
-def test_worlds_not_available(capsys, monkeypatch, tmp_path):
+# ---------------------------------------------------------------- with a world
+
+
+def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
+    """The symbolic blocks world under towers.tr, driven through the real terminal loop."""
+    out = drive(
+        "towers.tr",
+        [
+            "?- on(c, X)",
+            "why ab",
+            "step",
+            "?- holding(left, B)",
+            "step",
+            "why ab",
+            "+on(a, b)",
+            "-holding(left, c)",
+            "move a b",
+            "why ab",
+            "move c b",
+            "move zz left_table",
+            "world",
+            "kill cd",
+            "start cd=build([c, d], right_table)",
+            "this is garbage ((",
+            "step x",
+            "run",
+            "step",
+            "quit",
+        ],
+        capsys,
+        monkeypatch,
+        tmp_path,
+        world="symbolic",
+        scenario="two_small",
+    )
+    lines = out.splitlines()
+    assert lines[1].startswith("symbolic world, scenario two_small: Two towers")
+    assert "tasks: ab = build([a, b], left_table), cd = build([c, d], right_table)" in lines
+    assert "t=0.0: world: left_table: [c,b]  shared_table: [a]  right_table: [d]" in lines
+    assert "t=0.0: start pickup(left, c)" in lines
+    assert "X = b" in lines  # the percepts come from the world
+    # ab first clears b: c goes to the shared table (unpile, rule 5)
+    assert any("unpile(b, left_table, []): rule 5 (line 167)" in ln for ln in lines)
+    # the first step: the pickup runs for its second, and the program goes on
+    i = lines.index("t=0.0: world: started pickup(left, c)")
+    assert lines[i + 1 : i + 4] == [
+        "t=1.0: world: done pickup(left, c)",
+        "t=1.0: layout: left_table: [b]  shared_table: [a]  right_table: [d]  left holds c",
+        "t=1.0: stop pickup(left, c), start putdown(left, shared_table)",
+    ]
+    assert "B = c" in lines
+    # after the second step b is clear: ab has changed rule, it now carries a onto b
+    assert "t=2.0: start pickup(left, a)" in lines
+    assert any("carry(a, b, left_table): rule 1 (line 175) fired at t=2.0" in ln for ln in lines)
+    percept_errors = [ln for ln in lines if "percepts come from the world" in ln]
+    assert len(percept_errors) == 2 and percept_errors[0].startswith("error: on/2 is a percept")
+    # the person's hand puts a on b: the program drops its pickup, ab's tower stands
+    # and cd goes on with the right arm
+    i = lines.index("t=2.0: person: moved a onto b")
+    assert lines[i + 1 : i + 4] == [
+        "t=2.0: layout: left_table: [a,b]  shared_table: [c]  right_table: [d]",
+        "t=2.0: stop pickup(left, a), start pickup(right, c)",
+        "actions: pickup(right, c)",
+    ]
+    assert any("build([a, b], left_table): rule 2 (line 134) fired at t=2.0" in ln for ln in lines)
+    assert "error: cannot move c onto b: b is not clear (a is on it)" in lines
+    assert "error: cannot move zz onto left_table: 'zz' is not a block name" in lines
+    assert "goal not reached: [a, b] on left_table; [c, d] on right_table" in lines
+    assert "killed cd" in lines and "started cd = build([c, d], right_table)" in lines
+    assert "t=2.0: stop pickup(right, c)" in lines  # killing cd stopped its pickup
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    assert len(errors) == 6  # two percepts, two illegal moves, the garbage, step x
+    assert errors[4].startswith("error: <query>:1:17: error: no space is allowed")
+    assert "error: step takes a whole number, not 'x'" in lines
+    # run: the scripted person knocks a off at t=4, the program repairs it
+    assert any(ln.startswith("t=4.0: person: move a to right_table at 4") for ln in lines)
+    assert "t=8.0: goal reached" in lines and "t=8.0: all is quiet" in lines
+    assert lines[-2:] == [
+        "t=8.0: nothing changes any more: move a block, or start a task",
+        "actions: (none)",
+    ]
+
+
+def test_world_session_api():
+    from robot.session import WorldSession
+
+    said: list[str] = []
+    session = WorldSession.open(load("towers.tr"), "symbolic", "two_small", person=False)
+    assert session.backlog == ["t=0.0: start pickup(left, c)"]
+    session.say = said.append
+    assert session.describe().splitlines() == [
+        "left_table: [c,b]  shared_table: [a]  right_table: [d]",
+        "running: nothing",
+    ]
+    assert session.step(2) == 2 and session.time == 2.0
+    assert session.agent.now == 2.0 and ("on", "c", "shared_table") in session.agent.store.percepts
+    assert session.move("a", "right_table") == "t=2.0: person: moved a onto right_table"
+    assert session.agent.store.percepts.get(("on", "a", "right_table")) is None  # not yet sensed
+    session.sense()
+    assert ("on", "a", "right_table") in session.agent.store.percepts
+    calls = iter(range(3))
+    assert not session.run(100, should_stop=lambda: next(calls, None) is None)
+    assert session.time < 100 and session.updates == 5
+    assert session.run(0.5) and session.time % 1 == 0.5  # stopped between two events
+    assert session.run() and session.reached() and session.finished()
+    assert said[-1].endswith("goal reached")
+    assert session.step() == 0  # nothing changes any more
+    with pytest.raises(ValueError, match="no world 'moon'"):
+        WorldSession.open(load("towers.tr"), "moon", "two_small")
+
+
+def test_world_run_stops_on_ctrl_c():
+    """Ctrl-C during run stops the world between two steps, not in the middle of one."""
+    import os
+    import signal
+
+    repl = Repl(load("towers.tr"), world="symbolic", scenario="paper_labcot")
+    session = repl.session
+    update = session._update
+    count = 0
+
+    def update_then_interrupt():
+        nonlocal count
+        count += 1
+        if count == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+        return update()
+
+    session._update = update_then_interrupt
+    out = repl.handle("run 100")
+    assert f"interrupted at t={session.time:.1f}" in out.splitlines()
+    assert count == 3 and session.time < 100
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert repl.handle("step").endswith(f"actions: {repl.handle('actions')}")
+
+
+def test_world_help_and_no_world(seeker, capsys):
+    repl = Repl(load("towers.tr"), world="symbolic", scenario="two_small")
+    assert "percepts come from the world" in repl.handle("help +")
+    assert repl.handle("help move").startswith("move BLOCK PLACE")
+    assert repl.handle("+lifted(a, b)") == "no action change\nactions: pickup(left, c)"
+    assert "belief  lifted(a, b)" in repl.handle("beliefs lifted(_, _)")  # beliefs still work
+    assert repl.handle("move a") == "error: move takes a block and a place: move a left_table"
+    assert repl.handle("pause").startswith("paused at t=0.0 (the world moves")
+    assert seeker.handle("move a b").startswith("error: move is the person's hand in a world")
+    assert seeker.handle("world").startswith("error: no world")
     with create_pipe_input() as pipe, create_app_session(input=pipe, output=DummyOutput()):
-        assert run_repl(load("seeker.tr"), args(world="pybullet")) == 2
-        assert run_repl(load("seeker.tr"), args(world="symbolic")) == 2
+        assert run_repl(load("seeker.tr"), args(scenario="two_small")) == 2
+        assert run_repl(load("towers.tr"), args(world="symbolic", scenario="nowhere")) == 2
     out = capsys.readouterr().out
-    assert "--world pybullet is not available yet" in out
-    assert "--world symbolic is not available yet" in out
+    assert "--scenario needs --world" in out
+    assert "trc repl: cannot read scenario nowhere" in out
+
+
+def test_pybullet_world_opens(capsys, monkeypatch, tmp_path):
+    """The PyBullet robot under the REPL: it opens, steps and shows both layouts (~3 s)."""
+    out = drive(
+        "towers.tr",
+        ["step 4", "world", "+on(a, b)", "move a right_table", "step", "quit"],
+        capsys,
+        monkeypatch,
+        tmp_path,
+        world="pybullet",
+        scenario="two_small",
+    )
+    lines = out.splitlines()
+    assert any(ln.startswith("pybullet world, scenario two_small") for ln in lines)
+    assert "t=0.45: start pickup(left, c)" in lines  # the program sees the cameras' view
+    assert any(ln.startswith("t=0.5: real world: left_table: [c,b]") for ln in lines)
+    assert any(ln.startswith("mind's eye: left_table: [c]") for ln in lines)
+    assert any(ln.startswith("error: on/2 is a percept") for ln in lines)
+    assert any(ln.startswith("t=0.5: person: moved a onto right_table") for ln in lines)

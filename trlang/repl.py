@@ -6,7 +6,10 @@ prompt_toolkit session with completion and a history file.
 
 Without ``--world`` the REPL is the agent's only driver: the user injects
 percepts with ``+fact`` / ``-fact`` and moves the virtual clock with ``step``
-and ``run``.
+and ``run``. With ``--world symbolic|pybullet`` it drives a
+``robot.session.WorldSession`` instead: ``step`` and ``run`` step the world's
+hierarchy, the percepts come from the world alone, and ``move BLOCK PLACE`` is
+the person's hand.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ from __future__ import annotations
 import argparse
 import os
 import re
-from collections.abc import Iterable
+import signal
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from trlang import ast
@@ -45,9 +50,25 @@ HELP = {
     "trace": "trace on|off     print trace events as they happen",
     "actions": "actions          the actions now running",
     "beliefs": "beliefs [PATTERN] the percepts, beliefs and facts (those matching PATTERN)",
+    "move": "move BLOCK PLACE the person's hand: put BLOCK on PLACE (with --world only)",
+    "world": "world            the world's layout and the goal (with --world only)",
     "help": "help [COMMAND]   this list, or one command's line",
     "quit": "quit             leave (Ctrl-D too)",
 }
+WORLD_HELP = {
+    **HELP,
+    "+": "+FACT            remember a declared belief (percepts come from the world: see move)",
+    "-": "-FACT            forget the beliefs matching FACT (percepts come from the world)",
+    "step": "step [N]         N steps of the world: each to its next event (symbolic) "
+    "or 50 ms (pybullet)",
+    "run": "run [SECONDS]    run the world SECONDS, or until the goal holds and all is quiet; "
+    "Ctrl-C stops it",
+    "pause": "pause            the world stands still between commands",
+    "move": "move BLOCK PLACE the person's hand: put BLOCK on PLACE now, if legal; "
+    "the program sees it at once",
+    "world": "world            the world's layout, what is running, and the goal",
+}
+"""The help of a world session (``--world``): the same commands, some of them different."""
 COMMANDS = [c for c in HELP if c not in ("?-", "+", "-")] + ["exit"]
 
 
@@ -84,27 +105,105 @@ def _t(time: float) -> str:
 
 
 class Repl:
-    """The REPL's state and commands; ``handle`` is all a terminal needs."""
+    """The REPL's state and commands; ``handle`` is all a terminal needs.
 
-    def __init__(self, program: Program, tasks: Iterable[tuple[str, object]] | None = None):
+    With ``world`` (``"symbolic"`` or ``"pybullet"``) the agent runs on that
+    world in ``scenario`` (see ``robot.session.WorldSession.open``; it raises
+    ``ScenarioError`` for a bad scenario). ``live``, when set, receives each
+    line said while a command runs (a world's events, trace lines) at once,
+    instead of with the command's output; ``run_repl`` sets it to print.
+    """
+
+    def __init__(
+        self,
+        program: Program,
+        tasks: Iterable[tuple[str, object]] | None = None,
+        *,
+        world: str | None = None,
+        scenario: str | None = None,
+        person: bool = True,
+        live: Callable[[str], None] | None = None,
+    ):
         self.program = program
         self.trace = Trace()
         self.tracing = False
+        self.live: Callable[[str], None] | None = None
         self._messages: list[str] = []
         self.trace.listeners.append(self._on_event)
-        self.agent = Agent(program, tasks=tasks, trace=self.trace, report=self._messages.append)
         self.done = False
         self._names = _binding_names(program)
-        self.startup = self._format_outputs(self.agent.sense(0.0), quiet=True)
+        self._interrupted = False
+        self.session = None
+        if world is None:
+            self.agent = Agent(program, tasks=tasks, trace=self.trace, report=self._say)
+            self.help = HELP
+            self.startup = self._format_outputs(self.agent.sense(0.0), quiet=True)
+        else:
+            from robot.session import WorldSession  # the robot worlds load only when asked for
+
+            self.session = WorldSession.open(
+                program,
+                world,
+                scenario,
+                None if tasks is None else list(tasks),
+                trace=self.trace,
+                report=self._say,
+                person=person,
+            )
+            self.agent = self.session.agent
+            self.help = WORLD_HELP
+            lines = [*self.session.header(), f"t={_t(self.session.time)}: world: "]
+            lines[-1] += self.session.describe().replace("\n", "\n  ")
+            lines += [*self._messages, *self.session.backlog]
+            self._messages.clear()
+            self.session.backlog.clear()
+            self.session.say = self._say
+            self.startup = "\n".join([*lines, f"actions: {self._actions_text()}"])
+        self.live = live
 
     # ------------------------------------------------------------ plumbing
 
     def prompt(self) -> str:
-        return f"t={_t(self.agent.now)}> "
+        now = self.session.time if self.session is not None else self.agent.now
+        return f"t={_t(now)}> "
+
+    def close(self) -> None:
+        """Free the world (its PyBullet clients); the REPL is done with it."""
+        if self.session is not None:
+            self.session.close()
+
+    def _say(self, line: str) -> None:
+        """A line said while a command runs: printed at once when ``live``."""
+        if self.live is not None:
+            self.live(line)
+        else:
+            self._messages.append(line)
 
     def _on_event(self, event: dict) -> None:
         if self.tracing:
-            self._messages.append(format_event(event))
+            self._say(format_event(event))
+
+    def _stop_requested(self) -> bool:
+        return self._interrupted
+
+    @contextmanager
+    def _ctrl_c_stops(self) -> Iterator[None]:
+        """While a world runs, Ctrl-C asks it to stop between two steps (so that no
+        hierarchy update is cut in half) instead of raising KeyboardInterrupt."""
+        self._interrupted = False
+
+        def stop(signum, frame) -> None:
+            self._interrupted = True
+
+        try:
+            previous = signal.signal(signal.SIGINT, stop)
+        except ValueError:  # not the main thread: Ctrl-C cannot reach us anyway
+            previous = None
+        try:
+            yield
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
 
     def handle(self, line: str) -> str:
         """Run one command; its output (never raises)."""
@@ -114,7 +213,8 @@ class Repl:
         except TRError as e:
             result = "error: " + _first_line(str(e))
         except KeyboardInterrupt:
-            result = f"interrupted at t={_t(self.agent.now)}"
+            now = self.session.time if self.session is not None else self.agent.now
+            result = f"interrupted at t={_t(now)}"
         except Exception as e:  # the REPL never dies of a command
             result = f"error: {type(e).__name__}: {_first_line(str(e))}"
         lines = [*self._messages, result] if result else list(self._messages)
@@ -170,6 +270,13 @@ class Repl:
         key = functor_of(fact)
         sig = self.program.symbols.lookup(*key) if key else None
         agent = self.agent
+        if self.session is not None and not (sig is not None and sig.kind == BELIEF):
+            what = f"{key[0]}/{key[1]}" if key else format_term(fact)
+            kind = "a percept" if sig is not None and sig.kind == PERCEPT else "not a belief"
+            return (
+                f"error: {what} is {kind}: in a world session the percepts come from "
+                "the world (move BLOCK PLACE moves a block)"
+            )
         if sig is not None and sig.kind == BELIEF:
             if sign == "+":
                 problem = _type_problem(self.program, fact, sig)
@@ -232,7 +339,10 @@ class Repl:
     def cmd_step(self, rest: str) -> str:
         n = _number(rest, "step", int) if rest else 1
         if n < 1:
-            return "error: step takes a positive number of timer events"
+            what = "steps" if self.session is not None else "timer events"
+            return f"error: step takes a positive number of {what}"
+        if self.session is not None:
+            return self._world_step(n)
         outputs: list[CycleOutput] = []
         taken = 0
         for _ in range(n):
@@ -253,6 +363,9 @@ class Repl:
             end = agent.now + seconds
         else:
             end = None
+            seconds = None
+        if self.session is not None:
+            return self._world_run(seconds)
         outputs: list[CycleOutput] = []
         try:
             for _ in range(MAX_RUN_EVENTS):
@@ -267,7 +380,69 @@ class Repl:
         return self._format_outputs(outputs)
 
     def cmd_pause(self, rest: str) -> str:
+        if self.session is not None:
+            return f"paused at t={_t(self.session.time)} (the world moves only with step and run)"
         return f"paused at t={_t(self.agent.now)} (the clock moves only with step and run)"
+
+    # ------------------------------------------------------------ the world
+
+    def _world_step(self, n: int) -> str:
+        session = self.session
+        with self._ctrl_c_stops():
+            taken = session.step(n, should_stop=self._stop_requested)
+        lines = []
+        if self._interrupted:
+            lines.append(f"interrupted at t={_t(session.time)} after {taken} step(s)")
+        elif taken < n:
+            lines.append(
+                f"t={_t(session.time)}: nothing changes any more"
+                + (f" (after {taken} step(s))" if taken else "")
+                + ": move a block, or start a task"
+            )
+        lines.append(f"actions: {self._actions_text()}")
+        return "\n".join(lines)
+
+    def _world_run(self, seconds: float | None) -> str:
+        from robot.session import RUN_LIMIT
+
+        session = self.session
+        start = session.time
+        with self._ctrl_c_stops():
+            whole = session.run(seconds, should_stop=self._stop_requested)
+        now = _t(session.time)
+        lines = []
+        if not whole:
+            lines.append(f"interrupted at t={now}")
+        elif seconds is None:
+            if session.finished():
+                lines.append(f"t={now}: all is quiet")
+            elif session.time >= start + RUN_LIMIT - 1e-9:
+                lines.append(f"t={now}: stopped after {RUN_LIMIT:g} s; {session.goal_text()}")
+            else:
+                lines.append(f"t={now}: nothing changes any more; {session.goal_text()}")
+        lines.append(f"actions: {self._actions_text()}")
+        return "\n".join(lines)
+
+    def cmd_move(self, rest: str) -> str:
+        if self.session is None:
+            return "error: move is the person's hand in a world: start trc repl with --world"
+        words = rest.split()
+        if len(words) == 3 and words[1] in ("to", "on", "onto"):
+            words = [words[0], words[2]]
+        if len(words) != 2:
+            return "error: move takes a block and a place: move a left_table"
+        line = self.session.move(*words)
+        if not self.session.moved(line):
+            return line.split(": ", 1)[1].replace("person: cannot", "error: cannot", 1)
+        self._say(line)
+        self.session.sense()
+        return f"actions: {self._actions_text()}"
+
+    def cmd_world(self, rest: str) -> str:
+        if self.session is None:
+            return "error: no world: start trc repl with --world symbolic or pybullet"
+        s = self.session
+        return f"t={_t(s.time)}: {s.describe()}\n{s.goal_text()}"
 
     def cmd_tasks(self, rest: str) -> str:
         return self.agent.describe_tasks()
@@ -318,12 +493,13 @@ class Repl:
         return "\n".join(lines) or "(none)"
 
     def cmd_help(self, rest: str) -> str:
+        helps = self.help
         if rest:
-            key = rest if rest in HELP else rest[:2] if rest.startswith("?-") else rest[:1]
-            if key in HELP:
-                return HELP[key]
+            key = rest if rest in helps else rest[:2] if rest.startswith("?-") else rest[:1]
+            if key in helps:
+                return helps[key]
             return f"error: no command {rest}; say help"
-        return "\n".join(HELP.values())
+        return "\n".join(helps.values())
 
     def cmd_quit(self, rest: str) -> str:
         self.done = True
@@ -416,11 +592,9 @@ def run_repl(program: Program, args: argparse.Namespace) -> int:
     from trlang.cli import parse_tasks
 
     world = getattr(args, "world", None)
-    if world == "pybullet":
-        print("trc repl: --world pybullet is not available yet")
-        return 2
-    if world == "symbolic":
-        print("trc repl: --world symbolic is not available yet (robot/run.py has no driver)")
+    scenario = getattr(args, "scenario", None)
+    if scenario and not world:
+        print("trc repl: --scenario needs --world symbolic or --world pybullet")
         return 2
     try:
         specs = getattr(args, "task", None) or []
@@ -428,23 +602,31 @@ def run_repl(program: Program, args: argparse.Namespace) -> int:
     except TRError as e:
         print(f"trc: {e}")
         return 2
-    repl = Repl(program, tasks)
-    print(f"trlang REPL on {program.file}; help for the commands, quit or Ctrl-D to leave")
-    if repl.startup:
-        print(repl.startup)
     try:
-        history = FileHistory(history_path())
-    except OSError:
-        history = None
-    session = PromptSession(history=history, completer=_completer(program))
-    while not repl.done:
+        repl = Repl(program, tasks, world=world, scenario=scenario)
+    except (TRError, ValueError, ImportError) as e:  # a bad scenario, world, or no PyBullet
+        print(f"trc repl: {_first_line(str(e))}")
+        return 2
+    try:
+        print(f"trlang REPL on {program.file}; help for the commands, quit or Ctrl-D to leave")
+        if repl.startup:
+            print(repl.startup)
+        repl.live = lambda line: print(line, flush=True)
         try:
-            line = session.prompt(repl.prompt())
-        except KeyboardInterrupt:
-            continue
-        except EOFError:
-            break
-        out = repl.handle(line)
-        if out:
-            print(out, flush=True)
+            history = FileHistory(history_path())
+        except OSError:
+            history = None
+        session = PromptSession(history=history, completer=_completer(program))
+        while not repl.done:
+            try:
+                line = session.prompt(repl.prompt())
+            except KeyboardInterrupt:
+                continue
+            except EOFError:
+                break
+            out = repl.handle(line)
+            if out:
+                print(out, flush=True)
+    finally:
+        repl.close()
     return 0

@@ -345,7 +345,8 @@ def _call(event: dict) -> str:
     return f"{event['proc']}({', '.join(args)})" if args else event["proc"]
 
 
-_WORLD_LABELS = {
+#: how each kind of world event is shown in progress output
+WORLD_LABELS = {
     "start": "world: started",
     "done": "world: done",
     "stopped": "world: stopped",
@@ -358,7 +359,7 @@ _WORLD_LABELS = {
 
 
 def _show_world_event(event: WorldEvent) -> str:
-    return f"[{event.time:7.2f}] {_WORLD_LABELS.get(event.kind, event.kind + ':')} {event.text}"
+    return f"[{event.time:7.2f}] {WORLD_LABELS.get(event.kind, event.kind + ':')} {event.text}"
 
 
 def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) -> int:

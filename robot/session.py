@@ -31,7 +31,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from robot.blocks import BlocksWorld, Edit, GoalTower, goal_reached
-from robot.run import _EventWorldNode, _PerceptFilter, goals_of_tasks, name_tasks
+from robot.run import (
+    WORLD_LABELS,
+    _EventWorldNode,
+    _PerceptFilter,
+    goals_of_tasks,
+    name_tasks,
+)
 from robot.scenario import Scenario, load_scenario
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput
@@ -253,18 +259,6 @@ class WorldSession:
 # ---------------------------------------------------------------- the symbolic world
 
 
-_WORLD_LABELS = {
-    "start": "world: started",
-    "done": "world: done",
-    "stopped": "world: stopped",
-    "ignored": "world: IGNORED",
-    "failed": "world: FAILED",
-    "clash": "world: CLASH",
-    "person": "person:",
-    "person_skipped": "person (skipped):",
-}
-
-
 class SymbolicSession(WorldSession):
     """``robot.run``'s two-node hierarchy: the event-stepped blocks world under the TR node."""
 
@@ -391,7 +385,7 @@ class SymbolicSession(WorldSession):
             if id(event) in self._hidden:
                 self._hidden.discard(id(event))
                 continue
-            label = _WORLD_LABELS.get(event.kind, event.kind + ":")
+            label = WORLD_LABELS.get(event.kind, event.kind + ":")
             self.say(f"t={format_time(event.time)}: {label} {event.text}")
         if any(e.kind in ("done", "person") for e in new):
             self.say(f"t={format_time(world.time)}: layout: {world.render()}")

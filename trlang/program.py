@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from trlang import ast
-from trlang.checker import check
+from trlang.checker import check, show_type
 from trlang.compiler import (
     CompiledProc,
     CompiledRelation,
@@ -22,7 +22,7 @@ from trlang.compiler import (
 )
 from trlang.errors import CheckError, Diagnostic, TermSyntaxError
 from trlang.grammar.parser import parse_program
-from trlang.symbols import PERCEPT, PROC, REL, Symbols
+from trlang.symbols import PERCEPT, PROC, REL, Signature, Symbols
 from trlang.terms import format_term, functor_of, is_ground, parse_term
 
 
@@ -49,12 +49,19 @@ class Program:
         sig = self.symbols.lookup(*key)
         if sig is None or sig.kind != PERCEPT:
             return f"{key[0]}/{key[1]} is not a declared percept"
+        return self.type_problem(fact, sig)
+
+    def type_problem(self, fact: object, sig: Signature) -> str | None:
+        """Why ``fact`` does not fit its declared signature (not ground, or an
+        argument outside its type), or ``None``."""
+        if not is_ground(fact):
+            return f"{format_term(fact)} must be ground"
         if type(fact) is tuple:
             for i, (arg, texpr) in enumerate(zip(fact[1:], sig.arg_types, strict=True)):
                 if not self.symbols.has_type(arg, texpr):
                     return (
                         f"argument {i + 1} of {format_term(fact)}, {format_term(arg)}, "
-                        f"is not of the declared type {describe_type(texpr)}"
+                        f"is not of the declared type {show_type(texpr)}"
                     )
         return None
 
@@ -76,18 +83,6 @@ class Program:
         if not is_ground(call):
             return f"the task call {format_term(call)} must be ground"
         return None
-
-
-def describe_type(texpr: ast.TypeExpr) -> str:
-    if isinstance(texpr, ast.TypeRef):
-        if texpr.args:
-            return f"{texpr.name}({', '.join(describe_type(a) for a in texpr.args)})"
-        return texpr.name
-    if isinstance(texpr, ast.EnumType):
-        return "{" + ", ".join(m.name for m in texpr.members) + "}"
-    if isinstance(texpr, ast.RangeType):
-        return f"{texpr.low}..{texpr.high}"
-    return " | ".join(describe_type(m) for m in texpr.members)
 
 
 def compile_source(source: str, file: str = "<string>") -> Program:

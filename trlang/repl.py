@@ -26,12 +26,12 @@ from trlang import ast
 from trlang.compiler import guard_vars
 from trlang.errors import TRError
 from trlang.grammar.parser import parse_program
-from trlang.program import Program, describe_type
+from trlang.program import Program
 from trlang.query import query
 from trlang.runtime.agent import Agent, CycleOutput
 from trlang.runtime.trace import Trace
 from trlang.symbols import BELIEF, PERCEPT
-from trlang.terms import Var, format_term, functor_of, is_ground, parse_term, undo, unify
+from trlang.terms import Var, format_term, functor_of, parse_term, undo, unify
 
 #: the most timer events one ``run`` goes through (Ctrl-C stops it sooner)
 MAX_RUN_EVENTS = 100_000
@@ -279,7 +279,7 @@ class Repl:
             )
         if sig is not None and sig.kind == BELIEF:
             if sign == "+":
-                problem = _type_problem(self.program, fact, sig)
+                problem = self.program.type_problem(fact, sig)
                 if problem:
                     return f"error: {problem}"
                 if not agent.store.remember(fact):
@@ -526,19 +526,6 @@ def _matches(pattern: object, fact: object) -> bool:
         return unify(pattern, fact, trail)
     finally:
         undo(trail, 0)
-
-
-def _type_problem(program: Program, fact: object, sig) -> str | None:
-    if not is_ground(fact):
-        return f"{format_term(fact)} must be ground"
-    if type(fact) is tuple:
-        for i, (arg, texpr) in enumerate(zip(fact[1:], sig.arg_types, strict=True)):
-            if not program.symbols.has_type(arg, texpr):
-                return (
-                    f"argument {i + 1} of {format_term(fact)}, {format_term(arg)}, "
-                    f"is not of the declared type {describe_type(texpr)}"
-                )
-    return None
 
 
 def _binding_names(program: Program) -> dict[tuple[str, int], dict[int, list[str]]]:

@@ -84,18 +84,23 @@ def run_protocol(
             out.write(json.dumps(o.as_dict()) + "\n")
 
     for number, raw in enumerate(lines, start=1):
-        where = f"{source}:{number}"
-        line = raw.strip()
-        if line:
-            problem = _apply_line(agent, reader, line, where, write)
-            if problem is not None:
-                rejected += 1
-                err(f"{where}: error: {problem}; line skipped")
+        rejected += _take_line(agent, reader, raw.strip(), f"{source}:{number}", write, err)
         if ack:
             out.write(json.dumps({"ack": number}) + "\n")
             out.flush()
     out.flush()
     return rejected
+
+
+def _take_line(agent, reader, line, where, write, err, now: float | None = None) -> int:
+    """Apply one input line; report it if it is rejected. 1 if rejected, else 0."""
+    if not line:
+        return 0
+    problem = _apply_line(agent, reader, line, where, write, now)
+    if problem is None:
+        return 0
+    err(f"{where}: error: {problem}; line skipped")
+    return 1
 
 
 def run_realtime(
@@ -136,13 +141,9 @@ def run_realtime(
         *lines, pending = pending.split(b"\n")
         for raw in lines:
             number += 1
-            where = f"{source}:{number}"
             line = raw.decode("utf-8", "replace").strip()
-            if line:
-                problem = _apply_line(agent, reader, line, where, write, now=clock() - origin)
-                if problem is not None:
-                    rejected += 1
-                    err(f"{where}: error: {problem}; line skipped")
+            now = clock() - origin
+            rejected += _take_line(agent, reader, line, f"{source}:{number}", write, err, now)
             if ack:
                 out.write(json.dumps({"ack": number}) + "\n")
                 out.flush()

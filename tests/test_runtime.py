@@ -334,3 +334,17 @@ def test_same_inputs_same_trace() -> None:
             sense(agent, t, *facts)
         runs.append(trace.events)
     assert runs[0] == runs[1]
+
+
+def test_a_belief_stated_at_top_level_is_believed_at_the_start() -> None:
+    agent, _, _ = make(
+        """
+belief count(int)
+action show(int)
+count(0)
+proc p { count(N) ~> show(N) }
+task t = p
+"""
+    )
+    agent.sense(0.0, percepts=[])
+    assert actions(agent) == ["show(0)"]

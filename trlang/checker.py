@@ -492,7 +492,7 @@ class _Checker:
         sig = self.symbols.lookup(name, arity)
         if sig is None:
             return
-        if sig.kind in (REL, FACT):
+        if sig.kind in (REL, FACT, BELIEF):  # a belief stated at top level: believed at the start
             self.check_args(fact.term, sig)
         else:
             self.error(

@@ -22,7 +22,7 @@ from trlang.compiler import (
 )
 from trlang.errors import CheckError, Diagnostic, TermSyntaxError
 from trlang.grammar.parser import parse_program
-from trlang.symbols import PERCEPT, PROC, REL, Signature, Symbols
+from trlang.symbols import BELIEF, PERCEPT, PROC, REL, Signature, Symbols
 from trlang.terms import format_term, functor_of, is_ground, parse_term
 
 
@@ -38,6 +38,7 @@ class Program:
     static_facts: list[object]
     tasks: list[tuple[str, object]]  # (name, ground call) from `task` declarations
     warnings: list[Diagnostic] = field(default_factory=list)
+    initial_beliefs: list[object] = field(default_factory=list)  # beliefs stated at top level
 
     # ------------------------------------------------------------ run-time checks of input
 
@@ -97,6 +98,7 @@ def compile_source(source: str, file: str = "<string>") -> Program:
     gc = GuardCompiler(symbols, relations)
     grouped: dict[tuple[str, int], list] = {}
     static: list[object] = []
+    initial_beliefs: list[object] = []
     tasks: list[tuple[str, object]] = []
     procs: dict[tuple[str, int], CompiledProc] = {}
     for item in tree.items:
@@ -105,6 +107,8 @@ def compile_source(source: str, file: str = "<string>") -> Program:
             sig = symbols.lookup(*key)
             if sig is not None and sig.kind == REL:
                 grouped.setdefault(key, []).append(item)
+            elif sig is not None and sig.kind == BELIEF:
+                initial_beliefs.append(_ground(item.term))
             else:
                 static.append(_ground(item.term))
         elif isinstance(item, ast.Clause):
@@ -121,7 +125,9 @@ def compile_source(source: str, file: str = "<string>") -> Program:
         elif isinstance(item, ast.TaskDecl):
             tasks.append((item.name, _ground(item.call)))
     assert all(s.kind != PROC or (s.name, s.arity) in procs for s in symbols.sigs.values())
-    return Program(file, source, symbols, procs, relations, static, tasks, warnings)
+    return Program(
+        file, source, symbols, procs, relations, static, tasks, warnings, initial_beliefs
+    )
 
 
 def load_program(path: str | Path) -> Program:

@@ -130,6 +130,8 @@ class Agent:
         self.program = program
         self.symbols = program.symbols
         self.store = BeliefStore(program.static_facts)
+        for fact in program.initial_beliefs:
+            self.store.remember(fact)
         self.trace = trace or Trace()
         self.report = report or (lambda message: None)
         self.resources = ResourceQueue()
@@ -205,7 +207,7 @@ class Agent:
                 self.now = due
                 self._due = True
                 outputs.extend(self._settle())
-        self.now = max(self.now, time)
+        self.now = max(self.now, time) if self.started else time
         return outputs
 
     def run_cycles(self) -> list[CycleOutput]:

@@ -165,7 +165,7 @@ def _apply_line(agent, reader, line, where, write, now: float | None = None) -> 
     time = update.get("time")
     if type(time) not in (int, float):
         return 'every update needs a numeric "time"'
-    if time < agent.now:
+    if agent.started and time < agent.now:  # before the first line, any time will do
         return f"time {time} is earlier than the clock ({agent.now})"
     if "percepts" in update and ("add" in update or "remove" in update):
         return 'an update has either "percepts" or "add"/"remove", not both'

@@ -3,9 +3,11 @@
     python -m bench.bench_cycle
 
 1. One task whose guards query a belief store of 10, 100 and 1,000 facts,
-   one percept changing per cycle: cycles per second and microseconds per
-   cycle, and the same with a query that must scan (no bound first argument),
-   to show what the first-argument index saves.
+   one percept that the guards read changing per cycle: cycles per second and
+   microseconds per cycle, and the same with a query that must scan (no
+   bound first argument), to show what the first-argument index saves. The
+   change is always one the task reads, so incremental evaluation cannot skip
+   the task: this is the cost of evaluating it.
 2. 2, 10 and 50 tasks competing for 2 to 10 resources through task-atomic
    procedures: microseconds per cycle, and per task.
 """
@@ -42,11 +44,17 @@ def bench_store(n_facts: int, proc: str, cycles: int = 3000) -> float:
     prev = 0
     start = time.perf_counter()
     for step, k in enumerate(changes, start=1):
-        agent.sense(float(step), remove=[("target", prev)], add=[("target", k)])
+        if proc == "watch":  # it reads target/1
+            agent.sense(float(step), remove=[("target", prev)], add=[("target", k)])
+        else:  # it reads every reading/2: one of them changes value and back
+            old, new = ("reading", k, k % 100), ("reading", k, k % 100 + 1)
+            agent.sense(float(step), remove=[old], add=[new])
+            agent.sense(float(step) + 0.5, remove=[new], add=[old])
         prev = k
     elapsed = time.perf_counter() - start
-    assert agent.cycle_no >= cycles
-    return elapsed / cycles
+    per_update = 1 if proc == "watch" else 2
+    assert agent.cycle_no >= cycles * per_update
+    return elapsed / (cycles * per_update)
 
 
 TASKS_PROGRAM = """

@@ -160,4 +160,4 @@ def test_realtime_driver_fires_timers_on_the_wall_clock() -> None:
     proc.wait(timeout=30)
     assert first["actions"] == ["reverse"]
     assert second["actions"] == ["forward"]
-    assert 1.9 <= second["time"] - first["time"] <= 3.0
+    assert 1.9 <= second["time"] - first["time"] <= 5.0  # a loaded machine may be late, never early

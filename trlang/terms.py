@@ -123,7 +123,7 @@ def resolve(t: object) -> object:
     """The term with every bound variable replaced by its value (list tails
     iteratively, so that long lists do not exhaust Python's stack)."""
     t = deref(t)
-    if type(t) is not tuple:
+    if type(t) is not tuple or _no_vars(t):
         return t
     if t[0] == CONS and len(t) == 3:
         items = []

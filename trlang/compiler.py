@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from trlang import ast
 from trlang.errors import Span, TRRuntimeError
-from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, PROC, REL, Symbols
+from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
     NIL,
@@ -546,62 +546,64 @@ def _relation_call(
     one) with what it read, until one of those reads changes; so a recursive
     relation over a tower re-proves only the part that changed."""
 
-    def solve_clauses(ctx, args, trail):
-        mark = len(trail)
-        for clause in relations[key].clauses:
-            cf = new_frame(clause.n_slots)
-            for arg, head in zip(args, clause.head, strict=True):
-                if not unify(arg, head(cf), trail):
-                    break
-            else:
-                yield from clause.body.solutions(ctx, cf, trail)
-            undo(trail, mark)
-
     def solve_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        cache = ctx.relation_cache
-        if cache is not None:
-            ground = []
-            for a in args:
-                a = ground_or_none(a)
-                if a is None or type(a) is float:
-                    break
-                ground.append(a)
-            else:
-                call = (key, *ground)
-                hit = cache.get(call)
-                if hit is None:
-                    outer = ctx.reading
-                    ctx.reading = set()
-                    mark = len(trail)
-                    try:
-                        found = False
-                        for _ in solve_clauses(ctx, ground, trail):
+        call = None  # the ground call whose answer is being worked out for the cache
+        if ctx.relation_cache is not None:
+            call = _ground_call(key, args)
+            if call is not None:
+                hit = ctx.relation_cache.get(call)
+                if hit is not None:
+                    found, reads = hit
+                    if ctx.reading is not None:
+                        ctx.reading |= reads
+                    if found:
+                        yield
+                    return
+                outer, ctx.reading = ctx.reading, set()
+                args = list(call[1:])
+        # One loop for both: with ``call`` it stops at the first proof, and
+        # (one generator frame per level of recursion, as deep relations need)
+        mark = len(trail)
+        found = False
+        try:
+            for clause in relations[key].clauses:
+                cf = new_frame(clause.n_slots)
+                for arg, head in zip(args, clause.head, strict=True):
+                    if not unify(arg, head(cf), trail):
+                        break
+                else:
+                    for _ in clause.body.solutions(ctx, cf, trail):
+                        if call is not None:
                             found = True
                             break
-                        undo(trail, mark)
-                        reads = ctx.reading
-                    finally:
-                        ctx.reading = outer
-                    ctx.remember_relation(call, found, reads)
-                else:
-                    found, reads = hit
-                if ctx.reading is not None:
-                    ctx.reading |= reads
+                        yield
+                undo(trail, mark)
                 if found:
-                    yield
-                return
-        mark = len(trail)  # (solve_clauses inlined: one frame less per level of recursion)
-        for clause in relations[key].clauses:
-            cf = new_frame(clause.n_slots)
-            for arg, head in zip(args, clause.head, strict=True):
-                if not unify(arg, head(cf), trail):
                     break
-            else:
-                yield from clause.body.solutions(ctx, cf, trail)
-            undo(trail, mark)
+        finally:
+            if call is not None:
+                reads, ctx.reading = ctx.reading, outer
+        if call is not None:
+            ctx.remember_relation(call, found, reads)
+            if outer is not None:
+                outer |= reads
+            if found:
+                yield
 
     return solve_rel
+
+
+def _ground_call(key: tuple[str, int], args: list) -> tuple | None:
+    """``(key, *args)`` resolved, if every argument is ground (and no float,
+    since ``1 == 1.0`` would make two different calls one cache entry)."""
+    ground = []
+    for a in args:
+        a = ground_or_none(a)
+        if a is None or type(a) is float:
+            return None
+        ground.append(a)
+    return (key, *ground)
 
 
 def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solve:
@@ -858,20 +860,3 @@ def ground_value(t: object, what: str) -> object:
     if not is_ground(value):
         raise TRRuntimeError(f"{what} {format_term(value)} is not ground")
     return value
-
-
-__all__ = [
-    "ACTION",
-    "CompiledProc",
-    "CompiledRelation",
-    "CompiledRule",
-    "GuardCompiler",
-    "Goal",
-    "Slots",
-    "compile_procedure",
-    "compile_relation",
-    "compile_term",
-    "ground_value",
-    "guard_vars",
-    "new_frame",
-]

@@ -347,11 +347,10 @@ class Agent:
         else:
             dirty = set(self.tasks)
         queued = [self._by_name[name] for name in self.resources.queue]
-        holders = sorted((t for t in dirty if t.stack and _holds(t)), key=_start_order)
+        holding = {t for t in dirty if _holds(t)}
+        holders = sorted(holding, key=_start_order)
         waiting = set(queued)
-        others = sorted(
-            (t for t in dirty if t not in waiting and t not in holders), key=_start_order
-        )
+        others = sorted(dirty - holding - waiting, key=_start_order)
         for task in holders:
             self._evaluate(task)
         for task in queued:  # a release earlier in this cycle may admit them

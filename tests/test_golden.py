@@ -18,3 +18,15 @@ def test_every_program_with_a_script_has_golden_files() -> None:
     assert cases(), "no golden cases found"
     for name in cases():
         assert (GOLDEN / f"{name}.actions.jsonl").exists(), name
+
+
+def test_golden_traces_use_only_the_documented_events() -> None:
+    import json
+
+    from trlang.runtime.trace import EVENTS
+
+    for name in cases():
+        for line in (GOLDEN / f"{name}.trace.jsonl").read_text(encoding="utf-8").splitlines():
+            event = json.loads(line)
+            assert event["event"] in EVENTS, (name, event)
+            assert {"cycle", "time", "event"} <= set(event)

@@ -518,9 +518,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     parser.add_argument("--steps", type=int, default=100, help="updates to run (default 100)")
     parser.add_argument("--png", metavar="FILE", help="plot true vs believed x to FILE")
-    parser.add_argument(
-        "--tr", action="store_true", help="run N2 as the TR program car_parking.tr"
-    )
+    parser.add_argument("--tr", action="store_true", help="run N2 as the TR program car_parking.tr")
     parser.add_argument(
         "--sweep", type=int, metavar="N", help="print statistics over seeds 0..N-1 instead"
     )

@@ -52,13 +52,18 @@ COMPARE_OPS = frozenset({"<", ">", "=<", ">=", "=:=", "=\\="})
 
 
 class Slots:
-    """Assigns each named variable of a rule or clause a frame index."""
+    """Assigns each named variable of a rule or clause a frame index, and
+    follows, through a guard's conjunction, which slots are sure to hold a
+    ground value there (a procedure's parameters, and whatever a fact, a type
+    or a unification with a ground term has bound): calls on those need no
+    groundness check at run time, and a fact call on them is a plain lookup."""
 
     def __init__(self, params: list[str] | None = None) -> None:
         self.index: dict[str, int] = {}
         for name in params or []:
             self.slot(name)
         self.n_params = len(self.index)
+        self.ground: set[int] = set(range(self.n_params))  # procedure calls are ground
 
     def slot(self, name: str) -> int:
         if name not in self.index:
@@ -67,6 +72,26 @@ class Slots:
 
     def __len__(self) -> int:
         return len(self.index)
+
+
+def known_ground(node: ast.TermNode, slots: Slots) -> bool:
+    """Whether the term ``node`` builds is sure to be ground (and variable-free)."""
+    if isinstance(node, ast.Var):
+        i = slots.index.get(node.name)
+        return i is not None and i in slots.ground
+    if isinstance(node, ast.Compound):
+        return all(known_ground(a, slots) for a in node.args)
+    if isinstance(node, ast.ListTerm):
+        return all(known_ground(a, slots) for a in node.items) and (
+            node.tail is None or known_ground(node.tail, slots)
+        )
+    return True  # atoms, numbers, strings
+
+
+def mark_ground(node: ast.TermNode, slots: Slots) -> None:
+    """Once the goal succeeded, every variable of ``node`` holds a ground value."""
+    for name in term_vars(node, []):
+        slots.ground.add(slots.slot(name))
 
 
 def new_frame(n_slots: int, params: tuple = ()) -> Frame:
@@ -303,6 +328,8 @@ class CompiledRelation:
     name: str
     arity: int
     clauses: list[Clause] = field(default_factory=list)
+    # the same clauses compiled for a ground call (every head variable ground)
+    ground_clauses: list[Clause] = field(default_factory=list)
 
 
 class GuardCompiler:
@@ -318,11 +345,15 @@ class GuardCompiler:
         if isinstance(node, ast.AndGuard):
             return self._conj([self.compile(p, slots) for p in node.parts])
         if isinstance(node, ast.NotGuard):
+            outside = set(slots.ground)  # no binding leaves a negation
             inner = self.compile(node.guard, slots)
+            slots.ground = outside
             return Goal(True, test=_negation(inner))
         if isinstance(node, ast.ForallGuard):
+            outside = set(slots.ground)
             cond = self.compile(node.cond, slots)
             then = self.compile(node.then, slots)
+            slots.ground = outside
             return Goal(True, test=_forall(cond, then))
         if isinstance(node, ast.CompareGuard):
             return self._compare(node, slots)
@@ -386,8 +417,14 @@ class GuardCompiler:
     def _compare(self, node: ast.CompareGuard, slots: Slots) -> Goal:
         op = node.op
         if op == "=":
+            left_ground = known_ground(node.left, slots)
+            right_ground = known_ground(node.right, slots)
             left = compile_term(node.left, slots)
             right = compile_term(node.right, slots)
+            if left_ground:
+                mark_ground(node.right, slots)
+            if right_ground:
+                mark_ground(node.left, slots)
             return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
         if op == "\\=":
             left = compile_term(node.left, slots)
@@ -403,6 +440,7 @@ class GuardCompiler:
         if op == "is":
             left = compile_term(node.left, slots)
             expr = compile_expr(node.right, slots)
+            mark_ground(node.left, slots)
             return Goal(True, test=lambda ctx, f, trail: unify(left(f), expr(f), trail))
         lhs = compile_expr(node.left, slots)
         rhs = compile_expr(node.right, slots)
@@ -422,20 +460,61 @@ class GuardCompiler:
         term = node.term
         name = term.name if isinstance(term, ast.Atom) else term.functor
         args = [] if isinstance(term, ast.Atom) else term.args
+        ground = all(known_ground(a, slots) for a in args)
+        goal = self._call_goal(name, args, ground, slots)
+        key = (name, len(args))
+        # what a successful call is sure to have bound to ground values
+        sig = self.symbols.lookup(name, len(args))
+        if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
+            bound = args  # facts are ground
+        elif (
+            (sig is None or sig.kind != REL)
+            and len(args) == 1
+            and (
+                name in self.symbols.types
+                or name in ("int", "float", "num", "atom", "string", "term")
+            )
+        ):
+            bound = args
+        elif key in (("task", 2), ("now", 1)):
+            bound = args
+        elif key == ("member", 2) and known_ground(args[1], slots):
+            bound = args[:1]
+        elif key == ("length", 2) and known_ground(args[0], slots):
+            bound = args[1:]
+        elif key == ("append", 3) and known_ground(args[2], slots):
+            bound = args[:2]
+        elif key == ("append", 3) and known_ground(args[0], slots) and known_ground(args[1], slots):
+            bound = args[2:]
+        else:
+            bound = []
+        for a in bound:
+            mark_ground(a, slots)
+        return goal
+
+    def _call_goal(self, name: str, args: list, ground: bool, slots: Slots) -> Goal:
         arity = len(args)
         builders = [compile_term(a, slots) for a in args]
         key = (name, arity)
         sig = self.symbols.lookup(name, arity)
         if sig is not None and sig.kind == REL:
+            if ground:
+                keyed = all(self.symbols.float_free(t) for t in sig.arg_types)
+                return Goal(True, test=_ground_relation_test(self.relations, key, builders, keyed))
             return Goal(False, solve=_relation_call(self.relations, key, builders))
         if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
+            if ground:
+                return Goal(True, test=_fact_test(key, builders))
             return Goal(False, solve=_fact_call(key, builders))
+        texpr = None
         if arity == 1 and name in self.symbols.types:
-            return Goal(
-                False, solve=_type_call(self.symbols, self.symbols.types[name], builders[0])
-            )
-        if arity == 1 and name in ("int", "float", "num", "atom", "string", "term"):
+            texpr = self.symbols.types[name]
+        elif arity == 1 and name in ("int", "float", "num", "atom", "string", "term"):
             texpr = ast.TypeRef(name)
+        if texpr is not None:
+            if ground:
+                symbols, (b0,) = self.symbols, builders
+                return Goal(True, test=lambda ctx, f, trail: symbols.has_type(b0(f), texpr))
             return Goal(False, solve=_type_call(self.symbols, texpr, builders[0]))
         builtin = _BUILTINS.get(key)
         if builtin is not None:
@@ -536,6 +615,96 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
     return solve_facts
 
 
+def _fact_test(key: tuple[str, int], builders: list[Builder]) -> Test:
+    """A fact call whose arguments are sure to be ground: one dictionary
+    lookup, with the read (and the answer) a ``_fact_call`` would give."""
+    name, arity = key
+    if arity == 0:
+        whole = (key, 0, None)
+
+        def test0(ctx, f, trail):
+            if ctx.reading is not None:
+                ctx.reading.add(whole)
+            return name in ctx.store.table(key).facts
+
+        return test0
+    b0 = builders[0]
+    rest = builders[1:]
+
+    def test_fact(ctx, f, trail):
+        first = b0(f)
+        if ctx.reading is not None:
+            ctx.reading.add((key, 1, first))
+        table = ctx.store.table(key)
+        fact = (name, first, *[b(f) for b in rest]) if rest else (name, first)
+        stored = table.facts.get(fact)
+        if stored is None:
+            return False
+        # ``==`` takes 1 for 1.0, which unification does not
+        return not table.numeric or _same_ground(stored, fact)
+
+    return test_fact
+
+
+def _same_ground(a: object, b: object) -> bool:
+    return unify(a, b, [])
+
+
+def _ground_relation_test(
+    relations: dict[tuple[str, int], CompiledRelation],
+    key: tuple[str, int],
+    builders: list[Builder],
+    keyed: bool,
+) -> Test:
+    """A relation call whose arguments are sure to be ground: a test, proved
+    once by the clauses compiled for ground calls, its answer kept in
+    ``ctx.relation_cache`` (see ``_relation_call``). ``keyed``: the declared
+    argument types hold no floats, so the call is a cache key as it is."""
+
+    def test_rel(ctx, f, trail):
+        args = [b(f) for b in builders]
+        cache = ctx.relation_cache
+        if cache is None:
+            return _prove_ground(ctx, relations[key], args, trail)
+        call = (key, *args) if keyed else _ground_call(key, args)
+        if call is None:
+            return _prove_ground(ctx, relations[key], args, trail)
+        hit = cache.get(call)
+        if hit is not None:
+            found, reads = hit
+            if ctx.reading is not None:
+                ctx.reading |= reads
+            return found
+        outer, ctx.reading = ctx.reading, set()
+        try:
+            found = _prove_ground(ctx, relations[key], args, trail)
+        finally:
+            reads, ctx.reading = ctx.reading, outer
+        ctx.remember_relation(call, found, reads)
+        if outer is not None:
+            outer |= reads
+        return found
+
+    return test_rel
+
+
+def _prove_ground(ctx, rel: CompiledRelation, args: list, trail: list) -> bool:
+    """Whether a ground call has a proof (it binds nothing, so the trail is
+    left as it was)."""
+    mark = len(trail)
+    for clause in rel.ground_clauses:
+        cf = new_frame(clause.n_slots)
+        for arg, head in zip(args, clause.head, strict=True):
+            if not unify(arg, head(cf), trail):
+                break
+        else:
+            if clause.body.holds(ctx, cf, trail):
+                undo(trail, mark)
+                return True
+        undo(trail, mark)
+    return False
+
+
 def _relation_call(
     relations: dict[tuple[str, int], CompiledRelation],
     key: tuple[str, int],
@@ -566,8 +735,9 @@ def _relation_call(
         # (one generator frame per level of recursion, as deep relations need)
         mark = len(trail)
         found = False
+        rel = relations[key]
         try:
-            for clause in relations[key].clauses:
+            for clause in rel.clauses if call is None else rel.ground_clauses:
                 cf = new_frame(clause.n_slots)
                 for arg, head in zip(args, clause.head, strict=True):
                     if not unify(arg, head(cf), trail):
@@ -845,13 +1015,20 @@ def compile_relation(
 ) -> CompiledRelation:
     rel = CompiledRelation(key[0], key[1])
     for item in clauses:
-        slots = Slots()
-        head = item.head if isinstance(item, ast.Clause) else item.term
-        args = [] if isinstance(head, ast.Atom) else head.args
-        builders = [compile_term(a, slots) for a in args]
-        body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
-        rel.clauses.append(Clause(builders, body, len(slots)))
+        rel.clauses.append(_compile_clause(item, gc, ground_call=False))
+        rel.ground_clauses.append(_compile_clause(item, gc, ground_call=True))
     return rel
+
+
+def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call: bool) -> Clause:
+    slots = Slots()
+    head = item.head if isinstance(item, ast.Clause) else item.term
+    args = [] if isinstance(head, ast.Atom) else head.args
+    builders = [compile_term(a, slots) for a in args]
+    if ground_call:  # unified with ground arguments, every head variable is ground
+        slots.ground = set(range(len(slots)))
+    body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
+    return Clause(builders, body, len(slots))
 
 
 def ground_value(t: object, what: str) -> object:

@@ -108,5 +108,22 @@ class Symbols:
                 return value == NIL and type(value) is str
         return False
 
+    def float_free(self, texpr: ast.TypeExpr, _seen: frozenset = frozenset()) -> bool:
+        """Whether no member of the type holds a float (so that Python's
+        ``1 == 1.0`` cannot make two of its terms one dictionary key)."""
+        if isinstance(texpr, (ast.EnumType, ast.RangeType)):
+            return True
+        if isinstance(texpr, ast.UnionType):
+            return all(self.float_free(m, _seen) for m in texpr.members)
+        if isinstance(texpr, ast.TypeRef):
+            name = texpr.name
+            if name in self.types:
+                return name not in _seen and self.float_free(self.types[name], _seen | {name})
+            if name in ("int", "atom", "string"):
+                return True
+            if name == "list":
+                return bool(texpr.args) and self.float_free(texpr.args[0], _seen)
+        return False
+
     def is_resource(self, value: object) -> bool:
         return any(self.has_type(value, t) for t in self.resource_types)

@@ -57,6 +57,9 @@ class StackFrame:
     args: tuple
     choice: Choice | None = None
     held: tuple = ()  # resources acquired at this (atomic) call
+    # incremental evaluation: what each rule tried by the last choice read, in
+    # rule order up to the chosen one (None: the choice cannot be reused)
+    rule_reads: list[set] | None = None
 
 
 @dataclass(eq=False)
@@ -158,6 +161,9 @@ class Agent:
         )
         self._cache_readers: dict[tuple, set[tuple]] = {}
         self._fresh: list[Task] = []  # started, not yet evaluated
+        self._changed: set = set()  # this cycle's changes (the reads they affect)
+        self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
+        self._force = True  # the task being evaluated is one of them
         self._timed: set[Task] = set()  # tasks with a pending timer
         self._last_time: float | None = None
         self._tasks_changed = False
@@ -343,6 +349,7 @@ class Agent:
         version = self.resources.version
         if self.incremental:
             self._invalidate(changed)
+            self._changed = changed
             dirty = self._dirty(changed)
         else:
             dirty = set(self.tasks)
@@ -388,21 +395,27 @@ class Agent:
                     cache.pop(call, None)
 
     def _dirty(self, changed: set) -> set[Task]:
-        """The tasks that must be evaluated this cycle."""
-        dirty: set[Task] = set(self._fresh)
+        """The tasks that must be evaluated this cycle. Those started or with
+        a timer run out are *forced*: each frame of theirs is chosen afresh;
+        the others re-choose only in the frames whose reads changed."""
+        forced: set[Task] = set(self._fresh)
         self._fresh = []
+        for task in self._timed:
+            if task.deadline is not None and task.deadline <= self.now:
+                forced.add(task)
+        dirty = set(forced)
         for key in changed:
             readers = self._readers.get(key)
             if readers:
                 dirty |= readers
-        for task in self._timed:
-            if task.deadline is not None and task.deadline <= self.now:
-                dirty.add(task)
+        self._forced = forced
         return dirty
 
     def _evaluate(self, task: Task) -> None:
         before = task.actions
-        self.reading = set() if self.incremental else None
+        if self.incremental:
+            self.reading = set()
+            self._force = task in self._forced
         try:
             self._run_task(task)
         finally:
@@ -592,16 +605,66 @@ class Agent:
             undo(trail, 0)
 
     def _choose(self, sf: StackFrame) -> tuple[Choice, str] | None:
-        """The rule this frame fires this cycle (section 4's evaluation)."""
+        """The rule this frame fires this cycle (section 4's evaluation).
+
+        Incrementally, a frame whose rules up to the chosen one read nothing
+        that changed keeps its choice (exactly what evaluating them again would
+        give: the rules above are still false, the chosen one gives the same
+        bindings), and a frame whose reads changed starts at the first rule
+        whose reads did."""
+        task_reads = self.reading
+        if task_reads is None:
+            return self._choose_from(sf, 0, None)
+        prev = sf.choice
+        kept = sf.rule_reads
+        start = 0
+        if (
+            prev is not None
+            and kept is not None
+            and not self._force
+            and prev.rule.while_kind != "commit_while"
+        ):
+            changed = self._changed
+            for reads in kept:
+                if not reads.isdisjoint(changed):
+                    break
+                start += 1
+            if start == len(kept):
+                for reads in kept:
+                    task_reads |= reads
+                return prev, CONTINUED
+        per_rule = kept[:start] if start else []
+        try:
+            result = self._choose_from(sf, start, per_rule)
+        finally:
+            self.reading = task_reads
+        for reads in per_rule:
+            task_reads |= reads
+        sf.rule_reads = per_rule
+        return result
+
+    def _choose_from(
+        self, sf: StackFrame, start: int, per_rule: list[set] | None
+    ) -> tuple[Choice, str] | None:
+        """Section 4's choice from rule ``start`` on (those above are known to
+        be false); with ``per_rule``, the reads of each rule tried are appended
+        to it (and the list emptied where the choice cannot be reused)."""
         prev = sf.choice
         now = self.now
         if prev is not None and prev.rule.while_kind == "commit_while":
+            # (never reused: a frame whose choice is a commit_while is always re-chosen;
+            # what this reads is the task's, in ``self.reading`` as it is)
             rule = prev.rule
             if (prev.min_until is not None and now < prev.min_until) or self._holds_with(
                 rule.while_cond, rule, sf, prev.bindings
             ):
                 return prev, CONTINUED
-        for rule in sf.proc.rules:
+        rules = sf.proc.rules
+        for index in range(start, len(rules)):
+            rule = rules[index]
+            if per_rule is not None:
+                self.reading = set()
+                per_rule.append(self.reading)
             if (
                 prev is not None
                 and rule is prev.rule

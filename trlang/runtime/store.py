@@ -17,18 +17,22 @@ from trlang.terms import Var, functor_of, undo, unify
 class FactTable:
     """One predicate's facts, in order, indexed on the first and second argument."""
 
-    __slots__ = ("key", "facts", "by_first", "by_second")
+    __slots__ = ("key", "facts", "by_first", "by_second", "numeric")
 
     def __init__(self, key: tuple[str, int]) -> None:
         self.key = key
-        self.facts: dict[object, None] = {}
+        self.facts: dict[object, object] = {}  # each fact to itself, in order
+        # whether a fact ever held a number (then ``==`` is not unification: 1 == 1.0)
+        self.numeric = False
         self.by_first: dict[object, dict[object, None]] = {}
         self.by_second: dict[object, dict[object, None]] = {}
 
     def add(self, fact: object) -> bool:
         if fact in self.facts:
             return False
-        self.facts[fact] = None
+        self.facts[fact] = fact
+        if not self.numeric and _has_number(fact):
+            self.numeric = True
         if type(fact) is tuple:
             self.by_first.setdefault(fact[1], {})[fact] = None
             if len(fact) > 2:
@@ -52,6 +56,22 @@ class FactTable:
 
     def __len__(self) -> int:
         return len(self.facts)
+
+
+def _has_number(t: object) -> bool:
+    """Whether a ground term holds a number (a list's tail iteratively)."""
+    while True:
+        tt = type(t)
+        if tt is not tuple:
+            return tt is int or tt is float or tt is bool
+        for x in t[1:-1]:
+            tx = type(x)
+            if tx is tuple:
+                if _has_number(x):
+                    return True
+            elif tx is int or tx is float or tx is bool:
+                return True
+        t = t[-1]
 
 
 def _drop(index: dict, value: object, fact: object) -> None:

@@ -916,12 +916,13 @@ class CompiledRule:
     binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
     n_slots: int
     n_params: int
+    plain: tuple[bool, ...]  # per slot: sure to be ground once the guard holds (no resolve)
     while_kind: str | None
     while_cond: Goal | None
     min_time: Callable[[Frame], int | float] | None
     action_kind: str  # "none", "prims", "call", "timed"
-    prims: list[Builder]
-    call: Builder | None
+    prims: list[Builder]  # each gives a ground action (it checks, where that is not sure)
+    call: Builder | None  # likewise
     steps: list[TimedStepC]
     updates: list[UpdateC]
 
@@ -962,6 +963,20 @@ def compile_rule(
 ) -> CompiledRule:
     slots = Slots(params)
     guard = gc.compile(rule.guard, slots)
+    sure = set(slots.ground)  # the slots sure to be ground once the guard holds
+
+    def action_term(node: ast.TermNode, what: str) -> Builder:
+        """The builder of an action term (over the resolved frame), checking
+        that it is ground unless that is sure."""
+        build = compile_term(node, slots)
+        inside, slots.ground = slots.ground, sure
+        try:
+            if known_ground(node, slots):
+                return build
+        finally:
+            slots.ground = inside
+        return lambda values: ground_value(build(values), what)
+
     bound = [n for n in guard_vars(rule.guard, []) if slots.index[n] >= slots.n_params]
     binding_slots = tuple(slots.index[n] for n in bound)
     while_cond = gc.compile(rule.while_cond, slots) if rule.while_cond is not None else None
@@ -980,20 +995,22 @@ def compile_rule(
         sig = symbols.lookup(fname, farity)
         if sig is not None and sig.kind == PROC:
             kind = "call"
-            call = compile_term(first, slots)
+            call = action_term(first, "the procedure call")
         else:
             kind = "prims"
-            prims = [compile_term(c, slots) for c in calls]
+            prims = [action_term(c, "the action") for c in calls]
     else:
         kind = "timed"
         for step in action.steps:
             duration = compile_expr(step.duration, slots) if step.duration is not None else None
-            steps.append(TimedStepC([compile_term(c, slots) for c in step.actions], duration))
+            steps.append(TimedStepC([action_term(c, "the action") for c in step.actions], duration))
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]
+    plain = tuple(i in sure for i in range(len(slots)))
     return CompiledRule(
         index=index,
+        plain=plain,
         span=rule.span,
         guard=guard,
         binding_slots=binding_slots,

@@ -24,7 +24,7 @@ from trlang.program import Program
 from trlang.runtime.resources import ResourceQueue
 from trlang.runtime.store import BeliefStore
 from trlang.runtime.trace import Trace
-from trlang.terms import Var, format_term, functor_of, resolve, undo
+from trlang.terms import Var, deref, format_term, functor_of, resolve, undo
 
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
@@ -36,7 +36,7 @@ RELATION_CACHE_SIZE = 100_000
 MAX_CYCLES_PER_INSTANT = 1000
 
 
-@dataclass
+@dataclass(slots=True)
 class Choice:
     """The rule a stack frame has chosen, with the bindings of its proof."""
 
@@ -50,7 +50,7 @@ class Choice:
     min_until: float | None = None
 
 
-@dataclass
+@dataclass(slots=True)
 class StackFrame:
     proc: CompiledProc
     call: object
@@ -81,7 +81,7 @@ class Task:
         return tuple(r for sf in self.stack for r in sf.held)
 
 
-@dataclass
+@dataclass(slots=True)
 class CycleOutput:
     """One cycle's action change: what the agent protocol writes."""
 
@@ -227,6 +227,8 @@ class Agent:
     def next_timer(self) -> float | None:
         """The earliest time after now at which a timer runs out."""
         if self.incremental:  # every task's next timer is kept up to date
+            if not self._timed:
+                return None
             return min((t.deadline for t in self._timed if t.deadline > self.now), default=None)
         best = None
         for task in self.tasks:
@@ -338,7 +340,8 @@ class Agent:
     def cycle(self) -> CycleOutput | None:
         """One evaluation cycle at the current time; the action change, if any."""
         self.cycle_no += 1
-        self._released = set()
+        if self._released:
+            self._released = set()
         changed = self.store.take_changes()
         if self._last_time != self.now:
             changed.add(NOW_READ)
@@ -346,31 +349,37 @@ class Agent:
         if self._tasks_changed:
             changed.add(TASKS_READ)
             self._tasks_changed = False
-        version = self.resources.version
+        resources = self.resources
+        version = resources.version
         if self.incremental:
-            self._invalidate(changed)
+            if self._cache_readers:
+                self._invalidate(changed)
             self._changed = changed
             dirty = self._dirty(changed)
         else:
             dirty = set(self.tasks)
-        queued = [self._by_name[name] for name in self.resources.queue]
-        holding = {t for t in dirty if _holds(t)}
-        holders = sorted(holding, key=_start_order)
-        waiting = set(queued)
-        others = sorted(dirty - holding - waiting, key=_start_order)
-        for task in holders:
-            self._evaluate(task)
-        for task in queued:  # a release earlier in this cycle may admit them
-            if not task.ended and (task in dirty or task.seen_version != self.resources.version):
+        if not resources.holder and not resources.queue:
+            # no resource in play: the tasks in their start order
+            for task in sorted(dirty, key=_start_order) if len(dirty) > 1 else dirty:
+                if not task.ended:
+                    self._evaluate(task)
+        else:
+            queued = [self._by_name[name] for name in resources.queue]
+            holding = {t for t in dirty if _holds(t)}
+            waiting = set(queued)
+            for task in sorted(holding, key=_start_order):
                 self._evaluate(task)
-        for task in others:
-            if not task.ended:
-                self._evaluate(task)
+            for task in queued:  # a release earlier in this cycle may admit them
+                if not task.ended and (task in dirty or task.seen_version != resources.version):
+                    self._evaluate(task)
+            for task in sorted(dirty - holding - waiting, key=_start_order):
+                if not task.ended:
+                    self._evaluate(task)
         output = self._diff_actions() if self._started or self._stopped else None
         if self._updating:
             self._run_updates()
-        if self.resources.version != version and (
-            (self._released and self.resources.wanted(self._released)) or self._admissible()
+        if resources.version != version and (
+            (self._released and resources.wanted(self._released)) or self._admissible()
         ):
             self._due = True
         return output
@@ -399,15 +408,19 @@ class Agent:
         a timer run out are *forced*: each frame of theirs is chosen afresh;
         the others re-choose only in the frames whose reads changed."""
         forced: set[Task] = set(self._fresh)
-        self._fresh = []
-        for task in self._timed:
-            if task.deadline is not None and task.deadline <= self.now:
-                forced.add(task)
-        dirty = set(forced)
+        if self._fresh:
+            self._fresh = []
+        if self._timed:
+            now = self.now
+            for task in self._timed:
+                if task.deadline is not None and task.deadline <= now:
+                    forced.add(task)
+        dirty = set(forced) if forced else set()
+        readers = self._readers
         for key in changed:
-            readers = self._readers.get(key)
-            if readers:
-                dirty |= readers
+            tasks = readers.get(key)
+            if tasks:
+                dirty |= tasks
         self._forced = forced
         return dirty
 
@@ -431,7 +444,7 @@ class Agent:
         stack = task.stack
         for depth, sf in enumerate(stack):
             choice = sf.choice
-            if choice is None:
+            if choice is None or (choice.min_until is None and not choice.steps):
                 continue
             if choice.min_until is not None and choice.min_until > self.now:
                 deadline = choice.min_until if deadline is None else min(deadline, choice.min_until)
@@ -445,9 +458,9 @@ class Agent:
             self._timed.discard(task)
         else:
             self._timed.add(task)
-        new = frozenset(reads)
         old = task.reads
-        if new != old:
+        if reads != old:
+            new = frozenset(reads)
             for key in old - new:
                 self._readers[key].discard(task)
             for key in new - old:
@@ -484,10 +497,17 @@ class Agent:
         """``start`` and ``stop`` of this cycle. The actions are listed in the
         order they started; those started in one cycle in the tasks' order."""
         counts, active = self._action_count, self._active
-        stop = [a for a in dict.fromkeys(self._stopped) if a not in counts and a in active]
-        start = [a for _, _, a in sorted(self._started, key=_by_task) if a not in active]
-        start = [a for a in dict.fromkeys(start) if a in counts]
+        started, stopped = self._started, self._stopped
         self._started, self._stopped = [], []
+        if len(stopped) > 1:
+            stop = [a for a in dict.fromkeys(stopped) if a not in counts and a in active]
+        else:
+            stop = [a for a in stopped if a not in counts and a in active]
+        if len(started) > 1:
+            start = [a for _, _, a in sorted(started, key=_by_task) if a not in active]
+            start = [a for a in dict.fromkeys(start) if a in counts]
+        else:
+            start = [a for _, _, a in started if a not in active and a in counts]
         if not start and not stop:
             return None
         if len(stop) > 1:
@@ -525,21 +545,24 @@ class Agent:
                 )
                 return
             choice, status = result
-            if status == CONTINUED:
+            if status is CONTINUED:
                 if self.trace.continued:
                     self._emit_rule("continued", task, sf, choice)
             else:
                 sf.choice = choice
                 self._emit_rule(status, task, sf, choice)
-                self._discard(task, depth + 1)
+                if len(task.stack) > depth + 1:
+                    self._discard(task, depth + 1)
                 if choice.rule.updates:
                     if not task.updates:
                         self._updating.append(task)
                     task.updates.append(choice)
             if choice.rule.action_kind != "call":
-                task.actions = _current_actions(choice, self.now)
-                self.resources.leave(task.name)
-                self._waiting_call.pop(task.name, None)
+                task.actions = _current_actions(choice, self.now) if choice.steps else choice.prims
+                if task.name in self.resources.wants:
+                    self.resources.leave(task.name)
+                if self._waiting_call:
+                    self._waiting_call.pop(task.name, None)
                 return
             call = choice.call
             if depth + 1 < len(task.stack):
@@ -681,12 +704,13 @@ class Agent:
             frame = rule.frame(sf.args)
             trail: list[Var] = []
             if rule.guard.holds(self, frame, trail):
-                bindings = tuple(resolve(frame[s]) for s in rule.binding_slots)
-                if prev is not None and rule is prev.rule and bindings == prev.bindings:
-                    undo(trail, 0)
-                    return prev, CONTINUED
-                values = [resolve(v) for v in frame]
+                values = [
+                    deref(v) if p else resolve(v) for v, p in zip(frame, rule.plain, strict=True)
+                ]
                 undo(trail, 0)
+                bindings = tuple([values[s] for s in rule.binding_slots])
+                if prev is not None and rule is prev.rule and bindings == prev.bindings:
+                    return prev, CONTINUED
                 status = REFIRED if prev is not None and rule is prev.rule else FIRED
                 return self._make_choice(rule, bindings, values), status
             undo(trail, 0)
@@ -696,13 +720,13 @@ class Agent:
         choice = Choice(rule, bindings, self.now, values)
         kind = rule.action_kind
         if kind == "prims":
-            choice.prims = tuple(ground_value(b(values), "the action") for b in rule.prims)
+            choice.prims = tuple([b(values) for b in rule.prims])
         elif kind == "call":
-            choice.call = ground_value(rule.call(values), "the procedure call")
+            choice.call = rule.call(values)
         elif kind == "timed":
             steps = []
             for step in rule.steps:
-                actions = tuple(ground_value(b(values), "the action") for b in step.actions)
+                actions = tuple([b(values) for b in step.actions])
                 duration = step.duration(values) if step.duration is not None else None
                 if duration is not None and duration < 0:
                     raise TRRuntimeError(f"a timed step has a negative duration ({duration})")

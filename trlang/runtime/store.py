@@ -58,6 +58,26 @@ class FactTable:
         return len(self.facts)
 
 
+#: the reads a change of each fact affects (facts recur: a bounded cache)
+_AFFECTED: dict[object, tuple] = {}
+
+
+def _affected(fact: object) -> tuple:
+    reads = _AFFECTED.get(fact)
+    if reads is None:
+        if type(fact) is tuple:
+            key = (fact[0], len(fact) - 1)
+            reads = ((key, 0, None), (key, 1, fact[1]))
+            if len(fact) > 2:
+                reads += ((key, 2, fact[2]),)
+        else:
+            reads = (((fact, 0), 0, None),)
+        if len(_AFFECTED) >= 100_000:
+            _AFFECTED.clear()
+        _AFFECTED[fact] = reads
+    return reads
+
+
 def _has_number(t: object) -> bool:
     """Whether a ground term holds a number (a list's tail iteratively)."""
     while True:
@@ -114,17 +134,11 @@ class BeliefStore:
         whole predicate, and the index buckets of each fact's first and second
         arguments, or of a new order); then forget it."""
         reads = self.reordered
-        for fact in self.touched:
-            if type(fact) is tuple:
-                key = (fact[0], len(fact) - 1)
-                reads.add((key, 0, None))
-                reads.add((key, 1, fact[1]))
-                if len(fact) > 2:
-                    reads.add((key, 2, fact[2]))
-            else:
-                reads.add(((fact, 0), 0, None))
-        self.touched = []
         self.reordered = set()
+        if self.touched:
+            for fact in self.touched:
+                reads.update(_affected(fact))
+            self.touched = []
         return reads
 
     # ------------------------------------------------------------ percepts

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from trlang import ast
 from trlang.errors import Span, TRRuntimeError
+from trlang.matching import Matcher, compile_match
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -316,11 +317,23 @@ TRUE_GOAL = Goal(True, test=lambda ctx, f, t: True)
 
 @dataclass
 class Clause:
-    """A compiled relation clause: head argument builders, body, slot count."""
+    """A compiled relation clause: head argument builders, body, slot count.
+    Compiled for ground calls, it matches instead (``match``): the head's
+    variables, slots ``0 .. n_head - 1``, get their values straight from the
+    arguments, and only the body's own variables are ``Var`` objects."""
 
     head: list[Builder]
     body: Goal
     n_slots: int
+    match: Callable[[list, Frame], bool] | None = None
+    n_head: int = 0
+
+    def ground_frame(self, args: list) -> Frame | None:
+        """The frame of this clause for ground ``args``, or ``None`` if the head does not match."""
+        frame: Frame = [None] * self.n_head
+        if self.n_slots > self.n_head:
+            frame.extend([Var() for _ in range(self.n_slots - self.n_head)])
+        return frame if self.match(args, frame) else None
 
 
 @dataclass
@@ -419,12 +432,14 @@ class GuardCompiler:
         if op == "=":
             left_ground = known_ground(node.left, slots)
             right_ground = known_ground(node.right, slots)
+            if left_ground != right_ground:  # a ground value against a pattern: match
+                value, pattern = (node.left, node.right) if left_ground else (node.right, node.left)
+                build = compile_term(value, slots)
+                match = compile_match(pattern, slots.slot, None)
+                mark_ground(pattern, slots)
+                return Goal(True, test=lambda ctx, f, trail: match(build(f), f, trail))
             left = compile_term(node.left, slots)
             right = compile_term(node.right, slots)
-            if left_ground:
-                mark_ground(node.right, slots)
-            if right_ground:
-                mark_ground(node.left, slots)
             return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
         if op == "\\=":
             left = compile_term(node.left, slots)
@@ -656,52 +671,55 @@ def _ground_relation_test(
     builders: list[Builder],
     keyed: bool,
 ) -> Test:
-    """A relation call whose arguments are sure to be ground: a test, proved
-    once by the clauses compiled for ground calls, its answer kept in
-    ``ctx.relation_cache`` (see ``_relation_call``). ``keyed``: the declared
-    argument types hold no floats, so the call is a cache key as it is."""
+    """A relation call whose arguments are sure to be ground: a test (see
+    ``_prove_cached``). ``keyed``: the declared argument types hold no
+    floats, so the call is a cache key as it is."""
 
     def test_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        cache = ctx.relation_cache
-        if cache is None:
+        if ctx.relation_cache is None:
             return _prove_ground(ctx, relations[key], args, trail)
         call = (key, *args) if keyed else _ground_call(key, args)
         if call is None:
             return _prove_ground(ctx, relations[key], args, trail)
-        hit = cache.get(call)
-        if hit is not None:
-            found, reads = hit
-            if ctx.reading is not None:
-                ctx.reading |= reads
-            return found
-        outer, ctx.reading = ctx.reading, set()
-        try:
-            found = _prove_ground(ctx, relations[key], args, trail)
-        finally:
-            reads, ctx.reading = ctx.reading, outer
-        ctx.remember_relation(call, found, reads)
-        if outer is not None:
-            outer |= reads
-        return found
+        return _prove_cached(ctx, relations[key], call, args, trail)
 
     return test_rel
 
 
+def _prove_cached(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -> bool:
+    """A ground call is a test: it binds nothing, and one proof is as good as
+    any. Its answer is kept in ``ctx.relation_cache`` with what it read, until
+    one of those reads changes; so a recursive relation over a tower
+    re-proves only the part that changed."""
+    hit = ctx.relation_cache.get(call)
+    if hit is not None:
+        found, reads = hit
+        if ctx.reading is not None:
+            ctx.reading |= reads
+        return found
+    outer, ctx.reading = ctx.reading, set()
+    try:
+        found = _prove_ground(ctx, rel, args, trail)
+    finally:
+        reads, ctx.reading = ctx.reading, outer
+    ctx.remember_relation(call, found, reads)
+    if outer is not None:
+        outer |= reads
+    return found
+
+
 def _prove_ground(ctx, rel: CompiledRelation, args: list, trail: list) -> bool:
-    """Whether a ground call has a proof (it binds nothing, so the trail is
-    left as it was)."""
+    """Whether a ground call has a proof, by the clauses compiled for ground
+    calls (the trail is left as it was)."""
     mark = len(trail)
     for clause in rel.ground_clauses:
-        cf = new_frame(clause.n_slots)
-        for arg, head in zip(args, clause.head, strict=True):
-            if not unify(arg, head(cf), trail):
-                break
-        else:
-            if clause.body.holds(ctx, cf, trail):
-                undo(trail, mark)
+        cf = clause.ground_frame(args)
+        if cf is not None:
+            found = clause.body.holds(ctx, cf, trail)
+            undo(trail, mark)
+            if found:
                 return True
-        undo(trail, mark)
     return False
 
 
@@ -710,56 +728,28 @@ def _relation_call(
     key: tuple[str, int],
     builders: list[Builder],
 ) -> Solve:
-    """Clauses in source order. A call whose arguments are all ground is a
-    test: its answer is kept in ``ctx.relation_cache`` (when the agent keeps
-    one) with what it read, until one of those reads changes; so a recursive
-    relation over a tower re-proves only the part that changed."""
+    """Clauses in source order, one generator frame per level of recursion
+    (as deep relations need). A call whose arguments turn out to be ground is
+    a test (``_prove_cached``), when the agent keeps a cache."""
 
     def solve_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        call = None  # the ground call whose answer is being worked out for the cache
+        rel = relations[key]
         if ctx.relation_cache is not None:
             call = _ground_call(key, args)
             if call is not None:
-                hit = ctx.relation_cache.get(call)
-                if hit is not None:
-                    found, reads = hit
-                    if ctx.reading is not None:
-                        ctx.reading |= reads
-                    if found:
-                        yield
-                    return
-                outer, ctx.reading = ctx.reading, set()
-                args = list(call[1:])
-        # One loop for both: with ``call`` it stops at the first proof, and
-        # (one generator frame per level of recursion, as deep relations need)
+                if _prove_cached(ctx, rel, call, list(call[1:]), trail):
+                    yield
+                return
         mark = len(trail)
-        found = False
-        rel = relations[key]
-        try:
-            for clause in rel.clauses if call is None else rel.ground_clauses:
-                cf = new_frame(clause.n_slots)
-                for arg, head in zip(args, clause.head, strict=True):
-                    if not unify(arg, head(cf), trail):
-                        break
-                else:
-                    for _ in clause.body.solutions(ctx, cf, trail):
-                        if call is not None:
-                            found = True
-                            break
-                        yield
-                undo(trail, mark)
-                if found:
+        for clause in rel.clauses:
+            cf = new_frame(clause.n_slots)
+            for arg, head in zip(args, clause.head, strict=True):
+                if not unify(arg, head(cf), trail):
                     break
-        finally:
-            if call is not None:
-                reads, ctx.reading = ctx.reading, outer
-        if call is not None:
-            ctx.remember_relation(call, found, reads)
-            if outer is not None:
-                outer |= reads
-            if found:
-                yield
+            else:
+                yield from clause.body.solutions(ctx, cf, trail)
+            undo(trail, mark)
 
     return solve_rel
 
@@ -1041,11 +1031,30 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call:
     slots = Slots()
     head = item.head if isinstance(item, ast.Clause) else item.term
     args = [] if isinstance(head, ast.Atom) else head.args
-    builders = [compile_term(a, slots) for a in args]
-    if ground_call:  # unified with ground arguments, every head variable is ground
-        slots.ground = set(range(len(slots)))
+    if not ground_call:
+        builders = [compile_term(a, slots) for a in args]
+        body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
+        return Clause(builders, body, len(slots))
+    assigned: set[int] = set()
+    matchers = [compile_match(a, slots.slot, assigned) for a in args]
+    n_head = len(slots)
+    slots.ground = set(range(n_head))  # matched against ground arguments
     body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
-    return Clause(builders, body, len(slots))
+    return Clause([], body, len(slots), _match_all(matchers), n_head)
+
+
+def _match_all(matchers: list[Matcher]) -> Callable[[list, Frame], bool]:
+    if len(matchers) == 1:
+        (m0,) = matchers
+        return lambda args, f: m0(args[0], f, None)
+
+    def match_args(args, f):
+        for m, a in zip(matchers, args, strict=True):
+            if not m(a, f, None):
+                return False
+        return True
+
+    return match_args
 
 
 def ground_value(t: object, what: str) -> object:

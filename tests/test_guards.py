@@ -7,7 +7,7 @@ from trlang.errors import TRRuntimeError
 from trlang.program import compile_source
 from trlang.query import query
 from trlang.runtime.agent import Agent
-from trlang.terms import make_list, parse_term
+from trlang.terms import format_term, make_list, parse_term
 
 BLOCKS = """
 type block = {a, b, c, d}
@@ -44,8 +44,6 @@ STACK = ["on(a, b)", "on(b, c)", "on(c, left_table)", "on(d, right_table)"]
 
 
 def values(solutions: list[dict], var: str) -> list[str]:
-    from trlang.terms import format_term
-
     return [format_term(s[var]) for s in solutions]
 
 
@@ -192,3 +190,48 @@ proc idle { true ~> () }
     facts = [("on", i, i + 1) for i in range(1, 300)] + [("bottom", 300)]
     agent.sense(0.0, percepts=facts)
     assert query(agent, "tower([1 | R])") == [{"R": make_list(list(range(2, 301)))}]
+
+
+def test_deep_recursion_on_a_tall_tower_called_ground() -> None:
+    source = """
+type block = 1..300
+percept on(block, block), bottom(block)
+rel tower(list(block))
+tower([B]) <= bottom(B)
+tower([B1, B2 | Bs]) <= on(B1, B2) & tower([B2 | Bs])
+proc idle { true ~> () }
+"""
+    agent = Agent(compile_source(source, "tall.tr"), tasks=[])
+    agent.sense(0.0, percepts=[("on", i, i + 1) for i in range(1, 300)] + [("bottom", 300)])
+    tall = make_list(list(range(1, 301)))
+    assert query(agent, f"tower({format_term(tall)})") == [{}]
+
+
+# Answer tables (compiler._answers) must give what the clauses give, lazily asked.
+TABLED = """
+percept p(int)
+action  act(int)
+rel     left(int), late(int), open(int, int)
+left(1)
+left(X)    <= left(X)                 # a left recursion: only its first answer is ever asked for
+late(X)    <= p(X)
+late(X)    <= Y is nope + 1 & X = Y    # an error the first answer never reaches
+open(X, _) <= p(X)                    # an answer with a variable in it
+proc main {
+    left(X) & late(Y) & open(Y, Z) & Z = 7 ~> act(X)
+    true ~> act(0)
+}
+task main = main
+"""
+
+
+@pytest.mark.parametrize("incremental", [True, False])
+def test_tables_fall_back_to_the_clauses_where_they_would_differ(incremental: bool) -> None:
+    errors: list[str] = []
+    agent = Agent(
+        compile_source(TABLED, "tabled.tr"), incremental=incremental, report=errors.append
+    )
+    out = agent.sense(0.0, percepts=[("p", 5)])
+    assert [o.actions for o in out] == [["act(1)"]]
+    assert errors == []
+    assert values(query(agent, "open(5, Z) & Z = 3"), "Z") == ["3"]

@@ -45,6 +45,13 @@ resource res
 percept p(int), q, r(int), s(int, int)
 belief  b(int)
 action  act(int)
+rel has(int), pair(int, int), big(int), chain(int, int)
+has(X)      <= p(X)
+has(X)      <= b(X)
+pair(X, Y)  <= p(X) & r(Y) & X < Y
+big(X)      <= p(X) & X > 1
+chain(X, Y) <= s(X, Y)
+chain(X, Z) <= s(X, Y) & chain(Y, Z)
 atomic proc hold(R: res) {
     q     ~> ()
     true  ~> act(9)
@@ -67,6 +74,15 @@ GUARDS = [
     ("s(1, Y)", ["Y"]),
     ("s(X, 2) & not r(X)", ["X"]),
     ("p(X) & s(X, Y)", ["X", "Y"]),
+    # relations: answered by tables, ground calls by cached tests
+    ("has(X)", ["X"]),
+    ("has(2)", []),
+    ("not has(_)", []),
+    ("pair(X, Y)", ["X", "Y"]),
+    ("p(X) & big(X)", ["X"]),
+    ("chain(1, Y)", ["Y"]),
+    ("chain(X, 3) & not has(X)", ["X"]),
+    ("chain(1, 3)", []),
 ]
 CONDITIONS = ["q", "p(_)", "not r(_)", "b(_)"]
 
@@ -108,7 +124,10 @@ def rule(draw, guard: str, bound: list[str], i: int, n_procs: int) -> str:
     return f"    {guard} ~> {action}{update}"
 
 
-facts = st.sampled_from([("p", 0), ("p", 1), ("p", 2), ("p", 3), "q", ("r", 1), ("r", 2), ("r", 3)])
+facts = st.sampled_from(
+    [("p", 0), ("p", 1), ("p", 2), ("p", 3), "q", ("r", 1), ("r", 2), ("r", 3)]
+    + [("s", 1, 2), ("s", 2, 3), ("s", 1, 3), ("s", 0, 1)]
+)
 steps = st.lists(
     st.tuples(st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.5]), st.lists(facts, max_size=6)),
     min_size=1,

@@ -679,9 +679,13 @@ def _ground_relation_test(
         args = [b(f) for b in builders]
         if ctx.relation_cache is None:
             return _prove_ground(ctx, relations[key], args, trail)
-        call = (key, *args) if keyed else _ground_call(key, args)
-        if call is None:
-            return _prove_ground(ctx, relations[key], args, trail)
+        if keyed:
+            call = (key, *args)
+        else:
+            found = _call_key(key, args)  # None: a float in the arguments
+            if found is None:
+                return _prove_ground(ctx, relations[key], args, trail)
+            call = found[0]
         return _prove_cached(ctx, relations[key], call, args, trail)
 
     return test_rel
@@ -716,7 +720,8 @@ def _prove_ground(ctx, rel: CompiledRelation, args: list, trail: list) -> bool:
     for clause in rel.ground_clauses:
         cf = clause.ground_frame(args)
         if cf is not None:
-            found = clause.body.holds(ctx, cf, trail)
+            body = clause.body
+            found = body.test(ctx, cf, trail) if body.det else body.holds(ctx, cf, trail)
             undo(trail, mark)
             if found:
                 return True
@@ -729,41 +734,154 @@ def _relation_call(
     builders: list[Builder],
 ) -> Solve:
     """Clauses in source order, one generator frame per level of recursion
-    (as deep relations need). A call whose arguments turn out to be ground is
-    a test (``_prove_cached``), when the agent keeps a cache."""
+    (as deep relations need). When the agent keeps a cache, a call whose
+    arguments turn out to be ground is a test (``_prove_cached``), and one
+    with variables is answered from its table (``_answers``)."""
 
     def solve_rel(ctx, f, trail):
         args = [b(f) for b in builders]
         rel = relations[key]
         if ctx.relation_cache is not None:
-            call = _ground_call(key, args)
-            if call is not None:
-                if _prove_cached(ctx, rel, call, list(call[1:]), trail):
-                    yield
-                return
-        mark = len(trail)
-        for clause in rel.clauses:
-            cf = new_frame(clause.n_slots)
-            for arg, head in zip(args, clause.head, strict=True):
-                if not unify(arg, head(cf), trail):
-                    break
-            else:
-                yield from clause.body.solutions(ctx, cf, trail)
-            undo(trail, mark)
+            keyed = _call_key(key, args)
+            if keyed is not None:
+                call, ground = keyed
+                if ground:
+                    if _prove_cached(ctx, rel, call, list(call[1:]), trail):
+                        yield
+                    return
+                answers = _answers(ctx, rel, call, args, trail)
+                if answers is not None:
+                    mark = len(trail)
+                    for answer in answers:
+                        for a, v in zip(args, answer, strict=True):
+                            if not unify(a, v, trail):
+                                break
+                        else:
+                            yield
+                        undo(trail, mark)
+                    return
+        yield from _clause_solutions(ctx, rel, args, trail)
 
     return solve_rel
 
 
-def _ground_call(key: tuple[str, int], args: list) -> tuple | None:
-    """``(key, *args)`` resolved, if every argument is ground (and no float,
-    since ``1 == 1.0`` would make two different calls one cache entry)."""
-    ground = []
+def _clause_solutions(ctx, rel: CompiledRelation, args: list, trail: list) -> Iterator[None]:
+    """The solutions of a call by its clauses, in order. (Each generator level
+    counts against Python's recursion limit, so a clause's body is entered
+    without the ``Goal.solutions`` wrapper.)"""
+    mark = len(trail)
+    for clause in rel.clauses:
+        cf = new_frame(clause.n_slots)
+        for arg, head in zip(args, clause.head, strict=True):
+            if not unify(arg, head(cf), trail):
+                break
+        else:
+            body = clause.body
+            if body.det:
+                if body.test(ctx, cf, trail):
+                    yield
+            else:
+                yield from body.solve(ctx, cf, trail)
+        undo(trail, mark)
+
+
+#: answers a table keeps at most (more, and the call is answered by its clauses)
+MAX_ANSWERS = 256
+#: tables being filled inside one another at most (deeper calls use the clauses)
+MAX_TABLE_DEPTH = 16
+
+_HOLE = object()  # marks a variable of the call in a table's key
+
+
+def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -> tuple | None:
+    """Every answer of a call with variables, each as its arguments resolved,
+    in the clauses' order: its *table*, kept in ``ctx.relation_cache`` with
+    what it read until one of those reads changes, so that many tasks asking
+    the same question (``goal_on(X, S)`` over every task's tower) have it
+    worked out once. ``None`` where a table would not give exactly what the
+    clauses give: an answer that is not ground, too many answers, a call
+    already being tabled (a left recursion), or an error on the way (which the
+    clauses, asked lazily, might never reach)."""
+    cache = ctx.relation_cache
+    hit = cache.get(call)
+    if hit is not None:
+        answers, reads = hit
+        if ctx.reading is not None and answers is not None:
+            ctx.reading |= reads
+        return answers
+    filling = ctx.tables_filling
+    if len(filling) >= MAX_TABLE_DEPTH or call in filling:
+        return None
+    filling.add(call)
+    outer, ctx.reading = ctx.reading, set()
+    mark = len(trail)
+    answers: list | None = []
+    try:
+        for _ in _clause_solutions(ctx, rel, args, trail):
+            answer = tuple([ground_or_none(a) for a in args])
+            if None in answer or len(answers) >= MAX_ANSWERS:
+                answers = None
+                break
+            answers.append(answer)
+    except (TRRuntimeError, RecursionError):
+        answers = None
+    finally:
+        undo(trail, mark)
+        reads, ctx.reading = ctx.reading, outer
+        filling.discard(call)
+    if answers is None:
+        ctx.remember_relation(call, None, ())  # (until the cache is emptied)
+        return None
+    table = tuple(answers)
+    ctx.remember_relation(call, table, reads)
+    if outer is not None:
+        outer |= reads
+    return table
+
+
+def _call_key(key: tuple[str, int], args: list) -> tuple[tuple, bool] | None:
+    """``((key, *args), ground)``: the arguments resolved, each unbound
+    variable replaced by a hole numbered by first occurrence; ``None`` if a
+    float is in them (``1 == 1.0`` would make two different calls one key)."""
+    holes: dict[Var, tuple] = {}
+    out = [key]
     for a in args:
-        a = ground_or_none(a)
-        if a is None or type(a) is float:
+        a = _key_term(a, holes)
+        if a is None:
             return None
-        ground.append(a)
-    return (key, *ground)
+        out.append(a)
+    return tuple(out), not holes
+
+
+def _key_term(t: object, holes: dict) -> object:
+    t = deref(t)
+    tt = type(t)
+    if tt is Var:
+        hole = holes.get(t)
+        if hole is None:
+            hole = holes[t] = (_HOLE, len(holes))
+        return hole
+    if tt is float:
+        return None
+    if tt is not tuple:
+        return t
+    if t[0] == CONS and len(t) == 3:  # a list: its tail iteratively
+        items = []
+        while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+            item = _key_term(t[1], holes)
+            if item is None:
+                return None
+            items.append(item)
+            t = deref(t[2])
+        tail = _key_term(t, holes)
+        return None if tail is None else make_list(items, tail)
+    out = [t[0]]
+    for x in t[1:]:
+        x = _key_term(x, holes)
+        if x is None:
+            return None
+        out.append(x)
+    return tuple(out)
 
 
 def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solve:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
@@ -34,6 +35,10 @@ RELATION_CACHE_SIZE = 100_000
 
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
+
+#: Python's recursion limit while agents run: a relation recurses in Python,
+#: a few frames a level, and a tower may be hundreds of blocks tall
+RECURSION_LIMIT = 10_000
 
 
 @dataclass(slots=True)
@@ -130,6 +135,8 @@ class Agent:
         report: Callable[[str], None] | None = None,
         incremental: bool = True,
     ) -> None:
+        if sys.getrecursionlimit() < RECURSION_LIMIT:
+            sys.setrecursionlimit(RECURSION_LIMIT)
         self.program = program
         self.symbols = program.symbols
         self.store = BeliefStore(program.static_facts)
@@ -160,6 +167,7 @@ class Agent:
             {} if self.incremental else None
         )
         self._cache_readers: dict[tuple, set[tuple]] = {}
+        self.tables_filling: set[tuple] = set()  # relation calls whose answers are being tabled
         self._fresh: list[Task] = []  # started, not yet evaluated
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen

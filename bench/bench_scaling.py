@@ -13,7 +13,11 @@ cycle it causes:
 
 Figures are microseconds per update, the median of several rounds, with
 incremental evaluation and, for comparison in the same run, with every task
-evaluated every cycle (``incremental=False``).
+evaluated every cycle (``incremental=False``). *Touched* is the number of
+task evaluations per relevant update (the tasks whose reads it changed, and
+those it lets into the resource queue or out of it), and *per task* the cost
+of a relevant update divided by it: the target is that this stays flat as the
+tasks grow.
 """
 
 from __future__ import annotations
@@ -80,6 +84,7 @@ def measure(n_blocks: int, n_tasks: int, incremental: bool, rounds: int = 5, n: 
         ("irrelevant", (home, away), (away, home)),
     ):
         samples = []
+        evaluations = agent.evaluations
         for _ in range(rounds):
             start = time.perf_counter()
             for _ in range(n // 2):
@@ -87,21 +92,26 @@ def measure(n_blocks: int, n_tasks: int, incremental: bool, rounds: int = 5, n: 
                 sense(remove=[back[0]], add=[back[1]])
             samples.append((time.perf_counter() - start) / n)
         results[kind] = statistics.median(samples) * 1e6
+        results[f"{kind} touched"] = (agent.evaluations - evaluations) / (rounds * n)
     return results
 
 
 def main() -> None:
     print("two-arm tower program: microseconds per sensing update and its cycle")
     print(
-        f"{'blocks':>6} {'tasks':>5} {'relevant':>9} {'irrelevant':>10}   {'full re-evaluation':>18}"
+        f"{'blocks':>6} {'tasks':>5} {'relevant':>9} {'touched':>7} {'per task':>8} "
+        f"{'irrelevant':>10}   {'full re-evaluation':>18}"
     )
     for n_blocks in (6, 30, 100):
         for n_tasks in (2, 10, 30):
             inc = measure(n_blocks, n_tasks, True)
             full = measure(n_blocks, n_tasks, False, rounds=3, n=40)
+            touched = inc["relevant touched"]
             print(
-                f"{n_blocks:>6} {n_tasks:>5} {inc['relevant']:>9.1f} {inc['irrelevant']:>10.1f}"
-                f"   {full['relevant']:>8.1f} {full['irrelevant']:>9.1f}"
+                f"{n_blocks:>6} {n_tasks:>5} {inc['relevant']:>9.1f} {touched:>7.1f} "
+                f"{inc['relevant'] / touched:>8.1f} {inc['irrelevant']:>10.1f}"
+                f"   {full['relevant']:>8.1f} {full['irrelevant']:>9.1f}",
+                flush=True,
             )
 
 

@@ -97,7 +97,8 @@ def mark_ground(node: ast.TermNode, slots: Slots) -> None:
 
 def new_frame(n_slots: int, params: tuple = ()) -> Frame:
     frame: Frame = list(params)
-    frame.extend(Var() for _ in range(n_slots - len(params)))
+    if n_slots > len(frame):
+        frame += [Var() for _ in range(n_slots - len(frame))]
     return frame
 
 
@@ -310,6 +311,19 @@ class Goal:
         for _ in self.solve(ctx, frame, trail):
             return True
         return False
+
+    def once(self) -> Test:
+        """``holds`` as a plain function (one call fewer where it is hot)."""
+        if self.det:
+            return self.test
+        solve = self.solve
+
+        def holds_once(ctx, f, trail):
+            for _ in solve(ctx, f, trail):
+                return True
+            return False
+
+        return holds_once
 
 
 TRUE_GOAL = Goal(True, test=lambda ctx, f, t: True)
@@ -584,7 +598,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
 
         def solve0(ctx, f, trail):
             if ctx.reading is not None:
-                ctx.reading.add(whole)
+                ctx.reading.append(whole)
             if name in ctx.store.table(key).facts:
                 yield
 
@@ -597,7 +611,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
         reading = ctx.reading
         if _indexable(first):
             if reading is not None:
-                reading.add((key, 1, first))
+                reading.append((key, 1, first))
             if arity == 1:
                 if (name, first) in table.facts:
                     yield
@@ -608,14 +622,14 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
             rest = range(2, arity + 1)
         elif arity >= 2 and _indexable(args[1]):
             if reading is not None:
-                reading.add((key, 2, args[1]))
+                reading.append((key, 2, args[1]))
             candidates = table.by_second.get(args[1])
             if not candidates:
                 return
             rest = (1, *range(3, arity + 1))
         else:
             if reading is not None:
-                reading.add(whole)
+                reading.append(whole)
             candidates = table.facts
             rest = range(1, arity + 1)
         mark = len(trail)
@@ -639,7 +653,7 @@ def _fact_test(key: tuple[str, int], builders: list[Builder]) -> Test:
 
         def test0(ctx, f, trail):
             if ctx.reading is not None:
-                ctx.reading.add(whole)
+                ctx.reading.append(whole)
             return name in ctx.store.table(key).facts
 
         return test0
@@ -649,7 +663,7 @@ def _fact_test(key: tuple[str, int], builders: list[Builder]) -> Test:
     def test_fact(ctx, f, trail):
         first = b0(f)
         if ctx.reading is not None:
-            ctx.reading.add((key, 1, first))
+            ctx.reading.append((key, 1, first))
         table = ctx.store.table(key)
         fact = (name, first, *[b(f) for b in rest]) if rest else (name, first)
         stored = table.facts.get(fact)
@@ -700,16 +714,16 @@ def _prove_cached(ctx, rel: CompiledRelation, call: tuple, args: list, trail: li
     if hit is not None:
         found, reads = hit
         if ctx.reading is not None:
-            ctx.reading |= reads
+            ctx.reading.extend(reads)
         return found
-    outer, ctx.reading = ctx.reading, set()
+    outer, ctx.reading = ctx.reading, []
     try:
         found = _prove_ground(ctx, rel, args, trail)
     finally:
         reads, ctx.reading = ctx.reading, outer
-    ctx.remember_relation(call, found, reads)
+    reads = ctx.remember_relation(call, found, reads)
     if outer is not None:
-        outer |= reads
+        outer.extend(reads)
     return found
 
 
@@ -807,13 +821,13 @@ def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -
     if hit is not None:
         answers, reads = hit
         if ctx.reading is not None and answers is not None:
-            ctx.reading |= reads
+            ctx.reading.extend(reads)
         return answers
     filling = ctx.tables_filling
     if len(filling) >= MAX_TABLE_DEPTH or call in filling:
         return None
     filling.add(call)
-    outer, ctx.reading = ctx.reading, set()
+    outer, ctx.reading = ctx.reading, []
     mark = len(trail)
     answers: list | None = []
     try:
@@ -833,9 +847,9 @@ def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -
         ctx.remember_relation(call, None, ())  # (until the cache is emptied)
         return None
     table = tuple(answers)
-    ctx.remember_relation(call, table, reads)
+    reads = ctx.remember_relation(call, table, reads)
     if outer is not None:
-        outer |= reads
+        outer.extend(reads)
     return table
 
 
@@ -966,7 +980,7 @@ def _length(lst: Builder, n: Builder) -> Solve:
 def _task(name: Builder, call: Builder) -> Solve:
     def solve(ctx, f, trail):
         if ctx.reading is not None:
-            ctx.reading.add(TASKS_READ)
+            ctx.reading.append(TASKS_READ)
         nv, cv = name(f), call(f)
         mark = len(trail)
         for task_name, task_call in ctx.running_tasks():
@@ -980,7 +994,7 @@ def _task(name: Builder, call: Builder) -> Solve:
 def _now(t: Builder) -> Solve:
     def solve(ctx, f, trail):
         if ctx.reading is not None:
-            ctx.reading.add(NOW_READ)
+            ctx.reading.append(NOW_READ)
         mark = len(trail)
         if unify(t(f), ctx.now, trail):
             yield
@@ -1021,6 +1035,8 @@ class CompiledRule:
     index: int  # from 1, as traces print it
     span: Span
     guard: Goal
+    holds: Test  # guard.once()
+    continues: bool  # or_while or min_time: the rule may go on without its guard holding
     binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
     n_slots: int
     n_params: int
@@ -1121,6 +1137,9 @@ def compile_rule(
         plain=plain,
         span=rule.span,
         guard=guard,
+        holds=guard.once(),
+        continues=rule.while_kind == "or_while"
+        or (rule.while_kind != "commit_while" and rule.min_time is not None),
         binding_slots=binding_slots,
         n_slots=len(slots),
         n_params=slots.n_params,

@@ -13,13 +13,21 @@ never reads a clock, so a run is a function of its inputs.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from trlang.compiler import NOW_READ, TASKS_READ, CompiledProc, CompiledRule, ground_value
+from trlang.compiler import (
+    NOW_READ,
+    TASKS_READ,
+    CompiledProc,
+    CompiledRule,
+    ground_value,
+    new_frame,
+)
 from trlang.errors import TRRuntimeError
 from trlang.program import Program
 from trlang.runtime.resources import ResourceQueue
@@ -62,9 +70,11 @@ class StackFrame:
     args: tuple
     choice: Choice | None = None
     held: tuple = ()  # resources acquired at this (atomic) call
-    # incremental evaluation: what each rule tried by the last choice read, in
-    # rule order up to the chosen one (None: the choice cannot be reused)
-    rule_reads: list[set] | None = None
+    # incremental evaluation: what the rules tried by the last choice read, in
+    # rule order up to the chosen one, and where each rule's reads begin in it
+    # (``marks`` None: the choice cannot be reused)
+    reads: list = field(default_factory=list)
+    marks: list[int] | None = None
 
 
 @dataclass(eq=False)
@@ -78,6 +88,7 @@ class Task:
     updates: list[Choice] = field(default_factory=list)  # rules fired this cycle with ++
     # what the last evaluation depended on (incremental evaluation)
     reads: frozenset = frozenset()  # what its guards looked at (see compiler._fact_call)
+    indexed: set = field(default_factory=set)  # the reads the agent's index lists it under
     deadline: float | None = None  # the earliest timer of its stack
     seen_version: int = -1  # the resource queue's version it last saw
 
@@ -160,8 +171,10 @@ class Agent:
         # the resource queue changed. ``incremental=False`` evaluates every
         # task every cycle; both give the same traces (tested).
         self.incremental = incremental and not self.trace.continued
-        self._readers: dict[tuple, set[Task]] = {}  # a read -> the tasks that made it
-        self.reading: set | None = None  # collects the reads of the task being evaluated
+        # a read -> the tasks that made it (or once did: entries are dropped
+        # lazily, so that a task whose reads shift does not pay for it)
+        self._readers: dict[tuple, set[Task]] = {}
+        self.reading: list | None = None  # collects the reads of the task being evaluated
         # ground relation calls answered, with what they read (see compiler._relation_call)
         self.relation_cache: dict[tuple, tuple[bool, frozenset]] | None = (
             {} if self.incremental else None
@@ -183,6 +196,7 @@ class Agent:
         self._started: list[tuple[int, int, object]] = []
         self._stopped: list[object] = []
         self._updating: list[Task] = []  # tasks with updates to run this cycle
+        self.evaluations = 0  # task evaluations so far (what incremental evaluation saves)
 
     # ------------------------------------------------------------ driving
 
@@ -392,7 +406,7 @@ class Agent:
             self._due = True
         return output
 
-    def remember_relation(self, call: tuple, found: bool, reads: set) -> None:
+    def remember_relation(self, call: tuple, found: object, reads) -> frozenset:
         """Keep a ground relation call's answer until something it read changes."""
         cache = self.relation_cache
         if len(cache) >= RELATION_CACHE_SIZE:
@@ -402,6 +416,7 @@ class Agent:
         cache[call] = (found, reads)
         for read in reads:
             self._cache_readers.setdefault(read, set()).add(call)
+        return reads
 
     def _invalidate(self, changed: set) -> None:
         cache = self.relation_cache
@@ -428,14 +443,17 @@ class Agent:
         for key in changed:
             tasks = readers.get(key)
             if tasks:
-                dirty |= tasks
+                for task in tasks:
+                    if key in task.reads:
+                        dirty.add(task)
         self._forced = forced
         return dirty
 
     def _evaluate(self, task: Task) -> None:
+        self.evaluations += 1
         before = task.actions
         if self.incremental:
-            self.reading = set()
+            self.reading = []
             self._force = task in self._forced
         try:
             self._run_task(task)
@@ -446,7 +464,7 @@ class Agent:
         if not task.ended and reads is not None:
             self._record_deps(task, reads)
 
-    def _record_deps(self, task: Task, reads: set) -> None:
+    def _record_deps(self, task: Task, reads: list) -> None:
         """Note what this evaluation read and when its next timer runs out."""
         deadline = None
         stack = task.stack
@@ -466,18 +484,19 @@ class Agent:
             self._timed.discard(task)
         else:
             self._timed.add(task)
-        old = task.reads
-        if reads != old:
-            new = frozenset(reads)
-            for key in old - new:
-                self._readers[key].discard(task)
-            for key in new - old:
-                self._readers.setdefault(key, set()).add(task)
+        new = frozenset(reads)
+        if new != task.reads:
             task.reads = new
+            unlisted = new - task.indexed
+            if unlisted:
+                for key in unlisted:
+                    self._readers.setdefault(key, set()).add(task)
+                task.indexed |= unlisted
 
     def _forget_deps(self, task: Task) -> None:
-        for key in task.reads:
+        for key in task.indexed:
             self._readers[key].discard(task)
+        task.indexed = set()
         task.reads = frozenset()
         self._timed.discard(task)
         if task in self._fresh:
@@ -558,7 +577,8 @@ class Agent:
                     self._emit_rule("continued", task, sf, choice)
             else:
                 sf.choice = choice
-                self._emit_rule(status, task, sf, choice)
+                if self.trace.keep or self.trace.listeners:
+                    self._emit_rule(status, task, sf, choice)
                 if len(task.stack) > depth + 1:
                     self._discard(task, depth + 1)
                 if choice.rule.updates:
@@ -647,39 +667,43 @@ class Agent:
         if task_reads is None:
             return self._choose_from(sf, 0, None)
         prev = sf.choice
-        kept = sf.rule_reads
+        marks = sf.marks
         start = 0
         if (
             prev is not None
-            and kept is not None
+            and marks is not None
             and not self._force
             and prev.rule.while_kind != "commit_while"
         ):
+            reads = sf.reads
             changed = self._changed
-            for reads in kept:
-                if not reads.isdisjoint(changed):
-                    break
-                start += 1
-            if start == len(kept):
-                for reads in kept:
-                    task_reads |= reads
+            if changed.isdisjoint(reads):
+                task_reads.extend(reads)
                 return prev, CONTINUED
-        per_rule = kept[:start] if start else []
+            first = len(reads)
+            for key in changed:  # a few keys, each looked for in C
+                if key in reads[:first]:
+                    first = reads.index(key, 0, first)
+            start = max(0, bisect.bisect_right(marks, first) - 1)
+            reads = reads[: marks[start]]
+            marks = marks[:start]
+        else:
+            reads, marks = [], []
+        self.reading = reads
         try:
-            result = self._choose_from(sf, start, per_rule)
+            result = self._choose_from(sf, start, marks)
         finally:
             self.reading = task_reads
-        for reads in per_rule:
-            task_reads |= reads
-        sf.rule_reads = per_rule
+        task_reads.extend(reads)
+        sf.reads, sf.marks = reads, marks
         return result
 
     def _choose_from(
-        self, sf: StackFrame, start: int, per_rule: list[set] | None
+        self, sf: StackFrame, start: int, marks: list[int] | None
     ) -> tuple[Choice, str] | None:
         """Section 4's choice from rule ``start`` on (those above are known to
-        be false); with ``per_rule``, the reads of each rule tried are appended
-        to it (and the list emptied where the choice cannot be reused)."""
+        be false); with ``marks``, where the reads of each rule tried begin in
+        ``self.reading`` is appended to it."""
         prev = sf.choice
         now = self.now
         if prev is not None and prev.rule.while_kind == "commit_while":
@@ -691,17 +715,13 @@ class Agent:
             ):
                 return prev, CONTINUED
         rules = sf.proc.rules
+        args = sf.args
+        prev_rule = prev.rule if prev is not None else None
         for index in range(start, len(rules)):
             rule = rules[index]
-            if per_rule is not None:
-                self.reading = set()
-                per_rule.append(self.reading)
-            if (
-                prev is not None
-                and rule is prev.rule
-                and rule.while_kind != "commit_while"
-                and (rule.while_kind == "or_while" or rule.min_time is not None)
-            ):
+            if marks is not None:
+                marks.append(len(self.reading))
+            if rule is prev_rule and rule.continues:
                 if prev.min_until is not None and now < prev.min_until:
                     return prev, CONTINUED
                 if rule.while_kind == "or_while" and (
@@ -709,19 +729,23 @@ class Agent:
                     or self._holds_with(rule.while_cond, rule, sf, prev.bindings)
                 ):
                     return prev, CONTINUED
-            frame = rule.frame(sf.args)
+            # (a rule with no variables of its own reads its parameters as they are)
+            frame = args if rule.n_slots == rule.n_params else new_frame(rule.n_slots, args)
             trail: list[Var] = []
-            if rule.guard.holds(self, frame, trail):
+            if rule.holds(self, frame, trail):
                 values = [
                     deref(v) if p else resolve(v) for v, p in zip(frame, rule.plain, strict=True)
                 ]
-                undo(trail, 0)
+                if trail:
+                    undo(trail, 0)
                 bindings = tuple([values[s] for s in rule.binding_slots])
-                if prev is not None and rule is prev.rule and bindings == prev.bindings:
-                    return prev, CONTINUED
-                status = REFIRED if prev is not None and rule is prev.rule else FIRED
-                return self._make_choice(rule, bindings, values), status
-            undo(trail, 0)
+                if rule is prev_rule:
+                    if bindings == prev.bindings:
+                        return prev, CONTINUED
+                    return self._make_choice(rule, bindings, values), REFIRED
+                return self._make_choice(rule, bindings, values), FIRED
+            if trail:
+                undo(trail, 0)
         return None
 
     def _make_choice(self, rule: CompiledRule, bindings: tuple, values: list) -> Choice:

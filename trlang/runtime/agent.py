@@ -682,8 +682,8 @@ class Agent:
                 return prev, CONTINUED
             first = len(reads)
             for key in changed:  # a few keys, each looked for in C
-                if key in reads[:first]:
-                    first = reads.index(key, 0, first)
+                if key in reads:
+                    first = min(first, reads.index(key))
             start = max(0, bisect.bisect_right(marks, first) - 1)
             reads = reads[: marks[start]]
             marks = marks[:start]

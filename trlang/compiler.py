@@ -65,6 +65,8 @@ class Slots:
             self.slot(name)
         self.n_params = len(self.index)
         self.ground: set[int] = set(range(self.n_params))  # procedure calls are ground
+        # the slots that hold a value as it is, never a ``Var`` (no deref needed)
+        self.plain: set[int] = set(range(self.n_params))
 
     def slot(self, name: str) -> int:
         if name not in self.index:
@@ -177,6 +179,8 @@ def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
         if node.name == "_":
             return lambda f: Var("_")
         i = slots.slot(node.name)
+        if i in slots.plain:
+            return lambda f: f[i]
         return lambda f: deref(f[i])  # so that built terms hold no bound variables
     if isinstance(node, ast.Compound):
         name = node.functor
@@ -398,6 +402,19 @@ class GuardCompiler:
             return goals[0]
         if all(g.det for g in goals):
             tests = [g.test for g in goals]
+            if len(tests) == 2:
+                t0, t1 = tests
+                return Goal(
+                    True, test=lambda ctx, f, trail: t0(ctx, f, trail) and t1(ctx, f, trail)
+                )
+            if len(tests) == 3:
+                t0, t1, t2 = tests
+                return Goal(
+                    True,
+                    test=lambda ctx, f, trail: (
+                        t0(ctx, f, trail) and t1(ctx, f, trail) and t2(ctx, f, trail)
+                    ),
+                )
 
             def test_all(ctx, f, trail):
                 for t in tests:
@@ -689,18 +706,29 @@ def _ground_relation_test(
     ``_prove_cached``). ``keyed``: the declared argument types hold no
     floats, so the call is a cache key as it is."""
 
+    rel = None  # (the registry is filled after the calls are compiled)
+
     def test_rel(ctx, f, trail):
+        nonlocal rel
+        if rel is None:
+            rel = relations[key]
         args = [b(f) for b in builders]
-        if ctx.relation_cache is None:
-            return _prove_ground(ctx, relations[key], args, trail)
+        cache = ctx.relation_cache
+        if cache is None:
+            return _prove_ground(ctx, rel, args, trail)
         if keyed:
             call = (key, *args)
         else:
             found = _call_key(key, args)  # None: a float in the arguments
             if found is None:
-                return _prove_ground(ctx, relations[key], args, trail)
+                return _prove_ground(ctx, rel, args, trail)
             call = found[0]
-        return _prove_cached(ctx, relations[key], call, args, trail)
+        hit = cache.get(call)
+        if hit is not None:  # (the common case, without a call of _prove_cached)
+            if ctx.reading is not None:
+                ctx.reading.extend(hit[1])
+            return hit[0]
+        return _prove_cached(ctx, rel, call, args, trail)
 
     return test_rel
 
@@ -1176,6 +1204,7 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call:
     matchers = [compile_match(a, slots.slot, assigned) for a in args]
     n_head = len(slots)
     slots.ground = set(range(n_head))  # matched against ground arguments
+    slots.plain = set(range(n_head))  # and given their values straight
     body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
     return Clause([], body, len(slots), _match_all(matchers), n_head)
 

@@ -726,7 +726,7 @@ def _ground_relation_test(
         hit = cache.get(call)
         if hit is not None:  # (the common case, without a call of _prove_cached)
             if ctx.reading is not None:
-                ctx.reading.extend(hit[1])
+                ctx.reading.append(hit[1])
             return hit[0]
         return _prove_cached(ctx, rel, call, args, trail)
 
@@ -740,18 +740,17 @@ def _prove_cached(ctx, rel: CompiledRelation, call: tuple, args: list, trail: li
     re-proves only the part that changed."""
     hit = ctx.relation_cache.get(call)
     if hit is not None:
-        found, reads = hit
         if ctx.reading is not None:
-            ctx.reading.extend(reads)
-        return found
+            ctx.reading.append(hit[1])
+        return hit[0]
     outer, ctx.reading = ctx.reading, []
     try:
         found = _prove_ground(ctx, rel, args, trail)
     finally:
         reads, ctx.reading = ctx.reading, outer
-    reads = ctx.remember_relation(call, found, reads)
+    token = ctx.remember_relation(call, found, reads)
     if outer is not None:
-        outer.extend(reads)
+        outer.append(token)  # what reads the answer reads its token, not all it read
     return found
 
 
@@ -847,9 +846,9 @@ def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -
     cache = ctx.relation_cache
     hit = cache.get(call)
     if hit is not None:
-        answers, reads = hit
+        answers = hit[0]
         if ctx.reading is not None and answers is not None:
-            ctx.reading.extend(reads)
+            ctx.reading.append(hit[1])
         return answers
     filling = ctx.tables_filling
     if len(filling) >= MAX_TABLE_DEPTH or call in filling:
@@ -875,9 +874,9 @@ def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -
         ctx.remember_relation(call, None, ())  # (until the cache is emptied)
         return None
     table = tuple(answers)
-    reads = ctx.remember_relation(call, table, reads)
+    token = ctx.remember_relation(call, table, reads)
     if outer is not None:
-        outer.extend(reads)
+        outer.append(token)
     return table
 
 

@@ -176,11 +176,12 @@ class Agent:
         self._readers: dict[tuple, set[Task]] = {}
         self.reading: list | None = None  # collects the reads of the task being evaluated
         # ground relation calls answered, with what they read (see compiler._relation_call)
-        self.relation_cache: dict[tuple, tuple[bool, frozenset]] | None = (
+        self.relation_cache: dict[tuple, tuple[object, int]] | None = (
             {} if self.incremental else None
         )
         self._cache_readers: dict[tuple, set[tuple]] = {}
         self.tables_filling: set[tuple] = set()  # relation calls whose answers are being tabled
+        self._tokens = 0  # the last token given to a cached answer
         self._fresh: list[Task] = []  # started, not yet evaluated
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
@@ -374,7 +375,7 @@ class Agent:
         resources = self.resources
         version = resources.version
         if self.incremental:
-            if self._cache_readers:
+            if self.relation_cache:
                 self._invalidate(changed)
             self._changed = changed
             dirty = self._dirty(changed)
@@ -406,25 +407,38 @@ class Agent:
             self._due = True
         return output
 
-    def remember_relation(self, call: tuple, found: object, reads) -> frozenset:
-        """Keep a ground relation call's answer until something it read changes."""
-        cache = self.relation_cache
-        if len(cache) >= RELATION_CACHE_SIZE:
-            cache.clear()
-            self._cache_readers.clear()
-        reads = frozenset(reads)
-        cache[call] = (found, reads)
-        for read in reads:
+    def remember_relation(self, call: tuple, found: object, reads: list) -> int:
+        """Keep a relation call's answer until something it read changes: a
+        fact, or the answer of another call it used (which is how a change
+        climbs a recursion, one level at a time). The answer's token (a
+        number, quick to hash, unlike a call on a long list) is what those who
+        use the answer read."""
+        self._tokens += 1
+        token = self._tokens
+        self.relation_cache[call] = (found, token)
+        for read in frozenset(reads):
             self._cache_readers.setdefault(read, set()).add(call)
-        return reads
+        return token
 
     def _invalidate(self, changed: set) -> None:
-        cache = self.relation_cache
-        for read in changed:
-            calls = self._cache_readers.pop(read, None)
+        """Drop the answers that read what changed, and those that used them;
+        each dropped call joins ``changed`` (what read its answer must look
+        again). A cache grown too big is emptied, and every task re-chosen."""
+        cache, readers = self.relation_cache, self._cache_readers
+        if len(cache) >= RELATION_CACHE_SIZE:
+            cache.clear()
+            readers.clear()
+            self._fresh.extend(t for t in self.tasks if t not in self._fresh)
+            return
+        work = list(changed)
+        while work:
+            calls = readers.pop(work.pop(), None)
             if calls:
                 for call in calls:
-                    cache.pop(call, None)
+                    entry = cache.pop(call, None)
+                    if entry is not None:
+                        changed.add(entry[1])
+                        work.append(entry[1])
 
     def _dirty(self, changed: set) -> set[Task]:
         """The tasks that must be evaluated this cycle. Those started or with

@@ -177,8 +177,7 @@ def test_task_builtin_lists_running_tasks() -> None:
     assert values(query(agent, "task(N, C)"), "N") == ["t1"]
 
 
-def test_deep_recursion_on_a_tall_tower() -> None:
-    source = """
+TALL = """
 type block = 1..300
 percept on(block, block), bottom(block)
 rel tower(list(block))
@@ -186,25 +185,27 @@ tower([B]) <= bottom(B)
 tower([B1, B2 | Bs]) <= on(B1, B2) & tower([B2 | Bs])
 proc idle { true ~> () }
 """
-    agent = Agent(compile_source(source, "tall.tr"), tasks=[])
-    facts = [("on", i, i + 1) for i in range(1, 300)] + [("bottom", 300)]
-    agent.sense(0.0, percepts=facts)
+
+
+def tall_tower() -> Agent:
+    agent = Agent(compile_source(TALL, "tall.tr"), tasks=[])
+    agent.sense(0.0, percepts=[("on", i, i + 1) for i in range(1, 300)] + [("bottom", 300)])
+    return agent
+
+
+def test_deep_recursion_on_a_tall_tower() -> None:
+    # a call with a variable: its answers come lazily, from the clauses or a table
+    agent = tall_tower()
     assert query(agent, "tower([1 | R])") == [{"R": make_list(list(range(2, 301)))}]
 
 
 def test_deep_recursion_on_a_tall_tower_called_ground() -> None:
-    source = """
-type block = 1..300
-percept on(block, block), bottom(block)
-rel tower(list(block))
-tower([B]) <= bottom(B)
-tower([B1, B2 | Bs]) <= on(B1, B2) & tower([B2 | Bs])
-proc idle { true ~> () }
-"""
-    agent = Agent(compile_source(source, "tall.tr"), tasks=[])
-    agent.sense(0.0, percepts=[("on", i, i + 1) for i in range(1, 300)] + [("bottom", 300)])
+    # a ground call: a test, proved by the clauses compiled for ground calls
+    agent = tall_tower()
     tall = make_list(list(range(1, 301)))
     assert query(agent, f"tower({format_term(tall)})") == [{}]
+    broken = make_list([*range(1, 150), *range(151, 301)])
+    assert query(agent, f"tower({format_term(broken)})") == []
 
 
 # Answer tables (compiler._answers) must give what the clauses give, lazily asked.

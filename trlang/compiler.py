@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from trlang import ast
 from trlang.errors import Span, TRRuntimeError
+from trlang.fusion import Emit, call_emit, fact_emit, fuse, match_emit, relation_emit
 from trlang.matching import Matcher, compile_match
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
@@ -300,6 +301,7 @@ class Goal:
     det: bool
     test: Test | None = None
     solve: Solve | None = None
+    emit: Emit | None = None  # its code, for a fused conjunction (see trlang.fusion)
 
     def solutions(self, ctx, frame: Frame, trail: list) -> Iterator[None]:
         if self.det:
@@ -401,6 +403,9 @@ class GuardCompiler:
         if len(goals) == 1:
             return goals[0]
         if all(g.det for g in goals):
+            if any(g.emit for g in goals):
+                parts = [g.emit or call_emit(g.test) for g in goals]
+                return Goal(True, test=fuse(parts, "guard"), emit=_emit_all(parts))
             tests = [g.test for g in goals]
             if len(tests) == 2:
                 t0, t1 = tests
@@ -468,7 +473,11 @@ class GuardCompiler:
                 build = compile_term(value, slots)
                 match = compile_match(pattern, slots.slot, None)
                 mark_ground(pattern, slots)
-                return Goal(True, test=lambda ctx, f, trail: match(build(f), f, trail))
+                return Goal(
+                    True,
+                    test=lambda ctx, f, trail: match(build(f), f, trail),
+                    emit=match_emit(value, pattern, slots),
+                )
             left = compile_term(node.left, slots)
             right = compile_term(node.right, slots)
             return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
@@ -546,11 +555,14 @@ class GuardCompiler:
         if sig is not None and sig.kind == REL:
             if ground:
                 keyed = all(self.symbols.float_free(t) for t in sig.arg_types)
-                return Goal(True, test=_ground_relation_test(self.relations, key, builders, keyed))
+                test = _ground_relation_test(self.relations, key, builders, keyed)
+                emit = relation_emit(key, args, slots, test) if keyed else None
+                return Goal(True, test=test, emit=emit)
             return Goal(False, solve=_relation_call(self.relations, key, builders))
         if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
             if ground:
-                return Goal(True, test=_fact_test(key, builders))
+                emit = fact_emit(key, args, slots, _same_ground)
+                return Goal(True, test=_fact_test(key, builders), emit=emit)
             return Goal(False, solve=_fact_call(key, builders))
         texpr = None
         if arity == 1 and name in self.symbols.types:
@@ -566,6 +578,14 @@ class GuardCompiler:
         if builtin is not None:
             return Goal(False, solve=builtin(*builders))
         raise TRRuntimeError(f"cannot compile a call of {name}/{arity}")
+
+
+def _emit_all(parts: list[Emit]) -> Emit:
+    def emit(src) -> None:
+        for part in parts:
+            part(src)
+
+    return emit
 
 
 def _negation(inner: Goal) -> Test:

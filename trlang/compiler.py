@@ -18,8 +18,16 @@ from dataclasses import dataclass, field
 
 from trlang import ast
 from trlang.errors import Span, TRRuntimeError
-from trlang.fusion import Emit, call_emit, fact_emit, fuse, match_emit, relation_emit
-from trlang.matching import Matcher, compile_match
+from trlang.fusion import (
+    Emit,
+    call_emit,
+    fact_emit,
+    fuse,
+    fuse_clause,
+    match_emit,
+    relation_emit,
+)
+from trlang.matching import compile_match
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -338,22 +346,16 @@ TRUE_GOAL = Goal(True, test=lambda ctx, f, t: True)
 @dataclass
 class Clause:
     """A compiled relation clause: head argument builders, body, slot count.
-    Compiled for ground calls, it matches instead (``match``): the head's
-    variables, slots ``0 .. n_head - 1``, get their values straight from the
-    arguments, and only the body's own variables are ``Var`` objects."""
+    Compiled for ground calls, it has ``prove(ctx, args, trail)`` instead of
+    head builders: the head matched against the arguments, its variables
+    (slots ``0 .. n_head - 1``) given their values straight, then the body
+    (see ``trlang.fusion.fuse_clause``)."""
 
     head: list[Builder]
     body: Goal
     n_slots: int
-    match: Callable[[list, Frame], bool] | None = None
     n_head: int = 0
-
-    def ground_frame(self, args: list) -> Frame | None:
-        """The frame of this clause for ground ``args``, or ``None`` if the head does not match."""
-        frame: Frame = [None] * self.n_head
-        if self.n_slots > self.n_head:
-            frame.extend([Var() for _ in range(self.n_slots - self.n_head)])
-        return frame if self.match(args, frame) else None
+    prove: Callable[..., bool] | None = None
 
 
 @dataclass
@@ -471,7 +473,7 @@ class GuardCompiler:
             if left_ground != right_ground:  # a ground value against a pattern: match
                 value, pattern = (node.left, node.right) if left_ground else (node.right, node.left)
                 build = compile_term(value, slots)
-                match = compile_match(pattern, slots.slot, None)
+                match = compile_match(pattern, slots.slot)
                 mark_ground(pattern, slots)
                 return Goal(
                     True,
@@ -779,13 +781,10 @@ def _prove_ground(ctx, rel: CompiledRelation, args: list, trail: list) -> bool:
     calls (the trail is left as it was)."""
     mark = len(trail)
     for clause in rel.ground_clauses:
-        cf = clause.ground_frame(args)
-        if cf is not None:
-            body = clause.body
-            found = body.test(ctx, cf, trail) if body.det else body.holds(ctx, cf, trail)
-            undo(trail, mark)
-            if found:
-                return True
+        found = clause.prove(ctx, args, trail)
+        undo(trail, mark)
+        if found:
+            return True
     return False
 
 
@@ -1219,27 +1218,20 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call:
         builders = [compile_term(a, slots) for a in args]
         body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
         return Clause(builders, body, len(slots))
-    assigned: set[int] = set()
-    matchers = [compile_match(a, slots.slot, assigned) for a in args]
+    for name in term_vars(ast.Compound("head", args), []):  # slots 0 .. n_head - 1
+        slots.slot(name)
     n_head = len(slots)
     slots.ground = set(range(n_head))  # matched against ground arguments
     slots.plain = set(range(n_head))  # and given their values straight
     body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
-    return Clause([], body, len(slots), _match_all(matchers), n_head)
-
-
-def _match_all(matchers: list[Matcher]) -> Callable[[list, Frame], bool]:
-    if len(matchers) == 1:
-        (m0,) = matchers
-        return lambda args, f: m0(args[0], f, None)
-
-    def match_args(args, f):
-        for m, a in zip(matchers, args, strict=True):
-            if not m(a, f, None):
-                return False
-        return True
-
-    return match_args
+    if body is TRUE_GOAL:
+        emit_body = _emit_all([])
+    elif body.emit is not None:
+        emit_body = body.emit
+    else:
+        emit_body = call_emit(body.once())
+    prove = fuse_clause(args, slots, n_head, len(slots), emit_body, "clause")
+    return Clause([], body, len(slots), n_head, prove)
 
 
 def ground_value(t: object, what: str) -> object:

@@ -56,6 +56,32 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     return namespace["fused"]
 
 
+def fuse_clause(
+    heads: list[ast.TermNode], slots, n_head: int, n_slots: int, body: Emit, what: str
+) -> Callable:
+    """``prove(ctx, args, trail) -> bool`` for a clause called with ground
+    ``args``: the head matched, its variables assigned straight into a fresh
+    frame (slots ``0 .. n_head - 1``), then the body; bindings are left on
+    the trail for the caller to undo (``Clause.ground_frame`` and the body)."""
+    src = Source()
+    locals_ = n_slots - n_head
+    src.line(
+        f"f = [None] * {n_head}" + (f" + [Var() for _ in range({locals_})]" if locals_ else "")
+    )
+    assigned: set[int] = set()
+    for k, head in enumerate(heads):
+        if isinstance(head, ast.Var) and head.name == "_":
+            continue
+        v = src.local()
+        src.line(f"{v} = args[{k}]")
+        _match(v, head, slots.slot, slots.plain, src, assigned)
+    body(src)
+    code = "def prove(ctx, args, trail):\n" + "\n".join(src.lines) + "\n    return True\n"
+    namespace = dict(src.names)
+    exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
+    return namespace["prove"]
+
+
 def call_emit(test: Callable) -> Emit:
     """A part that is called as its closure."""
 
@@ -155,11 +181,19 @@ def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots) -> Emit:
     return emit
 
 
-def _match(v: str, node: ast.TermNode, slot, plain: set[int], src: Source) -> None:
+def _match(
+    v: str, node: ast.TermNode, slot, plain: set[int], src: Source, assign: set[int] | None = None
+) -> None:
+    """With ``assign`` (the slots given a value so far), a variable's first
+    occurrence is assigned into the frame, as in ``matching.compile_match``."""
     if isinstance(node, ast.Var):
         if node.name == "_":
             return
         i = slot(node.name)
+        if assign is not None and i not in assign:
+            assign.add(i)
+            src.line(f"f[{i}] = {v}")
+            return
         if i in plain:
             src.line(f"if not unify(f[{i}], {v}, trail): return False")
             return
@@ -184,7 +218,7 @@ def _match(v: str, node: ast.TermNode, slot, plain: set[int], src: Source) -> No
         tail = node.tail if node.tail is not None else ast.Atom(NIL)
         for item in reversed(node.items):
             tail = ast.Compound(CONS, [item, tail])
-        _match(v, tail, slot, plain, src)
+        _match(v, tail, slot, plain, src, assign)
         return
     if isinstance(node, ast.Compound):
         n = len(node.args) + 1
@@ -197,6 +231,6 @@ def _match(v: str, node: ast.TermNode, slot, plain: set[int], src: Source) -> No
                 continue
             part = src.local()
             src.line(f"{part} = {v}[{k}]")
-            _match(part, arg, slot, plain, src)
+            _match(part, arg, slot, plain, src, assign)
         return
     raise AssertionError(f"not a term: {node!r}")

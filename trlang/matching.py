@@ -2,11 +2,11 @@
 
 Unifying a ground value with a pattern needs neither the pattern built as a
 term nor the general unifier: walk the value along the pattern, compare its
-constants, and give the pattern's variables the parts they meet. The compiler
-uses this where the value is sure to be ground: the head of a clause called
-with ground arguments (whose variables are assigned straight into a fresh
-frame), and ``=`` with one side sure to be ground (whose variables are bound
-through the trail, as unification would bind them).
+constants, and bind the pattern's variables (through the trail, as
+unification would) to the parts they meet. The compiler uses this for ``=``
+with one side sure to be ground; ``trlang.fusion`` writes the same matching
+out as code, and for the head of a clause called with ground arguments
+assigns the variables straight into a fresh frame.
 """
 
 from __future__ import annotations
@@ -20,26 +20,14 @@ from trlang.terms import CONS, NIL, String, Var, deref, unify
 Matcher = Callable[[object, list, list], bool]
 
 
-def compile_match(
-    node: ast.TermNode, slot: Callable[[str], int], assign: set[int] | None
-) -> Matcher:
+def compile_match(node: ast.TermNode, slot: Callable[[str], int]) -> Matcher:
     """A matcher for the pattern ``node``. ``slot`` gives a variable's frame
-    index. With ``assign`` (the slots already given a value, updated here), a
-    variable's first occurrence is assigned into the frame, which must hold
-    nothing there yet; without it, every variable is bound through the trail
-    (or, already bound, unified)."""
+    index; every variable is bound through the trail (or, already bound,
+    unified)."""
     if isinstance(node, ast.Var):
         if node.name == "_":
             return _anything
         i = slot(node.name)
-        if assign is not None and i not in assign:
-            assign.add(i)
-
-            def assign_slot(v, f, trail):
-                f[i] = v
-                return True
-
-            return assign_slot
 
         def bind_slot(v, f, trail):
             cur = deref(f[i])
@@ -57,12 +45,10 @@ def compile_match(
     if isinstance(node, ast.Str):
         return _constant(String(node.value), String)
     if isinstance(node, ast.Compound):
-        return _compound(node.functor, [compile_match(a, slot, assign) for a in node.args])
+        return _compound(node.functor, [compile_match(a, slot) for a in node.args])
     if isinstance(node, ast.ListTerm):
-        parts = [compile_match(a, slot, assign) for a in node.items]
-        tail = (
-            compile_match(node.tail, slot, assign) if node.tail is not None else _constant(NIL, str)
-        )
+        parts = [compile_match(a, slot) for a in node.items]
+        tail = compile_match(node.tail, slot) if node.tail is not None else _constant(NIL, str)
         for head in reversed(parts):
             tail = _compound(CONS, [head, tail])
         return tail

@@ -24,6 +24,7 @@ from trlang.fusion import (
     fact_emit,
     fuse,
     fuse_clause,
+    fuse_values,
     match_emit,
     relation_emit,
 )
@@ -1086,7 +1087,8 @@ class CompiledRule:
     binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
     n_slots: int
     n_params: int
-    plain: tuple[bool, ...]  # per slot: sure to be ground once the guard holds (no resolve)
+    # the frame's values once the guard holds, and the bindings among them
+    values: Callable[[Frame], tuple[list, tuple]]
     while_kind: str | None
     while_cond: Goal | None
     min_time: Callable[[Frame], int | float] | None
@@ -1177,10 +1179,10 @@ def compile_rule(
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]
-    plain = tuple(i in sure for i in range(len(slots)))
+    values = fuse_values(slots.n_params, sure, len(slots), binding_slots)
     return CompiledRule(
         index=index,
-        plain=plain,
+        values=values,
         span=rule.span,
         guard=guard,
         holds=guard.once(),

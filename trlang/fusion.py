@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from trlang import ast
-from trlang.terms import CONS, NIL, String, Var, deref, unify
+from trlang.terms import CONS, NIL, String, Var, deref, resolve, unify
 
 #: writes a part's statements, which ``return False`` where the part fails
 Emit = Callable[["Source"], None]
@@ -80,6 +80,25 @@ def fuse_clause(
     namespace = dict(src.names)
     exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace["prove"]
+
+
+def fuse_values(n_params: int, sure: set[int], n_slots: int, binding_slots: tuple) -> Callable:
+    """``values(frame) -> (values, bindings)`` once a rule's guard holds: each
+    slot's value (a parameter as it is, a slot sure to be ground dereferenced,
+    any other resolved) and the guard's bindings among them."""
+    parts = []
+    for i in range(n_slots):
+        if i < n_params:
+            parts.append(f"f[{i}]")
+        elif i in sure:
+            parts.append(f"deref(f[{i}])")
+        else:
+            parts.append(f"resolve(f[{i}])")
+    bindings = "".join(f"v[{i}], " for i in binding_slots)
+    code = f"def values(f):\n    v = [{', '.join(parts)}]\n    return v, ({bindings})\n"
+    namespace = {"deref": deref, "resolve": resolve}
+    exec(compile(code, "<fused values>", "exec"), namespace)  # noqa: S102 - our own code
+    return namespace["values"]
 
 
 def call_emit(test: Callable) -> Emit:

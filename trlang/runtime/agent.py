@@ -33,7 +33,7 @@ from trlang.program import Program
 from trlang.runtime.resources import ResourceQueue
 from trlang.runtime.store import BeliefStore
 from trlang.runtime.trace import Trace
-from trlang.terms import Var, deref, format_term, functor_of, resolve, undo
+from trlang.terms import Var, format_term, functor_of, resolve, undo
 
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
@@ -747,12 +747,9 @@ class Agent:
             frame = args if rule.n_slots == rule.n_params else new_frame(rule.n_slots, args)
             trail: list[Var] = []
             if rule.holds(self, frame, trail):
-                values = [
-                    deref(v) if p else resolve(v) for v, p in zip(frame, rule.plain, strict=True)
-                ]
+                values, bindings = rule.values(frame)
                 if trail:
                     undo(trail, 0)
-                bindings = tuple([values[s] for s in rule.binding_slots])
                 if rule is prev_rule:
                     if bindings == prev.bindings:
                         return prev, CONTINUED

@@ -694,10 +694,7 @@ class Agent:
             if changed.isdisjoint(reads):
                 task_reads.extend(reads)
                 return prev, CONTINUED
-            first = len(reads)
-            for key in changed:  # a few keys, each looked for in C
-                if key in reads:
-                    first = min(first, reads.index(key))
+            first = next(i for i, read in enumerate(reads) if read in changed)
             start = max(0, bisect.bisect_right(marks, first) - 1)
             reads = reads[: marks[start]]
             marks = marks[:start]

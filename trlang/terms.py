@@ -83,8 +83,10 @@ def bind(v: Var, value: object, trail: list[Var]) -> None:
 
 
 def undo(trail: list[Var], mark: int) -> None:
-    while len(trail) > mark:
-        trail.pop().ref = _UNBOUND
+    if len(trail) > mark:
+        for v in trail[mark:]:
+            v.ref = _UNBOUND
+        del trail[mark:]
 
 
 def unify(a: object, b: object, trail: list[Var]) -> bool:

@@ -210,6 +210,16 @@ task t2 = pb
 
 @pytest.mark.parametrize("scenario", ["paper_labcot", "shared_start", "one_two_towers"])
 def test_tower_builders_on_the_symbolic_world_agree(scenario: str) -> None:
+    check_tower_builders_agree(scenario)
+
+
+def test_a_relation_cache_emptied_when_full_leaves_the_traces_as_they_were(monkeypatch) -> None:
+    # emptied at almost every cycle: every task re-chosen, nothing stale kept
+    monkeypatch.setattr("trlang.runtime.agent.RELATION_CACHE_SIZE", 20)
+    check_tower_builders_agree("paper_labcot")
+
+
+def check_tower_builders_agree(scenario: str) -> None:
     from robot.run import name_tasks, simulate
     from robot.scenario import load_scenario
 

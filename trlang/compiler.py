@@ -28,7 +28,6 @@ from trlang.fusion import (
     match_emit,
     relation_emit,
 )
-from trlang.matching import compile_match
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -473,14 +472,9 @@ class GuardCompiler:
             right_ground = known_ground(node.right, slots)
             if left_ground != right_ground:  # a ground value against a pattern: match
                 value, pattern = (node.left, node.right) if left_ground else (node.right, node.left)
-                build = compile_term(value, slots)
-                match = compile_match(pattern, slots.slot)
+                emit = match_emit(value, pattern, slots)
                 mark_ground(pattern, slots)
-                return Goal(
-                    True,
-                    test=lambda ctx, f, trail: match(build(f), f, trail),
-                    emit=match_emit(value, pattern, slots),
-                )
+                return Goal(True, test=fuse([emit], "match"), emit=emit)
             left = compile_term(node.left, slots)
             right = compile_term(node.right, slots)
             return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
@@ -565,7 +559,7 @@ class GuardCompiler:
         if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
             if ground:
                 emit = fact_emit(key, args, slots, _same_ground)
-                return Goal(True, test=_fact_test(key, builders), emit=emit)
+                return Goal(True, test=fuse([emit], "fact"), emit=emit)
             return Goal(False, solve=_fact_call(key, builders))
         texpr = None
         if arity == 1 and name in self.symbols.types:
@@ -684,38 +678,8 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
     return solve_facts
 
 
-def _fact_test(key: tuple[str, int], builders: list[Builder]) -> Test:
-    """A fact call whose arguments are sure to be ground: one dictionary
-    lookup, with the read (and the answer) a ``_fact_call`` would give."""
-    name, arity = key
-    if arity == 0:
-        whole = (key, 0, None)
-
-        def test0(ctx, f, trail):
-            if ctx.reading is not None:
-                ctx.reading.append(whole)
-            return name in ctx.store.table(key).facts
-
-        return test0
-    b0 = builders[0]
-    rest = builders[1:]
-
-    def test_fact(ctx, f, trail):
-        first = b0(f)
-        if ctx.reading is not None:
-            ctx.reading.append((key, 1, first))
-        table = ctx.store.table(key)
-        fact = (name, first, *[b(f) for b in rest]) if rest else (name, first)
-        stored = table.facts.get(fact)
-        if stored is None:
-            return False
-        # ``==`` takes 1 for 1.0, which unification does not
-        return not table.numeric or _same_ground(stored, fact)
-
-    return test_fact
-
-
 def _same_ground(a: object, b: object) -> bool:
+    """Two ground terms equal as terms (``==`` takes 1 for 1.0, which unification does not)."""
     return unify(a, b, [])
 
 

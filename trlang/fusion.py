@@ -1,14 +1,19 @@
-"""Fusion: a deterministic conjunction compiled into one Python function.
+"""Fusion: deterministic goals written out as generated Python functions.
 
-The compiler turns each goal into a closure; a conjunction of deterministic
-goals calls them one after the other, and each builds its arguments through
-closures of its own. Where the parts are the commonest kinds (a fact lookup,
-a relation test answered from the cache, ``=`` matching a ground value) this
-module writes their code out in one function instead, with the arguments as
-plain Python expressions, so that a guard such as
-``Bs = [B1, B2 | R] & tower([B2 | R])`` costs one call, not a dozen. Any
-other part is called as its closure. The generated code does exactly what the
-closures do (the same reads, in the same order, and the same bindings).
+The compiler turns each goal into a closure, whose arguments are built by
+closures of their own. The commonest deterministic goals (a fact lookup on
+ground arguments, a relation test answered from the cache, ``=`` matching a
+pattern against a ground value) are instead written out here as code, with
+their arguments as plain Python expressions; and a conjunction of such goals
+is one function, so that a guard such as ``Bs = [B1, B2 | R] & tower([B2 |
+R])`` costs one call, not a dozen. Other parts are called as their closures.
+A clause called with ground arguments is one function too (``fuse_clause``),
+and so is reading a rule's values out of its frame (``fuse_values``).
+
+Matching walks the value along the pattern, compares its constants and binds
+the pattern's variables to the parts they meet, through the trail, as
+unification would: it needs neither the pattern built as a term nor the
+general unifier.
 """
 
 from __future__ import annotations
@@ -144,7 +149,8 @@ def term_expr(node: ast.TermNode, slots, src: Source) -> str:
 
 
 def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Callable) -> Emit:
-    """A fact call on ground arguments (``compiler._fact_test``)."""
+    """A fact call on ground arguments: one dictionary lookup, with the read
+    (and the answer) that ``compiler._fact_call`` would give."""
     name, arity = key
 
     def emit(src: Source) -> None:
@@ -189,8 +195,7 @@ def relation_emit(key: tuple[str, int], args: list[ast.TermNode], slots, slow: C
 
 
 def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots) -> Emit:
-    """``=`` of a ground value and a pattern (``matching.compile_match``,
-    variables bound through the trail)."""
+    """``=`` of a ground value and a pattern, variables bound through the trail."""
 
     def emit(src: Source) -> None:
         v = src.local()
@@ -203,8 +208,9 @@ def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots) -> Emit:
 def _match(
     v: str, node: ast.TermNode, slot, plain: set[int], src: Source, assign: set[int] | None = None
 ) -> None:
-    """With ``assign`` (the slots given a value so far), a variable's first
-    occurrence is assigned into the frame, as in ``matching.compile_match``."""
+    """Match the value in the local ``v`` against ``node``. With ``assign``
+    (the slots given a value so far), a variable's first occurrence is
+    assigned into the frame, which holds nothing there yet."""
     if isinstance(node, ast.Var):
         if node.name == "_":
             return

@@ -236,3 +236,19 @@ def test_tables_fall_back_to_the_clauses_where_they_would_differ(incremental: bo
     assert [o.actions for o in out] == [["act(1)"]]
     assert errors == []
     assert values(query(agent, "open(5, Z) & Z = 3"), "Z") == ["3"]
+
+
+def test_a_float_is_not_the_integer_it_equals_in_lookups_and_cached_calls() -> None:
+    source = """
+percept weight(atom, num)
+rel one(num)
+one(1)
+proc idle { true ~> () }
+"""
+    agent = Agent(compile_source(source, "floats.tr"), tasks=[])
+    agent.sense(0.0, percepts=[("weight", "a", 3)])
+    assert query(agent, "weight(a, 3)") == [{}]
+    assert query(agent, "weight(a, 3.0)") == []  # a ground lookup: 3 == 3.0 in Python
+    assert query(agent, "one(1)") == [{}]
+    assert query(agent, "one(1.0)") == []  # not the cached answer of one(1)
+    assert query(agent, "X = 1.0 & one(X)") == []

@@ -219,6 +219,12 @@ def test_a_relation_cache_emptied_when_full_leaves_the_traces_as_they_were(monke
     check_tower_builders_agree("paper_labcot")
 
 
+def test_bucket_names_given_up_when_too_many_leave_the_traces_as_they_were(monkeypatch) -> None:
+    # every table renames its buckets at almost every cycle: every task re-chosen
+    monkeypatch.setattr("trlang.runtime.store.MAX_NAMES", 3)
+    check_tower_builders_agree("paper_labcot")
+
+
 def check_tower_builders_agree(scenario: str) -> None:
     from robot.run import name_tasks, simulate
     from robot.scenario import load_scenario

@@ -28,6 +28,7 @@ from trlang.fusion import (
     match_emit,
     relation_emit,
 )
+from trlang.reads import NOW_READ, TASKS_READ
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -50,9 +51,6 @@ Builder = Callable[[Frame], object]
 Solve = Callable[..., Iterator[None]]
 Test = Callable[..., bool]
 
-#: what guards read besides the store: the clock (``now/1``) and the tasks (``task/2``)
-NOW_READ = (("now", 1), 0, None)
-TASKS_READ = (("task", 2), 0, None)
 
 ARITH_OPS = frozenset({"+", "-", "*", "/", "//", "mod", "abs", "min", "max", "sqrt"})
 COMPARE_OPS = frozenset({"<", ">", "=<", ">=", "=:=", "=\\="})
@@ -627,13 +625,13 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
     looked at (the whole predicate, or one index bucket), so that the task need
     not be evaluated again until one of those changes."""
     name, arity = key
-    whole = (key, 0, None)
     if arity == 0:
 
         def solve0(ctx, f, trail):
+            table = ctx.store.table(key)
             if ctx.reading is not None:
-                ctx.reading.append(whole)
-            if name in ctx.store.table(key).facts:
+                ctx.reading.append(table.whole)
+            if name in table.facts:
                 yield
 
         return solve0
@@ -645,9 +643,11 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
         reading = ctx.reading
         if _indexable(first):
             if reading is not None:
-                reading.append((key, 1, first))
+                reading.append(table.first_read(first))
             if arity == 1:
-                if (name, first) in table.facts:
+                fact = (name, first)
+                stored = table.facts.get(fact)
+                if stored is not None and (not table.numeric or _same_ground(stored, fact)):
                     yield
                 return
             candidates = table.by_first.get(first)
@@ -656,14 +656,14 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
             rest = range(2, arity + 1)
         elif arity >= 2 and _indexable(args[1]):
             if reading is not None:
-                reading.append((key, 2, args[1]))
+                reading.append(table.second_read(args[1]))
             candidates = table.by_second.get(args[1])
             if not candidates:
                 return
             rest = (1, *range(3, arity + 1))
         else:
             if reading is not None:
-                reading.append(whole)
+                reading.append(table.whole)
             candidates = table.facts
             rest = range(1, arity + 1)
         mark = len(trail)

@@ -156,17 +156,18 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
     def emit(src: Source) -> None:
         exprs = [term_expr(a, slots, src) for a in args]
         k = src.name(key)
-        r = src.local()
-        if arity == 0:
-            src.line(f"{r} = ctx.reading")
-            src.line(f"if {r} is not None: {r}.append(({k}, 0, None))")
-            src.line(f"if {name!r} not in ctx.store.table({k}).facts: return False")
-            return
-        first, t, q, s = src.local(), src.local(), src.local(), src.local()
-        src.line(f"{first} = {exprs[0]}")
-        src.line(f"{r} = ctx.reading")
-        src.line(f"if {r} is not None: {r}.append(({k}, 1, {first}))")
+        r, t = src.local(), src.local()
         src.line(f"{t} = ctx.store.table({k})")
+        src.line(f"{r} = ctx.reading")
+        if arity == 0:
+            src.line(f"if {r} is not None: {r}.append({t}.whole)")
+            src.line(f"if {name!r} not in {t}.facts: return False")
+            return
+        first, q, s = src.local(), src.local(), src.local()
+        src.line(f"{first} = {exprs[0]}")
+        src.line(
+            f"if {r} is not None: {r}.append({t}.first_names.get({first}) or {t}.first_read({first}))"
+        )
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
         src.line(f"{s} = {t}.facts.get({q})")
         src.line(

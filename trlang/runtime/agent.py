@@ -20,9 +20,8 @@ import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+from trlang import reads as read_names
 from trlang.compiler import (
-    NOW_READ,
-    TASKS_READ,
     CompiledProc,
     CompiledRule,
     ground_value,
@@ -30,6 +29,7 @@ from trlang.compiler import (
 )
 from trlang.errors import TRRuntimeError
 from trlang.program import Program
+from trlang.reads import NOW_READ, TASKS_READ, new_name
 from trlang.runtime.resources import ResourceQueue
 from trlang.runtime.store import BeliefStore
 from trlang.runtime.trace import Trace
@@ -181,7 +181,7 @@ class Agent:
         )
         self._cache_readers: dict[tuple, set[tuple]] = {}
         self.tables_filling: set[tuple] = set()  # relation calls whose answers are being tabled
-        self._tokens = 0  # the last token given to a cached answer
+        self._renames = read_names.renames  # (see trlang.reads.renames)
         self._fresh: list[Task] = []  # started, not yet evaluated
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
@@ -375,6 +375,11 @@ class Agent:
         resources = self.resources
         version = resources.version
         if self.incremental:
+            if self._renames != read_names.renames:  # old read names mean nothing now
+                self._renames = read_names.renames
+                self.relation_cache.clear()
+                self._cache_readers.clear()
+                self._fresh.extend(t for t in self.tasks if t not in self._fresh)
             if self.relation_cache:
                 self._invalidate(changed)
             self._changed = changed
@@ -413,8 +418,7 @@ class Agent:
         climbs a recursion, one level at a time). The answer's token (a
         number, quick to hash, unlike a call on a long list) is what those who
         use the answer read."""
-        self._tokens += 1
-        token = self._tokens
+        token = new_name()
         self.relation_cache[call] = (found, token)
         for read in frozenset(reads):
             self._cache_readers.setdefault(read, set()).add(call)

@@ -11,13 +11,26 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from trlang.reads import new_name, renamed
 from trlang.terms import Var, functor_of, undo, unify
+
+#: bucket names a table keeps for each argument before it renames them all
+MAX_NAMES = 100_000
 
 
 class FactTable:
     """One predicate's facts, in order, indexed on the first and second argument."""
 
-    __slots__ = ("key", "facts", "by_first", "by_second", "numeric")
+    __slots__ = (
+        "key",
+        "facts",
+        "by_first",
+        "by_second",
+        "numeric",
+        "whole",
+        "first_names",
+        "second_names",
+    )
 
     def __init__(self, key: tuple[str, int]) -> None:
         self.key = key
@@ -26,6 +39,31 @@ class FactTable:
         self.numeric = False
         self.by_first: dict[object, dict[object, None]] = {}
         self.by_second: dict[object, dict[object, None]] = {}
+        # the names of its reads (trlang.reads): the whole table, and the
+        # bucket of each first and second argument value read or changed
+        self.whole = new_name()
+        self.first_names: dict[object, int] = {}
+        self.second_names: dict[object, int] = {}
+
+    def first_read(self, value: object) -> int:
+        """The name of the bucket of facts whose first argument is ``value``."""
+        name = self.first_names.get(value)
+        if name is None:
+            if len(self.first_names) >= MAX_NAMES:
+                self.first_names.clear()
+                renamed()
+            name = self.first_names[value] = new_name()
+        return name
+
+    def second_read(self, value: object) -> int:
+        """The name of the bucket of facts whose second argument is ``value``."""
+        name = self.second_names.get(value)
+        if name is None:
+            if len(self.second_names) >= MAX_NAMES:
+                self.second_names.clear()
+                renamed()
+            name = self.second_names[value] = new_name()
+        return name
 
     def add(self, fact: object) -> bool:
         if fact in self.facts:
@@ -56,26 +94,6 @@ class FactTable:
 
     def __len__(self) -> int:
         return len(self.facts)
-
-
-#: the reads a change of each fact affects (facts recur: a bounded cache)
-_AFFECTED: dict[object, tuple] = {}
-
-
-def _affected(fact: object) -> tuple:
-    reads = _AFFECTED.get(fact)
-    if reads is None:
-        if type(fact) is tuple:
-            key = (fact[0], len(fact) - 1)
-            reads = ((key, 0, None), (key, 1, fact[1]))
-            if len(fact) > 2:
-                reads += ((key, 2, fact[2]),)
-        else:
-            reads = (((fact, 0), 0, None),)
-        if len(_AFFECTED) >= 100_000:
-            _AFFECTED.clear()
-        _AFFECTED[fact] = reads
-    return reads
 
 
 def _has_number(t: object) -> bool:
@@ -136,8 +154,16 @@ class BeliefStore:
         reads = self.reordered
         self.reordered = set()
         if self.touched:
+            tables = self.tables
             for fact in self.touched:
-                reads.update(_affected(fact))
+                if type(fact) is tuple:
+                    table = tables[(fact[0], len(fact) - 1)]
+                    reads.add(table.whole)
+                    reads.add(table.first_read(fact[1]))
+                    if len(fact) > 2:
+                        reads.add(table.second_read(fact[2]))
+                else:
+                    reads.add(tables[(fact, 0)].whole)
             self.touched = []
         return reads
 
@@ -169,7 +195,6 @@ class BeliefStore:
     def _reorder(self, table: FactTable, ordered: list[object]) -> None:
         """Put a table's facts in ``ordered`` order, noting which reads see a
         new order (the whole predicate, and each index bucket whose order changed)."""
-        key = table.key
         before = [
             (i, {v: list(b) for v, b in index.items()})
             for i, index in ((1, table.by_first), (2, table.by_second))
@@ -177,11 +202,12 @@ class BeliefStore:
         table.clear()
         for fact in ordered:
             table.add(fact)
-        self.reordered.add((key, 0, None))
+        self.reordered.add(table.whole)
         for (position, old), index in zip(before, (table.by_first, table.by_second), strict=True):
+            name = table.first_read if position == 1 else table.second_read
             for value, bucket in index.items():
                 if value in old and old[value] != list(bucket):
-                    self.reordered.add((key, position, value))
+                    self.reordered.add(name(value))
 
     def edit_percepts(self, add: Iterable[object] = (), remove: Iterable[object] = ()) -> bool:
         """Remove, then add; ``True`` if the set of percepts changed."""

@@ -157,7 +157,7 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         exprs = [term_expr(a, slots, src) for a in args]
         k = src.name(key)
         r, t = src.local(), src.local()
-        src.line(f"{t} = ctx.store.table({k})")
+        src.line(f"{t} = ctx.store.tables.get({k}) or ctx.store.table({k})")
         src.line(f"{r} = ctx.reading")
         if arity == 0:
             src.line(f"if {r} is not None: {r}.append({t}.whole)")

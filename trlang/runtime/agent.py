@@ -732,10 +732,12 @@ class Agent:
         rules = sf.proc.rules
         args = sf.args
         prev_rule = prev.rule if prev is not None else None
+        reading = self.reading  # (the same list through the loop: only _choose swaps it)
+        trail: list[Var] = []  # (empty again after each rule)
         for index in range(start, len(rules)):
             rule = rules[index]
             if marks is not None:
-                marks.append(len(self.reading))
+                marks.append(len(reading))
             if rule is prev_rule and rule.continues:
                 if prev.min_until is not None and now < prev.min_until:
                     return prev, CONTINUED
@@ -746,7 +748,6 @@ class Agent:
                     return prev, CONTINUED
             # (a rule with no variables of its own reads its parameters as they are)
             frame = args if rule.n_slots == rule.n_params else new_frame(rule.n_slots, args)
-            trail: list[Var] = []
             if rule.holds(self, frame, trail):
                 values, bindings = rule.values(frame)
                 if trail:

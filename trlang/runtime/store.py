@@ -69,8 +69,11 @@ class FactTable:
         if fact in self.facts:
             return False
         self.facts[fact] = fact
-        if not self.numeric and _has_number(fact):
-            self.numeric = True
+        if not self.numeric and type(fact) is tuple:
+            for x in fact[1:]:  # (most facts hold only atoms)
+                if type(x) is not str:
+                    self.numeric = _has_number(fact)
+                    break
         if type(fact) is tuple:
             self.by_first.setdefault(fact[1], {})[fact] = None
             if len(fact) > 2:
@@ -140,11 +143,13 @@ class BeliefStore:
         return table
 
     def _add(self, fact: object) -> None:
-        self.table(functor_of(fact)).add(fact)
+        key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
+        (self.tables.get(key) or self.table(key)).add(fact)
         self.touched.append(fact)
 
     def _remove(self, fact: object) -> None:
-        self.table(functor_of(fact)).remove(fact)
+        key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
+        (self.tables.get(key) or self.table(key)).remove(fact)
         self.touched.append(fact)
 
     def take_changes(self) -> set:

@@ -346,13 +346,12 @@ class Clause:
     """A compiled relation clause: head argument builders, body, slot count.
     Compiled for ground calls, it has ``prove(ctx, args, trail)`` instead of
     head builders: the head matched against the arguments, its variables
-    (slots ``0 .. n_head - 1``) given their values straight, then the body
+    (the first slots) given their values straight, then the body
     (see ``trlang.fusion.fuse_clause``)."""
 
     head: list[Builder]
     body: Goal
     n_slots: int
-    n_head: int = 0
     prove: Callable[..., bool] | None = None
 
 
@@ -1197,7 +1196,7 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call:
     else:
         emit_body = call_emit(body.once())
     prove = fuse_clause(args, slots, n_head, len(slots), emit_body, "clause")
-    return Clause([], body, len(slots), n_head, prove)
+    return Clause([], body, len(slots), prove)
 
 
 def ground_value(t: object, what: str) -> object:

@@ -377,9 +377,7 @@ class Agent:
         if self.incremental:
             if self._renames != read_names.renames:  # old read names mean nothing now
                 self._renames = read_names.renames
-                self.relation_cache.clear()
-                self._cache_readers.clear()
-                self._fresh.extend(t for t in self.tasks if t not in self._fresh)
+                self._forget_reads()
             if self.relation_cache:
                 self._invalidate(changed)
             self._changed = changed
@@ -430,9 +428,7 @@ class Agent:
         again). A cache grown too big is emptied, and every task re-chosen."""
         cache, readers = self.relation_cache, self._cache_readers
         if len(cache) >= RELATION_CACHE_SIZE:
-            cache.clear()
-            readers.clear()
-            self._fresh.extend(t for t in self.tasks if t not in self._fresh)
+            self._forget_reads()
             return
         work = list(changed)
         while work:
@@ -443,6 +439,13 @@ class Agent:
                     if entry is not None:
                         changed.add(entry[1])
                         work.append(entry[1])
+
+    def _forget_reads(self) -> None:
+        """Empty the relation cache and have every task chosen afresh this
+        cycle: what was recorded of their reads can no longer be trusted."""
+        self.relation_cache.clear()
+        self._cache_readers.clear()
+        self._fresh.extend(t for t in self.tasks if t not in self._fresh)
 
     def _dirty(self, changed: set) -> set[Task]:
         """The tasks that must be evaluated this cycle. Those started or with

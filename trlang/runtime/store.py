@@ -47,23 +47,11 @@ class FactTable:
 
     def first_read(self, value: object) -> int:
         """The name of the bucket of facts whose first argument is ``value``."""
-        name = self.first_names.get(value)
-        if name is None:
-            if len(self.first_names) >= MAX_NAMES:
-                self.first_names.clear()
-                renamed()
-            name = self.first_names[value] = new_name()
-        return name
+        return self.first_names.get(value) or _bucket_name(self.first_names, value)
 
     def second_read(self, value: object) -> int:
         """The name of the bucket of facts whose second argument is ``value``."""
-        name = self.second_names.get(value)
-        if name is None:
-            if len(self.second_names) >= MAX_NAMES:
-                self.second_names.clear()
-                renamed()
-            name = self.second_names[value] = new_name()
-        return name
+        return self.second_names.get(value) or _bucket_name(self.second_names, value)
 
     def add(self, fact: object) -> bool:
         if fact in self.facts:
@@ -97,6 +85,15 @@ class FactTable:
 
     def __len__(self) -> int:
         return len(self.facts)
+
+
+def _bucket_name(names: dict[object, int], value: object) -> int:
+    """A new name for a bucket; all of them given up first if there are too many."""
+    if len(names) >= MAX_NAMES:
+        names.clear()
+        renamed()
+    name = names[value] = new_name()
+    return name
 
 
 def _has_number(t: object) -> bool:

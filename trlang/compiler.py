@@ -21,9 +21,10 @@ from trlang.errors import Span, TRRuntimeError
 from trlang.fusion import (
     Emit,
     call_emit,
+    constant_value,
     fact_emit,
     fuse,
-    fuse_clause,
+    fuse_relation,
     fuse_values,
     match_emit,
     relation_emit,
@@ -143,38 +144,6 @@ def term_vars(node: ast.TermNode, out: list[str]) -> list[str]:
 
 
 # ---------------------------------------------------------------- terms
-
-
-def constant_value(node: ast.TermNode) -> tuple[bool, object]:
-    """``(True, value)`` for a ground term node, ``(False, None)`` otherwise."""
-    if isinstance(node, ast.Atom):
-        return True, node.name
-    if isinstance(node, ast.Num):
-        return True, node.value
-    if isinstance(node, ast.Str):
-        return True, String(node.value)
-    if isinstance(node, ast.Compound):
-        values = []
-        for a in node.args:
-            ok, v = constant_value(a)
-            if not ok:
-                return False, None
-            values.append(v)
-        return True, (node.functor, *values)
-    if isinstance(node, ast.ListTerm):
-        values = []
-        for a in node.items:
-            ok, v = constant_value(a)
-            if not ok:
-                return False, None
-            values.append(v)
-        tail: object = NIL
-        if node.tail is not None:
-            ok, tail = constant_value(node.tail)
-            if not ok:
-                return False, None
-        return True, make_list(values, tail)
-    return False, None
 
 
 def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
@@ -343,16 +312,15 @@ TRUE_GOAL = Goal(True, test=lambda ctx, f, t: True)
 
 @dataclass
 class Clause:
-    """A compiled relation clause: head argument builders, body, slot count.
-    Compiled for ground calls, it has ``prove(ctx, args, trail)`` instead of
-    head builders: the head matched against the arguments, its variables
-    (the first slots) given their values straight, then the body
-    (see ``trlang.fusion.fuse_clause``)."""
+    """A compiled relation clause: head argument builders, body, slot count."""
 
     head: list[Builder]
     body: Goal
     n_slots: int
-    prove: Callable[..., bool] | None = None
+
+
+def _no_proof(ctx, call: tuple, trail: list) -> bool:
+    return False
 
 
 @dataclass
@@ -360,8 +328,10 @@ class CompiledRelation:
     name: str
     arity: int
     clauses: list[Clause] = field(default_factory=list)
-    # the same clauses compiled for a ground call (every head variable ground)
-    ground_clauses: list[Clause] = field(default_factory=list)
+    # ``prove(ctx, call, trail)``: whether a ground call ``(key, *args)`` has
+    # a proof, by the clauses compiled for ground calls, in one function
+    # (``trlang.fusion.fuse_relation``); set once the relation is compiled
+    prove_ground: Callable[..., bool] = _no_proof
 
 
 class GuardCompiler:
@@ -370,6 +340,14 @@ class GuardCompiler:
     def __init__(self, symbols: Symbols, relations: dict[tuple[str, int], CompiledRelation]):
         self.symbols = symbols
         self.relations = relations
+
+    def relation(self, key: tuple[str, int]) -> CompiledRelation:
+        """The registry's entry for ``key``, made empty on first reference (a
+        guard or clause may call a relation compiled after it, or itself)."""
+        rel = self.relations.get(key)
+        if rel is None:
+            rel = self.relations[key] = CompiledRelation(*key)
+        return rel
 
     def compile(self, node: ast.GuardNode, slots: Slots) -> Goal:
         if isinstance(node, ast.TrueGuard):
@@ -547,12 +525,14 @@ class GuardCompiler:
         key = (name, arity)
         sig = self.symbols.lookup(name, arity)
         if sig is not None and sig.kind == REL:
+            rel = self.relation(key)
             if ground:
-                keyed = all(self.symbols.float_free(t) for t in sig.arg_types)
-                test = _ground_relation_test(self.relations, key, builders, keyed)
-                emit = relation_emit(key, args, slots, test) if keyed else None
-                return Goal(True, test=test, emit=emit)
-            return Goal(False, solve=_relation_call(self.relations, key, builders))
+                if all(self.symbols.float_free(t) for t in sig.arg_types):
+                    # the call is a cache key as it is
+                    emit = relation_emit(key, args, slots, rel, prove_cached)
+                    return Goal(True, test=fuse([emit], "relation"), emit=emit)
+                return Goal(True, test=_ground_relation_test(rel, builders))
+            return Goal(False, solve=_relation_call(rel, builders))
         if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
             if ground:
                 emit = fact_emit(key, args, slots, _same_ground)
@@ -682,95 +662,68 @@ def _same_ground(a: object, b: object) -> bool:
     return unify(a, b, [])
 
 
-def _ground_relation_test(
-    relations: dict[tuple[str, int], CompiledRelation],
-    key: tuple[str, int],
-    builders: list[Builder],
-    keyed: bool,
-) -> Test:
-    """A relation call whose arguments are sure to be ground: a test (see
-    ``_prove_cached``). ``keyed``: the declared argument types hold no
-    floats, so the call is a cache key as it is."""
-
-    rel = None  # (the registry is filled after the calls are compiled)
+def _ground_relation_test(rel: CompiledRelation, builders: list[Builder]) -> Test:
+    """A relation call whose arguments are sure to be ground, but may hold a
+    float (the generated code of ``trlang.fusion.relation_emit`` does the
+    others): a test, answered from the cache where the call is a key."""
+    key = (rel.name, rel.arity)
 
     def test_rel(ctx, f, trail):
-        nonlocal rel
-        if rel is None:
-            rel = relations[key]
         args = [b(f) for b in builders]
-        cache = ctx.relation_cache
-        if cache is None:
-            return _prove_ground(ctx, rel, args, trail)
-        if keyed:
-            call = (key, *args)
-        else:
-            found = _call_key(key, args)  # None: a float in the arguments
-            if found is None:
-                return _prove_ground(ctx, rel, args, trail)
-            call = found[0]
-        hit = cache.get(call)
-        if hit is not None:  # (the common case, without a call of _prove_cached)
+        found = _call_key(key, args)  # None: a float in the arguments
+        if ctx.relation_cache is None or found is None:
+            return rel.prove_ground(ctx, (key, *args), trail)
+        call = found[0]
+        hit = ctx.relation_cache.get(call)
+        if hit is not None:
             if ctx.reading is not None:
                 ctx.reading.append(hit[1])
             return hit[0]
-        return _prove_cached(ctx, rel, call, args, trail)
+        return prove_cached(ctx, rel, call, trail)
 
     return test_rel
 
 
-def _prove_cached(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -> bool:
-    """A ground call is a test: it binds nothing, and one proof is as good as
-    any. Its answer is kept in ``ctx.relation_cache`` with what it read, until
-    one of those reads changes; so a recursive relation over a tower
-    re-proves only the part that changed."""
-    hit = ctx.relation_cache.get(call)
-    if hit is not None:
-        if ctx.reading is not None:
-            ctx.reading.append(hit[1])
-        return hit[0]
-    outer, ctx.reading = ctx.reading, []
+def prove_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
+    """A ground call not in the cache: a test (it binds nothing, and one proof
+    is as good as any). Its answer is kept in ``ctx.relation_cache`` with
+    what it read, until one of those reads changes; so a recursive relation
+    over a tower re-proves only the part that changed."""
+    outer = ctx.reading
+    ctx.reading = reads = []
     try:
-        found = _prove_ground(ctx, rel, args, trail)
+        found = rel.prove_ground(ctx, call, trail)
     finally:
-        reads, ctx.reading = ctx.reading, outer
+        ctx.reading = outer
     token = ctx.remember_relation(call, found, reads)
     if outer is not None:
         outer.append(token)  # what reads the answer reads its token, not all it read
     return found
 
 
-def _prove_ground(ctx, rel: CompiledRelation, args: list, trail: list) -> bool:
-    """Whether a ground call has a proof, by the clauses compiled for ground
-    calls (the trail is left as it was)."""
-    mark = len(trail)
-    for clause in rel.ground_clauses:
-        found = clause.prove(ctx, args, trail)
-        undo(trail, mark)
-        if found:
-            return True
-    return False
-
-
-def _relation_call(
-    relations: dict[tuple[str, int], CompiledRelation],
-    key: tuple[str, int],
-    builders: list[Builder],
-) -> Solve:
+def _relation_call(rel: CompiledRelation, builders: list[Builder]) -> Solve:
     """Clauses in source order, one generator frame per level of recursion
     (as deep relations need). When the agent keeps a cache, a call whose
-    arguments turn out to be ground is a test (``_prove_cached``), and one
+    arguments turn out to be ground is a test (``prove_cached``), and one
     with variables is answered from its table (``_answers``)."""
+    key = (rel.name, rel.arity)
 
     def solve_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        rel = relations[key]
-        if ctx.relation_cache is not None:
+        cache = ctx.relation_cache
+        if cache is not None:
             keyed = _call_key(key, args)
             if keyed is not None:
                 call, ground = keyed
                 if ground:
-                    if _prove_cached(ctx, rel, call, list(call[1:]), trail):
+                    hit = cache.get(call)
+                    if hit is not None:
+                        if ctx.reading is not None:
+                            ctx.reading.append(hit[1])
+                        found = hit[0]
+                    else:
+                        found = prove_cached(ctx, rel, call, trail)
+                    if found:
                         yield
                     return
                 answers = _answers(ctx, rel, call, args, trail)
@@ -1168,21 +1121,29 @@ def compile_rule(
 def compile_relation(
     key: tuple[str, int], clauses: list[ast.Clause | ast.Fact], gc: GuardCompiler
 ) -> CompiledRelation:
-    rel = CompiledRelation(key[0], key[1])
-    for item in clauses:
-        rel.clauses.append(_compile_clause(item, gc, ground_call=False))
-        rel.ground_clauses.append(_compile_clause(item, gc, ground_call=True))
+    rel = gc.relation(key)
+    rel.clauses = [_compile_clause(item, gc) for item in clauses]
+    rel.prove_ground = fuse_relation(
+        [_ground_clause(item, gc) for item in clauses], f"relation {key[0]}/{key[1]}"
+    )
     return rel
 
 
-def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call: bool) -> Clause:
+def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:
     slots = Slots()
     head = item.head if isinstance(item, ast.Clause) else item.term
     args = [] if isinstance(head, ast.Atom) else head.args
-    if not ground_call:
-        builders = [compile_term(a, slots) for a in args]
-        body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
-        return Clause(builders, body, len(slots))
+    builders = [compile_term(a, slots) for a in args]
+    body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
+    return Clause(builders, body, len(slots))
+
+
+def _ground_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> tuple:
+    """A clause compiled for a ground call (every head variable ground), as
+    ``trlang.fusion.fuse_relation`` takes it."""
+    slots = Slots()
+    head = item.head if isinstance(item, ast.Clause) else item.term
+    args = [] if isinstance(head, ast.Atom) else head.args
     for name in term_vars(ast.Compound("head", args), []):  # slots 0 .. n_head - 1
         slots.slot(name)
     n_head = len(slots)
@@ -1195,8 +1156,7 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, ground_call:
         emit_body = body.emit
     else:
         emit_body = call_emit(body.once())
-    prove = fuse_clause(args, slots, n_head, len(slots), emit_body, "clause")
-    return Clause([], body, len(slots), prove)
+    return args, slots, n_head, len(slots), emit_body
 
 
 def ground_value(t: object, what: str) -> object:

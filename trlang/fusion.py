@@ -7,8 +7,9 @@ pattern against a ground value) are instead written out here as code, with
 their arguments as plain Python expressions; and a conjunction of such goals
 is one function, so that a guard such as ``Bs = [B1, B2 | R] & tower([B2 |
 R])`` costs one call, not a dozen. Other parts are called as their closures.
-A clause called with ground arguments is one function too (``fuse_clause``),
-and so is reading a rule's values out of its frame (``fuse_values``).
+A relation called with ground arguments is one function too, its clauses
+inline (``fuse_relation``), and so is reading a rule's values out of its frame
+(``fuse_values``).
 
 Matching walks the value along the pattern, compares its constants and binds
 the pattern's variables to the parts they meet, through the trail, as
@@ -21,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from trlang import ast
-from trlang.terms import CONS, NIL, String, Var, deref, resolve, unify
+from trlang.terms import CONS, NIL, String, Var, deref, make_list, resolve, undo, unify
 
 #: writes a part's statements, which ``return False`` where the part fails
 Emit = Callable[["Source"], None]
@@ -34,9 +35,13 @@ class Source:
         self.lines: list[str] = []
         self.names: dict[str, object] = {"deref": deref, "unify": unify, "Var": Var}
         self._count = 0
+        self.indent = "    "
+        # what a part writes where it fails: leave the function, or (for a
+        # clause written inside a relation's prover) its loop
+        self.fail = "return False"
 
     def line(self, text: str) -> None:
-        self.lines.append("    " + text)
+        self.lines.append(self.indent + text)
 
     def local(self) -> str:
         self._count += 1
@@ -61,27 +66,37 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     return namespace["fused"]
 
 
-def fuse_clause(
-    heads: list[ast.TermNode], slots, n_head: int, n_slots: int, body: Emit, what: str
-) -> Callable:
-    """``prove(ctx, args, trail) -> bool`` for a clause called with ground
-    ``args``: the head matched, its variables assigned straight into a fresh
-    frame (slots ``0 .. n_head - 1``), then the body; bindings are left on
-    the trail for the caller to undo (``Clause.ground_frame`` and the body)."""
+def fuse_relation(clauses: list[tuple], what: str) -> Callable:
+    """``prove(ctx, call, trail) -> bool`` for a relation called with ground
+    arguments (``call`` is ``(key, *args)``): its clauses in order, in one
+    function, each a loop left where it fails. A clause is ``(heads, slots,
+    n_head, n_slots, body)``: the head matched, its variables assigned straight
+    into a fresh frame (slots ``0 .. n_head - 1``), then the body. The trail
+    is left as it was."""
     src = Source()
-    locals_ = n_slots - n_head
-    src.line(
-        f"f = [None] * {n_head}" + (f" + [Var() for _ in range({locals_})]" if locals_ else "")
-    )
-    assigned: set[int] = set()
-    for k, head in enumerate(heads):
-        if isinstance(head, ast.Var) and head.name == "_":
-            continue
-        v = src.local()
-        src.line(f"{v} = args[{k}]")
-        _match(v, head, slots.slot, slots.plain, src, assigned)
-    body(src)
-    code = "def prove(ctx, args, trail):\n" + "\n".join(src.lines) + "\n    return True\n"
+    src.names["undo"] = undo
+    src.line("mark = len(trail)")
+    src.fail = "break"
+    for heads, slots, n_head, n_slots, body in clauses:
+        src.line("while True:")
+        src.indent = "        "
+        locals_ = n_slots - n_head
+        src.line(
+            f"f = [None] * {n_head}" + (f" + [Var() for _ in range({locals_})]" if locals_ else "")
+        )
+        assigned: set[int] = set()
+        for k, head in enumerate(heads):
+            if isinstance(head, ast.Var) and head.name == "_":
+                continue
+            v = src.local()
+            src.line(f"{v} = call[{k + 1}]")
+            _match(v, head, slots.slot, slots.plain, src, assigned)
+        body(src)
+        src.line("if len(trail) > mark: undo(trail, mark)")
+        src.line("return True")
+        src.indent = "    "
+        src.line("if len(trail) > mark: undo(trail, mark)")
+    code = "def prove(ctx, call, trail):\n" + "\n".join(src.lines) + "\n    return False\n"
     namespace = dict(src.names)
     exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace["prove"]
@@ -110,7 +125,7 @@ def call_emit(test: Callable) -> Emit:
     """A part that is called as its closure."""
 
     def emit(src: Source) -> None:
-        src.line(f"if not {src.name(test)}(ctx, f, trail): return False")
+        src.line(f"if not {src.name(test)}(ctx, f, trail): {src.fail}")
 
     return emit
 
@@ -118,11 +133,47 @@ def call_emit(test: Callable) -> Emit:
 # ---------------------------------------------------------------- terms
 
 
+def constant_value(node: ast.TermNode) -> tuple[bool, object]:
+    """``(True, value)`` for a ground term node, ``(False, None)`` otherwise."""
+    if isinstance(node, ast.Atom):
+        return True, node.name
+    if isinstance(node, ast.Num):
+        return True, node.value
+    if isinstance(node, ast.Str):
+        return True, String(node.value)
+    if isinstance(node, ast.Compound):
+        values = []
+        for a in node.args:
+            ok, v = constant_value(a)
+            if not ok:
+                return False, None
+            values.append(v)
+        return True, (node.functor, *values)
+    if isinstance(node, ast.ListTerm):
+        values = []
+        for a in node.items:
+            ok, v = constant_value(a)
+            if not ok:
+                return False, None
+            values.append(v)
+        tail: object = NIL
+        if node.tail is not None:
+            ok, tail = constant_value(node.tail)
+            if not ok:
+                return False, None
+        return True, make_list(values, tail)
+    return False, None
+
+
 def term_expr(node: ast.TermNode, slots, src: Source) -> str:
     """A Python expression building the term ``node`` from the frame ``f``
     (as ``compiler.compile_term`` does). ``slots``: the ``compiler.Slots``
     of the rule or clause, whose variables all have their slots by now."""
     slot, plain = slots.slot, slots.plain
+    if isinstance(node, (ast.Compound, ast.ListTerm)):
+        ok, value = constant_value(node)
+        if ok:  # built once, here
+            return src.name(value)
     if isinstance(node, ast.Var):
         if node.name == "_":
             return "Var('_')"
@@ -161,7 +212,7 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         src.line(f"{r} = ctx.reading")
         if arity == 0:
             src.line(f"if {r} is not None: {r}.append({t}.whole)")
-            src.line(f"if {name!r} not in {t}.facts: return False")
+            src.line(f"if {name!r} not in {t}.facts: {src.fail}")
             return
         first, q, s = src.local(), src.local(), src.local()
         src.line(f"{first} = {exprs[0]}")
@@ -170,27 +221,34 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         )
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
         src.line(f"{s} = {t}.facts.get({q})")
-        src.line(
-            f"if {s} is None or ({t}.numeric and not {src.name(same)}({s}, {q})): return False"
-        )
+        src.line(f"if {s} is None or ({t}.numeric and not {src.name(same)}({s}, {q})): {src.fail}")
 
     return emit
 
 
-def relation_emit(key: tuple[str, int], args: list[ast.TermNode], slots, slow: Callable) -> Emit:
-    """A relation call on ground arguments whose types hold no float: the
-    cache's answer inline, else ``slow`` (``compiler._ground_relation_test``)."""
+def relation_emit(
+    key: tuple[str, int], args: list[ast.TermNode], slots, rel, miss: Callable
+) -> Emit:
+    """A relation call on ground arguments whose types hold no float (so the
+    call is a cache key as it is): the cache's answer inline, else
+    ``miss(ctx, rel, call, trail)`` (``compiler.prove_cached``), or with no
+    cache the relation's prover."""
 
     def emit(src: Source) -> None:
         exprs = [term_expr(a, slots, src) for a in args]
-        c, h, r = src.local(), src.local(), src.local()
+        q, c, h, r, k = src.local(), src.local(), src.local(), src.local(), src.name(rel)
+        src.line(f"{q} = ({src.name(key)}, {', '.join(exprs)})")
         src.line(f"{c} = ctx.relation_cache")
-        src.line(f"{h} = None if {c} is None else {c}.get(({src.name(key)}, {', '.join(exprs)}))")
-        src.line(f"if {h} is not None:")
-        src.line(f"    {r} = ctx.reading")
-        src.line(f"    if {r} is not None: {r}.append({h}[1])")
-        src.line(f"    if not {h}[0]: return False")
-        src.line(f"elif not {src.name(slow)}(ctx, f, trail): return False")
+        src.line(f"if {c} is None:")
+        src.line(f"    if not {k}.prove_ground(ctx, {q}, trail): {src.fail}")
+        src.line("else:")
+        src.line(f"    {h} = {c}.get({q})")
+        src.line(f"    if {h} is None:")
+        src.line(f"        if not {src.name(miss)}(ctx, {k}, {q}, trail): {src.fail}")
+        src.line("    else:")
+        src.line(f"        {r} = ctx.reading")
+        src.line(f"        if {r} is not None: {r}.append({h}[1])")
+        src.line(f"        if not {h}[0]: {src.fail}")
 
     return emit
 
@@ -221,23 +279,23 @@ def _match(
             src.line(f"f[{i}] = {v}")
             return
         if i in plain:
-            src.line(f"if not unify(f[{i}], {v}, trail): return False")
+            src.line(f"if not unify(f[{i}], {v}, trail): {src.fail}")
             return
         x = src.local()
         src.line(f"{x} = deref(f[{i}])")
         src.line(f"if type({x}) is Var:")
         src.line(f"    {x}.ref = {v}")
         src.line(f"    trail.append({x})")
-        src.line(f"elif not unify({x}, {v}, trail): return False")
+        src.line(f"elif not unify({x}, {v}, trail): {src.fail}")
         return
     if isinstance(node, ast.Atom):
-        src.line(f"if not ({v} == {node.name!r} and type({v}) is str): return False")
+        src.line(f"if not ({v} == {node.name!r} and type({v}) is str): {src.fail}")
         return
     if isinstance(node, (ast.Num, ast.Str)):
         const = node.value if isinstance(node, ast.Num) else String(node.value)
         src.line(
             f"if not ({v} == {src.name(const)} and type({v}) is {src.name(type(const))}): "
-            "return False"
+            + src.fail
         )
         return
     if isinstance(node, ast.ListTerm):
@@ -250,7 +308,7 @@ def _match(
         n = len(node.args) + 1
         src.line(
             f"if not (type({v}) is tuple and len({v}) == {n} and {v}[0] == {node.functor!r}): "
-            "return False"
+            + src.fail
         )
         for k, arg in enumerate(node.args, 1):
             if isinstance(arg, ast.Var) and arg.name == "_":

@@ -18,9 +18,9 @@ from trlang.compiler import (
     GuardCompiler,
     compile_procedure,
     compile_relation,
-    constant_value,
 )
 from trlang.errors import CheckError, Diagnostic, TermSyntaxError
+from trlang.fusion import constant_value
 from trlang.grammar.parser import parse_program
 from trlang.symbols import BELIEF, PERCEPT, PROC, REL, Signature, Symbols
 from trlang.terms import format_term, functor_of, is_ground, parse_term

@@ -252,3 +252,27 @@ proc idle { true ~> () }
     assert query(agent, "one(1)") == [{}]
     assert query(agent, "one(1.0)") == []  # not the cached answer of one(1)
     assert query(agent, "X = 1.0 & one(X)") == []
+
+
+# A variable met first in a match is assigned, not bound through the trail
+# (compiler.fresh_slots): only where nothing can run the match again with the
+# slot still holding the old value, and never inside `not` / `forall`.
+
+
+def test_a_match_after_a_goal_with_more_solutions_is_matched_afresh_each_time() -> None:
+    agent = agent_with([])
+    found = query(agent, "member(X, [1, 2, 3]) & [Y | _] = [X] & Y > 1")
+    assert [s["Y"] for s in found] == [2, 3]
+
+
+def test_a_match_inside_a_negation_leaves_its_variable_unbound() -> None:
+    agent = agent_with([])
+    assert query(agent, "not ([X] = [a] & X = b) & [X] = [c]") == [{"X": "c"}]
+    assert query(agent, "forall(member(Z, [1]) => [W] = [Z]) & [W] = [3]") == [{"W": 3}]
+
+
+def test_a_match_assigns_a_variable_met_first_there() -> None:
+    agent = agent_with(STACK)
+    assert query(agent, "[B1, B2 | R] = [a, b, c] & tower([B2 | R])") == [
+        {"B1": "a", "B2": "b", "R": make_list(["c"])}
+    ]

@@ -75,6 +75,13 @@ class Slots:
         self.ground: set[int] = set(range(self.n_params))  # procedure calls are ground
         # the slots that hold a value as it is, never a ``Var`` (no deref needed)
         self.plain: set[int] = set(range(self.n_params))
+        # for matching a variable's first occurrence by assignment (see
+        # ``fresh_slots``): the variables met so far, whether a goal with more
+        # than one solution came before (a retry of what follows it), and how
+        # deep inside ``not`` / ``forall`` the compiler is
+        self.seen: set[str] = set(params or [])
+        self.retry = False
+        self.nested = 0
 
     def slot(self, name: str) -> int:
         if name not in self.index:
@@ -97,6 +104,17 @@ def known_ground(node: ast.TermNode, slots: Slots) -> bool:
             node.tail is None or known_ground(node.tail, slots)
         )
     return True  # atoms, numbers, strings
+
+
+def fresh_slots(node: ast.TermNode, slots: Slots) -> set[int]:
+    """The slots of the variables of ``node`` that occur here first, where
+    matching may assign them (a frame's slot holds its own fresh variable
+    there, which nothing else has seen, so binding it through the trail is
+    not needed): outside ``not`` and ``forall``, and before any goal that
+    could make what follows run again."""
+    if slots.retry or slots.nested:
+        return set()
+    return {slots.slot(n) for n in term_vars(node, []) if n not in slots.seen}
 
 
 def mark_ground(node: ast.TermNode, slots: Slots) -> None:
@@ -356,20 +374,32 @@ class GuardCompiler:
             return self._conj([self.compile(p, slots) for p in node.parts])
         if isinstance(node, ast.NotGuard):
             outside = set(slots.ground)  # no binding leaves a negation
+            slots.nested += 1
             inner = self.compile(node.guard, slots)
+            slots.nested -= 1
             slots.ground = outside
             return Goal(True, test=_negation(inner))
         if isinstance(node, ast.ForallGuard):
             outside = set(slots.ground)
+            slots.nested += 1
             cond = self.compile(node.cond, slots)
             then = self.compile(node.then, slots)
+            slots.nested -= 1
             slots.ground = outside
             return Goal(True, test=_forall(cond, then))
         if isinstance(node, ast.CompareGuard):
-            return self._compare(node, slots)
-        if isinstance(node, ast.CallGuard):
-            return self._call(node, slots)
-        raise AssertionError(f"not a guard: {node!r}")
+            goal = self._compare(node, slots)
+            terms = [node.left, node.right]
+        elif isinstance(node, ast.CallGuard):
+            goal = self._call(node, slots)
+            terms = [node.term]
+        else:
+            raise AssertionError(f"not a guard: {node!r}")
+        for t in terms:
+            slots.seen.update(term_vars(t, []))
+        if not goal.det:
+            slots.retry = True
+        return goal
 
     # ------------------------------------------------------------ conjunction
 
@@ -447,7 +477,7 @@ class GuardCompiler:
             right_ground = known_ground(node.right, slots)
             if left_ground != right_ground:  # a ground value against a pattern: match
                 value, pattern = (node.left, node.right) if left_ground else (node.right, node.left)
-                emit = match_emit(value, pattern, slots)
+                emit = match_emit(value, pattern, slots, fresh_slots(pattern, slots))
                 mark_ground(pattern, slots)
                 return Goal(True, test=fuse([emit], "match"), emit=emit)
             left = compile_term(node.left, slots)
@@ -1134,6 +1164,7 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:
     head = item.head if isinstance(item, ast.Clause) else item.term
     args = [] if isinstance(head, ast.Atom) else head.args
     builders = [compile_term(a, slots) for a in args]
+    slots.seen.update(term_vars(ast.Compound("head", args), []))
     body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
     return Clause(builders, body, len(slots))
 
@@ -1149,6 +1180,7 @@ def _ground_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> tuple:
     n_head = len(slots)
     slots.ground = set(range(n_head))  # matched against ground arguments
     slots.plain = set(range(n_head))  # and given their values straight
+    slots.seen = set(slots.index)
     body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
     if body is TRUE_GOAL:
         emit_body = _emit_all([])

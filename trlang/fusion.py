@@ -253,23 +253,32 @@ def relation_emit(
     return emit
 
 
-def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots) -> Emit:
-    """``=`` of a ground value and a pattern, variables bound through the trail."""
+def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots, fresh: set[int]) -> Emit:
+    """``=`` of a ground value and a pattern, variables bound through the
+    trail; those in ``fresh`` (``compiler.fresh_slots``) are assigned."""
 
     def emit(src: Source) -> None:
         v = src.local()
         src.line(f"{v} = {term_expr(value, slots, src)}")
-        _match(v, pattern, slots.slot, slots.plain, src)
+        _match(v, pattern, slots.slot, slots.plain, src, fresh=set(fresh))
 
     return emit
 
 
 def _match(
-    v: str, node: ast.TermNode, slot, plain: set[int], src: Source, assign: set[int] | None = None
+    v: str,
+    node: ast.TermNode,
+    slot,
+    plain: set[int],
+    src: Source,
+    assign: set[int] | None = None,
+    fresh: set[int] | None = None,
 ) -> None:
     """Match the value in the local ``v`` against ``node``. With ``assign``
     (the slots given a value so far), a variable's first occurrence is
-    assigned into the frame, which holds nothing there yet."""
+    assigned into the frame, which holds nothing there yet. The first
+    occurrence of a slot in ``fresh`` is assigned too, over the slot's own
+    fresh variable (or checked against the value a frame was given for it)."""
     if isinstance(node, ast.Var):
         if node.name == "_":
             return
@@ -277,6 +286,13 @@ def _match(
         if assign is not None and i not in assign:
             assign.add(i)
             src.line(f"f[{i}] = {v}")
+            return
+        if fresh and i in fresh:
+            fresh.discard(i)
+            x = src.local()
+            src.line(f"{x} = f[{i}]")
+            src.line(f"if type({x}) is Var: f[{i}] = {v}")
+            src.line(f"elif not unify({x}, {v}, trail): {src.fail}")
             return
         if i in plain:
             src.line(f"if not unify(f[{i}], {v}, trail): {src.fail}")
@@ -302,7 +318,7 @@ def _match(
         tail = node.tail if node.tail is not None else ast.Atom(NIL)
         for item in reversed(node.items):
             tail = ast.Compound(CONS, [item, tail])
-        _match(v, tail, slot, plain, src, assign)
+        _match(v, tail, slot, plain, src, assign, fresh)
         return
     if isinstance(node, ast.Compound):
         n = len(node.args) + 1
@@ -315,6 +331,6 @@ def _match(
                 continue
             part = src.local()
             src.line(f"{part} = {v}[{k}]")
-            _match(part, arg, slot, plain, src, assign)
+            _match(part, arg, slot, plain, src, assign, fresh)
         return
     raise AssertionError(f"not a term: {node!r}")

@@ -418,8 +418,13 @@ class Agent:
         use the answer read."""
         token = new_name()
         self.relation_cache[call] = (found, token)
-        for read in frozenset(reads):
-            self._cache_readers.setdefault(read, set()).add(call)
+        readers = self._cache_readers
+        for read in reads:
+            calls = readers.get(read)
+            if calls is None:
+                readers[read] = {call}
+            else:
+                calls.add(call)
         return token
 
     def _invalidate(self, changed: set) -> None:

@@ -83,9 +83,6 @@ class FactTable:
         self.by_first.clear()
         self.by_second.clear()
 
-    def __len__(self) -> int:
-        return len(self.facts)
-
 
 def _bucket_name(names: dict[object, int], value: object) -> int:
     """A new name for a bucket; all of them given up first if there are too many."""

@@ -24,8 +24,8 @@ from trlang.fusion import (
     constant_value,
     fact_emit,
     fuse,
+    fuse_attempt,
     fuse_relation,
-    fuse_values,
     match_emit,
     relation_emit,
 )
@@ -1028,13 +1028,13 @@ class CompiledRule:
     index: int  # from 1, as traces print it
     span: Span
     guard: Goal
-    holds: Test  # guard.once()
     continues: bool  # or_while or min_time: the rule may go on without its guard holding
     binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
     n_slots: int
     n_params: int
-    # the frame's values once the guard holds, and the bindings among them
-    values: Callable[[Frame], tuple[list, tuple]]
+    # ``attempt(ctx, args, trail)``: the rule tried on its procedure's
+    # arguments: ``(values, bindings)`` if the guard holds, else ``None``
+    attempt: Callable[..., tuple[list, tuple] | None]
     while_kind: str | None
     while_cond: Goal | None
     min_time: Callable[[Frame], int | float] | None
@@ -1125,13 +1125,18 @@ def compile_rule(
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]
-    values = fuse_values(slots.n_params, sure, len(slots), binding_slots)
+    if guard is TRUE_GOAL:
+        emit_guard = _emit_all([])
+    elif guard.emit is not None:
+        emit_guard = guard.emit
+    else:
+        emit_guard = call_emit(guard.once())
+    attempt = fuse_attempt(slots.n_params, len(slots), emit_guard, sure, binding_slots)
     return CompiledRule(
         index=index,
-        values=values,
+        attempt=attempt,
         span=rule.span,
         guard=guard,
-        holds=guard.once(),
         continues=rule.while_kind == "or_while"
         or (rule.while_kind != "commit_while" and rule.min_time is not None),
         binding_slots=binding_slots,

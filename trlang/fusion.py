@@ -8,8 +8,8 @@ their arguments as plain Python expressions; and a conjunction of such goals
 is one function, so that a guard such as ``Bs = [B1, B2 | R] & tower([B2 |
 R])`` costs one call, not a dozen. Other parts are called as their closures.
 A relation called with ground arguments is one function too, its clauses
-inline (``fuse_relation``), and so is reading a rule's values out of its frame
-(``fuse_values``).
+inline (``fuse_relation``), and so is trying a rule: its frame, its guard and
+its values (``fuse_attempt``).
 
 Matching walks the value along the pattern, compares its constants and binds
 the pattern's variables to the parts they meet, through the trail, as
@@ -102,10 +102,24 @@ def fuse_relation(clauses: list[tuple], what: str) -> Callable:
     return namespace["prove"]
 
 
-def fuse_values(n_params: int, sure: set[int], n_slots: int, binding_slots: tuple) -> Callable:
-    """``values(frame) -> (values, bindings)`` once a rule's guard holds: each
-    slot's value (a parameter as it is, a slot sure to be ground dereferenced,
-    any other resolved) and the guard's bindings among them."""
+def fuse_attempt(
+    n_params: int, n_slots: int, guard: Emit, sure: set[int], binding_slots: tuple
+) -> Callable:
+    """``attempt(ctx, args, trail) -> (values, bindings) | None``: a rule
+    tried on its procedure's arguments, in one function: a fresh frame (the
+    arguments, then a variable for each of the rule's own), the guard, and,
+    if it holds, each slot's value (a parameter as it is, a slot sure to be
+    ground dereferenced, any other resolved) and the guard's bindings among
+    them. Bindings are left on the trail for the caller to undo."""
+    src = Source()
+    src.names["resolve"] = resolve
+    src.fail = "return None"
+    own = n_slots - n_params
+    if own:
+        src.line(f"f = [*args, {', '.join(['Var()'] * own)}]")
+    else:
+        src.line("f = args")
+    guard(src)
     parts = []
     for i in range(n_slots):
         if i < n_params:
@@ -114,11 +128,12 @@ def fuse_values(n_params: int, sure: set[int], n_slots: int, binding_slots: tupl
             parts.append(f"deref(f[{i}])")
         else:
             parts.append(f"resolve(f[{i}])")
-    bindings = "".join(f"v[{i}], " for i in binding_slots)
-    code = f"def values(f):\n    v = [{', '.join(parts)}]\n    return v, ({bindings})\n"
-    namespace = {"deref": deref, "resolve": resolve}
-    exec(compile(code, "<fused values>", "exec"), namespace)  # noqa: S102 - our own code
-    return namespace["values"]
+    src.line(f"v = [{', '.join(parts)}]")
+    src.line(f"return v, ({''.join(f'v[{i}], ' for i in binding_slots)})")
+    code = "def attempt(ctx, args, trail):\n" + "\n".join(src.lines) + "\n"
+    namespace = dict(src.names)
+    exec(compile(code, "<fused rule>", "exec"), namespace)  # noqa: S102 - our own code
+    return namespace["attempt"]
 
 
 def call_emit(test: Callable) -> Emit:

@@ -25,7 +25,6 @@ from trlang.compiler import (
     CompiledProc,
     CompiledRule,
     ground_value,
-    new_frame,
 )
 from trlang.errors import TRRuntimeError
 from trlang.program import Program
@@ -754,19 +753,16 @@ class Agent:
                     or self._holds_with(rule.while_cond, rule, sf, prev.bindings)
                 ):
                     return prev, CONTINUED
-            # (a rule with no variables of its own reads its parameters as they are)
-            frame = args if rule.n_slots == rule.n_params else new_frame(rule.n_slots, args)
-            if rule.holds(self, frame, trail):
-                values, bindings = rule.values(frame)
-                if trail:
-                    undo(trail, 0)
+            found = rule.attempt(self, args, trail)
+            if trail:
+                undo(trail, 0)
+            if found is not None:
+                values, bindings = found
                 if rule is prev_rule:
                     if bindings == prev.bindings:
                         return prev, CONTINUED
                     return self._make_choice(rule, bindings, values), REFIRED
                 return self._make_choice(rule, bindings, values), FIRED
-            if trail:
-                undo(trail, 0)
         return None
 
     def _make_choice(self, rule: CompiledRule, bindings: tuple, values: list) -> Choice:

@@ -227,7 +227,7 @@ class Agent:
         time; then set the clock to ``time``."""
         time = float(time)
         outputs: list[CycleOutput] = []
-        if self.started:
+        if self.started and (self._timed or not self.incremental):
             while True:
                 due = self.next_timer()
                 if due is None or due > time:
@@ -705,7 +705,9 @@ class Agent:
             if changed.isdisjoint(reads):
                 task_reads.extend(reads)
                 return prev, CONTINUED
-            first = next(i for i, read in enumerate(reads) if read in changed)
+            for first, read in enumerate(reads):  # noqa: B007 - the first changed read
+                if read in changed:
+                    break
             start = max(0, bisect.bisect_right(marks, first) - 1)
             reads = reads[: marks[start]]
             marks = marks[:start]

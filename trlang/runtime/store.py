@@ -53,29 +53,56 @@ class FactTable:
         """The name of the bucket of facts whose second argument is ``value``."""
         return self.second_names.get(value) or _bucket_name(self.second_names, value)
 
-    def add(self, fact: object) -> bool:
+    def add(self, fact: object, changes: set | None = None) -> bool:
+        """Add ``fact``; if it is new and ``changes`` is given, note there the
+        reads it changes (the whole table, its first and second argument's buckets)."""
         if fact in self.facts:
             return False
         self.facts[fact] = fact
-        if not self.numeric and type(fact) is tuple:
-            for x in fact[1:]:  # (most facts hold only atoms)
-                if type(x) is not str:
-                    self.numeric = _has_number(fact)
-                    break
         if type(fact) is tuple:
-            self.by_first.setdefault(fact[1], {})[fact] = None
+            if not self.numeric:
+                for x in fact[1:]:  # (most facts hold only atoms)
+                    if type(x) is not str:
+                        self.numeric = _has_number(fact)
+                        break
+            first = fact[1]
+            bucket = self.by_first.get(first)
+            if bucket is None:
+                self.by_first[first] = {fact: None}
+            else:
+                bucket[fact] = None
             if len(fact) > 2:
-                self.by_second.setdefault(fact[2], {})[fact] = None
+                second = fact[2]
+                bucket = self.by_second.get(second)
+                if bucket is None:
+                    self.by_second[second] = {fact: None}
+                else:
+                    bucket[fact] = None
+                if changes is not None:
+                    changes.add(self.second_names.get(second) or self.second_read(second))
+            if changes is not None:
+                changes.add(self.first_names.get(first) or self.first_read(first))
+        if changes is not None:
+            changes.add(self.whole)
         return True
 
-    def remove(self, fact: object) -> bool:
+    def remove(self, fact: object, changes: set | None = None) -> bool:
+        """Remove ``fact``; if it was there and ``changes`` is given, note the reads it changes."""
         if fact not in self.facts:
             return False
         del self.facts[fact]
         if type(fact) is tuple:
-            _drop(self.by_first, fact[1], fact)
+            first = fact[1]
+            _drop(self.by_first, first, fact)
             if len(fact) > 2:
-                _drop(self.by_second, fact[2], fact)
+                second = fact[2]
+                _drop(self.by_second, second, fact)
+                if changes is not None:
+                    changes.add(self.second_names.get(second) or self.second_read(second))
+            if changes is not None:
+                changes.add(self.first_names.get(first) or self.first_read(first))
+        if changes is not None:
+            changes.add(self.whole)
         return True
 
     def clear(self) -> None:
@@ -123,10 +150,9 @@ class BeliefStore:
         self.tables: dict[tuple[str, int], FactTable] = {}
         self.percepts: dict[object, None] = {}  # in the order of the last sensing update
         self.beliefs: dict[object, None] = {}  # in the order remembered
-        # what changed since the last cycle: facts added or removed, and the
-        # predicates whose facts changed order (see ``take_changes``)
-        self.touched: list[object] = []
-        self.reordered: set = set()
+        # what changed since the last cycle, as the reads it changes (see
+        # ``take_changes``): facts added or removed, and a new order
+        self.changes: set = set()
         for fact in static_facts:
             self.table(functor_of(fact)).add(fact)
 
@@ -138,33 +164,19 @@ class BeliefStore:
 
     def _add(self, fact: object) -> None:
         key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-        (self.tables.get(key) or self.table(key)).add(fact)
-        self.touched.append(fact)
+        (self.tables.get(key) or self.table(key)).add(fact, self.changes)
 
     def _remove(self, fact: object) -> None:
         key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-        (self.tables.get(key) or self.table(key)).remove(fact)
-        self.touched.append(fact)
+        (self.tables.get(key) or self.table(key)).remove(fact, self.changes)
 
     def take_changes(self) -> set:
         """What changed since the last call, as the reads it affects (the
         whole predicate, and the index buckets of each fact's first and second
         arguments, or of a new order); then forget it."""
-        reads = self.reordered
-        self.reordered = set()
-        if self.touched:
-            tables = self.tables
-            for fact in self.touched:
-                if type(fact) is tuple:
-                    table = tables[(fact[0], len(fact) - 1)]
-                    reads.add(table.whole)
-                    reads.add(table.first_read(fact[1]))
-                    if len(fact) > 2:
-                        reads.add(table.second_read(fact[2]))
-                else:
-                    reads.add(tables[(fact, 0)].whole)
-            self.touched = []
-        return reads
+        changes = self.changes
+        self.changes = set()
+        return changes
 
     # ------------------------------------------------------------ percepts
 
@@ -201,12 +213,12 @@ class BeliefStore:
         table.clear()
         for fact in ordered:
             table.add(fact)
-        self.reordered.add(table.whole)
+        self.changes.add(table.whole)
         for (position, old), index in zip(before, (table.by_first, table.by_second), strict=True):
             name = table.first_read if position == 1 else table.second_read
             for value, bucket in index.items():
                 if value in old and old[value] != list(bucket):
-                    self.reordered.add(name(value))
+                    self.changes.add(name(value))
 
     def edit_percepts(self, add: Iterable[object] = (), remove: Iterable[object] = ()) -> bool:
         """Remove, then add; ``True`` if the set of percepts changed."""

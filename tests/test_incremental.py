@@ -152,6 +152,17 @@ def test_random_programs_agree(source: str, script) -> None:
     assert incremental == full, json.dumps(full[1][-5:], indent=1)
 
 
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(programs(), steps)
+def test_random_programs_agree_with_tasks_going_eager_and_back(source: str, script) -> None:
+    # a task evaluated two cycles in a row is evaluated eagerly for the next
+    # three (agent.EAGER_AFTER), then incrementally again, every frame afresh
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("trlang.runtime.agent.EAGER_AFTER", 2)
+        mp.setattr("trlang.runtime.agent.EAGER_CYCLES", 3)
+        test_random_programs_agree.hypothesis.inner_test(source, script)
+
+
 def test_a_new_order_of_the_same_facts_is_a_change_for_those_who_read_it() -> None:
     program = compile_source(
         HEADER + "proc first { p(X) ~> act(X) }\ntask t1 = first\n", "order.tr"
@@ -216,6 +227,12 @@ def test_tower_builders_on_the_symbolic_world_agree(scenario: str) -> None:
 def test_a_relation_cache_emptied_when_full_leaves_the_traces_as_they_were(monkeypatch) -> None:
     # emptied at almost every cycle: every task re-chosen, nothing stale kept
     monkeypatch.setattr("trlang.runtime.agent.RELATION_CACHE_SIZE", 20)
+    check_tower_builders_agree("paper_labcot")
+
+
+def test_tasks_going_eager_and_back_leave_the_traces_as_they_were(monkeypatch) -> None:
+    monkeypatch.setattr("trlang.runtime.agent.EAGER_AFTER", 2)
+    monkeypatch.setattr("trlang.runtime.agent.EAGER_CYCLES", 3)
     check_tower_builders_agree("paper_labcot")
 
 

@@ -43,6 +43,13 @@ RELATION_CACHE_SIZE = 100_000
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
 
+#: A task evaluated in this many cycles in a row is evaluated *eagerly* for
+#: the next ``EAGER_CYCLES``: every frame chosen afresh, nothing it reads
+#: recorded (what a task whose reads change every cycle would pay for in
+#: vain); then incrementally again, to see whether that pays.
+EAGER_AFTER = 8
+EAGER_CYCLES = 64
+
 #: Python's recursion limit while agents run: a relation recurses in Python,
 #: a few frames a level, and a tower may be hundreds of blocks tall
 RECURSION_LIMIT = 10_000
@@ -90,6 +97,9 @@ class Task:
     indexed: set = field(default_factory=set)  # the reads the agent's index lists it under
     deadline: float | None = None  # the earliest timer of its stack
     seen_version: int = -1  # the resource queue's version it last saw
+    streak: int = 0  # cycles in a row in which it was evaluated incrementally
+    last_cycle: int = -1  # the cycle of its last evaluation
+    eager_until: int = 0  # evaluated eagerly up to this cycle (0: not)
 
     @property
     def held(self) -> tuple:
@@ -186,6 +196,7 @@ class Agent:
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
         self._force = True  # the task being evaluated is one of them
         self._timed: set[Task] = set()  # tasks with a pending timer
+        self._eager: set[Task] = set()  # tasks evaluated every cycle (see EAGER_AFTER)
         self._last_time: float | None = None
         self._tasks_changed = False
         self._by_name: dict[str, Task] = {}
@@ -464,6 +475,8 @@ class Agent:
                 if task.deadline is not None and task.deadline <= now:
                     forced.add(task)
         dirty = set(forced) if forced else set()
+        if self._eager:
+            dirty |= self._eager
         readers = self._readers
         for key in changed:
             tasks = readers.get(key)
@@ -477,20 +490,50 @@ class Agent:
     def _evaluate(self, task: Task) -> None:
         self.evaluations += 1
         before = task.actions
+        eager = afresh = False
         if self.incremental:
-            self.reading = []
-            self._force = task in self._forced
+            if task.eager_until:
+                eager = self.cycle_no <= task.eager_until
+                if not eager:  # incrementally again: nothing recorded of its reads
+                    task.eager_until = 0
+                    self._eager.discard(task)
+                    afresh = True
+            if not eager:
+                self.reading = []
+                self._force = afresh or task in self._forced
         try:
             self._run_task(task)
         finally:
             reads, self.reading = self.reading, None
         if task.actions != before and not task.ended:
             self._retally(task, before, task.actions)
-        if not task.ended and reads is not None:
-            self._record_deps(task, reads)
+        if task.ended or not self.incremental:
+            return
+        if eager:
+            self._note_timers(task)
+            return
+        self._record_deps(task, reads)
+        task.streak = task.streak + 1 if task.last_cycle == self.cycle_no - 1 else 1
+        task.last_cycle = self.cycle_no
+        if task.streak >= EAGER_AFTER:
+            task.streak = 0
+            task.eager_until = self.cycle_no + EAGER_CYCLES
+            self._eager.add(task)
 
     def _record_deps(self, task: Task, reads: list) -> None:
         """Note what this evaluation read and when its next timer runs out."""
+        self._note_timers(task)
+        new = frozenset(reads)
+        if new != task.reads:
+            task.reads = new
+            unlisted = new - task.indexed
+            if unlisted:
+                for key in unlisted:
+                    self._readers.setdefault(key, set()).add(task)
+                task.indexed |= unlisted
+
+    def _note_timers(self, task: Task) -> None:
+        """When the task's next timer runs out; the resource queue it saw."""
         deadline = None
         stack = task.stack
         for depth, sf in enumerate(stack):
@@ -509,14 +552,6 @@ class Agent:
             self._timed.discard(task)
         else:
             self._timed.add(task)
-        new = frozenset(reads)
-        if new != task.reads:
-            task.reads = new
-            unlisted = new - task.indexed
-            if unlisted:
-                for key in unlisted:
-                    self._readers.setdefault(key, set()).add(task)
-                task.indexed |= unlisted
 
     def _forget_deps(self, task: Task) -> None:
         for key in task.indexed:
@@ -524,6 +559,7 @@ class Agent:
         task.indexed = set()
         task.reads = frozenset()
         self._timed.discard(task)
+        self._eager.discard(task)
         if task in self._fresh:
             self._fresh.remove(task)
 

@@ -20,11 +20,13 @@ from trlang import ast
 from trlang.errors import Span, TRRuntimeError
 from trlang.fusion import (
     Emit,
+    RuleCode,
     call_emit,
     constant_value,
     fact_emit,
     fuse,
     fuse_attempt,
+    fuse_choose,
     fuse_relation,
     match_emit,
     relation_emit,
@@ -1035,6 +1037,7 @@ class CompiledRule:
     # ``attempt(ctx, args, trail)``: the rule tried on its procedure's
     # arguments: ``(values, bindings)`` if the guard holds, else ``None``
     attempt: Callable[..., tuple[list, tuple] | None]
+    code: RuleCode  # what ``attempt`` is written from
     while_kind: str | None
     while_cond: Goal | None
     min_time: Callable[[Frame], int | float] | None
@@ -1064,6 +1067,10 @@ class CompiledProc:
     atomic: bool
     rules: list[CompiledRule]
     span: Span
+    # ``choose(ctx, args, start, marks)``: its rules from ``start`` on in one
+    # function (``trlang.fusion.fuse_choose``); ``None`` where a rule can go
+    # on without its guard holding (``or_while``, ``min_time``, ``commit_while``)
+    choose: Callable[..., tuple | None] | None = None
 
     @property
     def arity(self) -> int:
@@ -1073,7 +1080,10 @@ class CompiledProc:
 def compile_procedure(proc: ast.Proc, gc: GuardCompiler, symbols: Symbols) -> CompiledProc:
     params = [p.name for p in proc.params]
     rules = [compile_rule(i + 1, r, params, gc, symbols) for i, r in enumerate(proc.rules)]
-    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span)
+    choose = None
+    if all(r.while_kind is None and r.min_time is None for r in rules):
+        choose = fuse_choose([r.code for r in rules], f"procedure {proc.name}")
+    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span, choose)
 
 
 def compile_rule(
@@ -1131,10 +1141,11 @@ def compile_rule(
         emit_guard = guard.emit
     else:
         emit_guard = call_emit(guard.once())
-    attempt = fuse_attempt(slots.n_params, len(slots), emit_guard, sure, binding_slots)
+    code = RuleCode(slots.n_params, len(slots), emit_guard, frozenset(sure), binding_slots)
     return CompiledRule(
         index=index,
-        attempt=attempt,
+        attempt=fuse_attempt(code),
+        code=code,
         span=rule.span,
         guard=guard,
         continues=rule.while_kind == "or_while"

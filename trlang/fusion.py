@@ -20,11 +20,12 @@ general unifier.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from trlang import ast
 from trlang.terms import CONS, NIL, String, Var, deref, make_list, resolve, undo, unify
 
-#: writes a part's statements, which ``return False`` where the part fails
+#: writes a part's statements, which do ``Source.fail`` where the part fails
 Emit = Callable[["Source"], None]
 
 
@@ -60,10 +61,8 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     src = Source()
     for emit in parts:
         emit(src)
-    code = "def fused(ctx, f, trail):\n" + "\n".join(src.lines) + "\n    return True\n"
-    namespace = dict(src.names)
-    exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
-    return namespace["fused"]
+    src.line("return True")
+    return _define(src, "fused(ctx, f, trail)", what)
 
 
 def fuse_relation(clauses: list[tuple], what: str) -> Callable:
@@ -96,15 +95,45 @@ def fuse_relation(clauses: list[tuple], what: str) -> Callable:
         src.line("return True")
         src.indent = "    "
         src.line("if len(trail) > mark: undo(trail, mark)")
-    code = "def prove(ctx, call, trail):\n" + "\n".join(src.lines) + "\n    return False\n"
-    namespace = dict(src.names)
-    exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
-    return namespace["prove"]
+    src.line("return False")
+    return _define(src, "prove(ctx, call, trail)", what)
 
 
-def fuse_attempt(
-    n_params: int, n_slots: int, guard: Emit, sure: set[int], binding_slots: tuple
-) -> Callable:
+@dataclass(frozen=True)
+class RuleCode:
+    """What a rule's generated code is written from: its frame's size (the
+    procedure's parameters, then the rule's own variables), its guard's code,
+    the slots sure to be ground once the guard holds, and the guard's bindings."""
+
+    n_params: int
+    n_slots: int
+    guard: Emit
+    sure: frozenset[int]
+    binding_slots: tuple[int, ...]
+
+
+def _write_attempt(rule: RuleCode, src: Source, found: str, undo_first: bool = False) -> None:
+    """A fresh frame, the guard (``src.fail`` where it fails), then ``return``
+    ``found`` followed by the values and bindings (see ``fuse_attempt``), the
+    trail undone first if ``undo_first``."""
+    own = rule.n_slots - rule.n_params
+    src.line(f"f = [*args, {', '.join(['Var()'] * own)}]" if own else "f = args")
+    rule.guard(src)
+    parts = []
+    for i in range(rule.n_slots):
+        if i < rule.n_params:
+            parts.append(f"f[{i}]")
+        elif i in rule.sure:
+            parts.append(f"deref(f[{i}])")
+        else:
+            parts.append(f"resolve(f[{i}])")
+    src.line(f"v = [{', '.join(parts)}]")
+    if undo_first:
+        src.line("if trail: undo(trail, 0)")
+    src.line(f"return {found}v, ({''.join(f'v[{i}], ' for i in rule.binding_slots)})")
+
+
+def fuse_attempt(rule: RuleCode) -> Callable:
     """``attempt(ctx, args, trail) -> (values, bindings) | None``: a rule
     tried on its procedure's arguments, in one function: a fresh frame (the
     arguments, then a variable for each of the rule's own), the guard, and,
@@ -114,26 +143,43 @@ def fuse_attempt(
     src = Source()
     src.names["resolve"] = resolve
     src.fail = "return None"
-    own = n_slots - n_params
-    if own:
-        src.line(f"f = [*args, {', '.join(['Var()'] * own)}]")
-    else:
-        src.line("f = args")
-    guard(src)
-    parts = []
-    for i in range(n_slots):
-        if i < n_params:
-            parts.append(f"f[{i}]")
-        elif i in sure:
-            parts.append(f"deref(f[{i}])")
-        else:
-            parts.append(f"resolve(f[{i}])")
-    src.line(f"v = [{', '.join(parts)}]")
-    src.line(f"return v, ({''.join(f'v[{i}], ' for i in binding_slots)})")
-    code = "def attempt(ctx, args, trail):\n" + "\n".join(src.lines) + "\n"
+    _write_attempt(rule, src, "")
+    return _define(src, "attempt(ctx, args, trail)", "rule")
+
+
+def fuse_choose(rules: list[RuleCode], what: str) -> Callable:
+    """``choose(ctx, args, start, marks) -> (index, values, bindings) | None``:
+    a procedure's rules from ``start`` on (0-based), each tried as
+    ``fuse_attempt`` does, in one function; the first whose guard holds is
+    the answer, its bindings undone. With ``marks``, where the reads of each
+    rule tried begin in ``ctx.reading`` is appended to it. (For procedures
+    none of whose rules can go on without its guard holding.)"""
+    src = Source()
+    src.names["resolve"] = resolve
+    src.names["undo"] = undo
+    src.line("trail = []")
+    for k, rule in enumerate(rules):
+        src.indent = "    "
+        src.line(f"if start <= {k}:")
+        src.indent = "        "
+        src.line("if marks is not None: marks.append(len(ctx.reading))")
+        src.line("while True:")
+        src.indent = "            "
+        src.fail = "break"
+        _write_attempt(rule, src, f"{k}, ", undo_first=True)
+        src.indent = "        "
+        src.line("if trail: undo(trail, 0)")
+    src.indent = "    "
+    src.line("return None")
+    return _define(src, "choose(ctx, args, start, marks)", what)
+
+
+def _define(src: Source, signature: str, what: str) -> Callable:
+    """The function ``signature`` whose body ``src`` holds."""
+    code = f"def {signature}:\n" + "\n".join(src.lines) + "\n"
     namespace = dict(src.names)
-    exec(compile(code, "<fused rule>", "exec"), namespace)  # noqa: S102 - our own code
-    return namespace["attempt"]
+    exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
+    return namespace[signature.split("(")[0]]
 
 
 def call_emit(test: Callable) -> Emit:

@@ -777,6 +777,18 @@ class Agent:
         rules = sf.proc.rules
         args = sf.args
         prev_rule = prev.rule if prev is not None else None
+        choose = sf.proc.choose
+        if choose is not None:  # no rule goes on without its guard: one call
+            found = choose(self, args, start, marks)
+            if found is None:
+                return None
+            index, values, bindings = found
+            rule = rules[index]
+            if rule is prev_rule:
+                if bindings == prev.bindings:
+                    return prev, CONTINUED
+                return self._make_choice(rule, bindings, values), REFIRED
+            return self._make_choice(rule, bindings, values), FIRED
         reading = self.reading  # (the same list through the loop: only _choose swaps it)
         trail: list[Var] = []  # (empty again after each rule)
         for index in range(start, len(rules)):

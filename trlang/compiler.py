@@ -1135,13 +1135,7 @@ def compile_rule(
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]
-    if guard is TRUE_GOAL:
-        emit_guard = _emit_all([])
-    elif guard.emit is not None:
-        emit_guard = guard.emit
-    else:
-        emit_guard = call_emit(guard.once())
-    code = RuleCode(slots.n_params, len(slots), emit_guard, frozenset(sure), binding_slots)
+    code = RuleCode(slots.n_params, len(slots), _code_of(guard), frozenset(sure), binding_slots)
     return CompiledRule(
         index=index,
         attempt=fuse_attempt(code),
@@ -1198,13 +1192,16 @@ def _ground_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> tuple:
     slots.plain = set(range(n_head))  # and given their values straight
     slots.seen = set(slots.index)
     body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
-    if body is TRUE_GOAL:
-        emit_body = _emit_all([])
-    elif body.emit is not None:
-        emit_body = body.emit
-    else:
-        emit_body = call_emit(body.once())
-    return args, slots, n_head, len(slots), emit_body
+    return args, slots, n_head, len(slots), _code_of(body)
+
+
+def _code_of(goal: Goal) -> Emit:
+    """A goal as generated code: its own, or a call of its closure."""
+    if goal is TRUE_GOAL:
+        return _emit_all([])
+    if goal.emit is not None:
+        return goal.emit
+    return call_emit(goal.once())
 
 
 def ground_value(t: object, what: str) -> object:

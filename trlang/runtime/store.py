@@ -55,7 +55,7 @@ class FactTable:
 
     def add(self, fact: object, changes: set | None = None) -> bool:
         """Add ``fact``; if it is new and ``changes`` is given, note there the
-        reads it changes (the whole table, its first and second argument's buckets)."""
+        reads it changes (see ``note_change``)."""
         if fact in self.facts:
             return False
         self.facts[fact] = fact
@@ -65,25 +65,11 @@ class FactTable:
                     if type(x) is not str:
                         self.numeric = _has_number(fact)
                         break
-            first = fact[1]
-            bucket = self.by_first.get(first)
-            if bucket is None:
-                self.by_first[first] = {fact: None}
-            else:
-                bucket[fact] = None
+            _put(self.by_first, fact[1], fact)
             if len(fact) > 2:
-                second = fact[2]
-                bucket = self.by_second.get(second)
-                if bucket is None:
-                    self.by_second[second] = {fact: None}
-                else:
-                    bucket[fact] = None
-                if changes is not None:
-                    changes.add(self.second_names.get(second) or self.second_read(second))
-            if changes is not None:
-                changes.add(self.first_names.get(first) or self.first_read(first))
+                _put(self.by_second, fact[2], fact)
         if changes is not None:
-            changes.add(self.whole)
+            self.note_change(fact, changes)
         return True
 
     def remove(self, fact: object, changes: set | None = None) -> bool:
@@ -92,18 +78,23 @@ class FactTable:
             return False
         del self.facts[fact]
         if type(fact) is tuple:
+            _drop(self.by_first, fact[1], fact)
+            if len(fact) > 2:
+                _drop(self.by_second, fact[2], fact)
+        if changes is not None:
+            self.note_change(fact, changes)
+        return True
+
+    def note_change(self, fact: object, changes: set) -> None:
+        """The reads that adding or removing ``fact`` changes: the whole
+        table, and the buckets of its first and second arguments."""
+        changes.add(self.whole)
+        if type(fact) is tuple:
             first = fact[1]
-            _drop(self.by_first, first, fact)
+            changes.add(self.first_names.get(first) or self.first_read(first))
             if len(fact) > 2:
                 second = fact[2]
-                _drop(self.by_second, second, fact)
-                if changes is not None:
-                    changes.add(self.second_names.get(second) or self.second_read(second))
-            if changes is not None:
-                changes.add(self.first_names.get(first) or self.first_read(first))
-        if changes is not None:
-            changes.add(self.whole)
-        return True
+                changes.add(self.second_names.get(second) or self.second_read(second))
 
     def clear(self) -> None:
         self.facts.clear()
@@ -134,6 +125,14 @@ def _has_number(t: object) -> bool:
             elif tx is int or tx is float or tx is bool:
                 return True
         t = t[-1]
+
+
+def _put(index: dict, value: object, fact: object) -> None:
+    bucket = index.get(value)
+    if bucket is None:
+        index[value] = {fact: None}
+    else:
+        bucket[fact] = None
 
 
 def _drop(index: dict, value: object, fact: object) -> None:

@@ -783,12 +783,7 @@ class Agent:
             if found is None:
                 return None
             index, values, bindings = found
-            rule = rules[index]
-            if rule is prev_rule:
-                if bindings == prev.bindings:
-                    return prev, CONTINUED
-                return self._make_choice(rule, bindings, values), REFIRED
-            return self._make_choice(rule, bindings, values), FIRED
+            return self._chosen(rules[index], prev, values, bindings)
         reading = self.reading  # (the same list through the loop: only _choose swaps it)
         trail: list[Var] = []  # (empty again after each rule)
         for index in range(start, len(rules)):
@@ -807,13 +802,19 @@ class Agent:
             if trail:
                 undo(trail, 0)
             if found is not None:
-                values, bindings = found
-                if rule is prev_rule:
-                    if bindings == prev.bindings:
-                        return prev, CONTINUED
-                    return self._make_choice(rule, bindings, values), REFIRED
-                return self._make_choice(rule, bindings, values), FIRED
+                return self._chosen(rule, prev, *found)
         return None
+
+    def _chosen(
+        self, rule: CompiledRule, prev: Choice | None, values: list, bindings: tuple
+    ) -> tuple[Choice, str]:
+        """The choice of ``rule``, whose guard holds with ``bindings``: the
+        previous one if the same rule holds with the same bindings."""
+        if prev is not None and rule is prev.rule:
+            if bindings == prev.bindings:
+                return prev, CONTINUED
+            return self._make_choice(rule, bindings, values), REFIRED
+        return self._make_choice(rule, bindings, values), FIRED
 
     def _make_choice(self, rule: CompiledRule, bindings: tuple, values: list) -> Choice:
         choice = Choice(rule, bindings, self.now, values)

@@ -262,3 +262,50 @@ def check_tower_builders_agree(scenario: str) -> None:
         runs.append((result.reached, trace.events))
     assert runs[0] == runs[1]
     assert runs[0][0]
+
+
+def test_a_task_whose_reads_change_every_cycle_goes_eager_and_comes_back() -> None:
+    from trlang.runtime import agent as agent_module
+
+    program = compile_source(
+        "percept see(int)\naction turn(int)\nproc seek { see(X) ~> turn(X) }\ntask main = seek\n",
+        "seek.tr",
+    )
+    agent = Agent(program)
+    eager_at = []
+    for step in range(1, 100):
+        agent.sense(float(step), percepts=[("see", step)])
+        eager_at.append(bool(agent._eager))
+    after, span = agent_module.EAGER_AFTER, agent_module.EAGER_CYCLES
+    # cycle k is step k; eager from the cycle after the streak, for `span` cycles
+    assert eager_at.index(True) == after - 1
+    assert eager_at.index(False, after) == after + span
+    assert agent.actions == (("turn", 99),)
+
+
+def test_tasks_only_waiting_or_continuing_do_not_go_eager() -> None:
+    # many tasks queue for few resources: the queue changes every cycle, so
+    # the waiting tasks are evaluated every cycle; but their frames are kept
+    # as they were (incremental evaluation pays), and they stay incremental
+    import random
+
+    from bench.bench_cycle import TASKS_PROGRAM
+
+    program = compile_source(TASKS_PROGRAM, "tasks.tr")
+    names = [f"t{i}" for i in range(20)]
+    agent = Agent(program, tasks=[(n, ("worker", n)) for n in names])
+    rng = random.Random(7)
+
+    def need(name: str) -> tuple:
+        return ("need", name, *rng.sample(range(1, 4), 2))
+
+    needs = {n: need(n) for n in names}
+    agent.sense(0.0, percepts=list(needs.values()))
+    waited = 0
+    for step in range(1, 120):
+        name = rng.choice(names)
+        old, needs[name] = needs[name], need(name)
+        agent.sense(float(step), remove=[old], add=[needs[name]])
+        assert not agent._eager, step
+        waited += len(agent.resources.queue)
+    assert waited > 119 * 5  # tasks did queue, and were evaluated as it moved

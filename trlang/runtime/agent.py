@@ -43,10 +43,11 @@ RELATION_CACHE_SIZE = 100_000
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
 
-#: A task evaluated in this many cycles in a row is evaluated *eagerly* for
-#: the next ``EAGER_CYCLES``: every frame chosen afresh, nothing it reads
-#: recorded (what a task whose reads change every cycle would pay for in
-#: vain); then incrementally again, to see whether that pays.
+#: A task that had to choose again (a frame whose reads changed) in this many
+#: cycles in a row is evaluated *eagerly* for the next ``EAGER_CYCLES``:
+#: every frame chosen afresh, nothing it reads recorded (what a task whose
+#: reads change every cycle would pay for in vain); then incrementally again,
+#: to see whether that pays.
 EAGER_AFTER = 8
 EAGER_CYCLES = 64
 
@@ -97,7 +98,7 @@ class Task:
     indexed: set = field(default_factory=set)  # the reads the agent's index lists it under
     deadline: float | None = None  # the earliest timer of its stack
     seen_version: int = -1  # the resource queue's version it last saw
-    streak: int = 0  # cycles in a row in which it was evaluated incrementally
+    streak: int = 0  # cycles in a row in which it chose again (see EAGER_AFTER)
     last_cycle: int = -1  # the cycle of its last evaluation
     eager_until: int = 0  # evaluated eagerly up to this cycle (0: not)
 
@@ -195,6 +196,7 @@ class Agent:
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
         self._force = True  # the task being evaluated is one of them
+        self._chose_again = False  # a frame of the task being evaluated was re-chosen
         self._timed: set[Task] = set()  # tasks with a pending timer
         self._eager: set[Task] = set()  # tasks evaluated every cycle (see EAGER_AFTER)
         self._last_time: float | None = None
@@ -501,6 +503,7 @@ class Agent:
             if not eager:
                 self.reading = []
                 self._force = afresh or task in self._forced
+                self._chose_again = False
         try:
             self._run_task(task)
         finally:
@@ -513,7 +516,12 @@ class Agent:
             self._note_timers(task)
             return
         self._record_deps(task, reads)
-        task.streak = task.streak + 1 if task.last_cycle == self.cycle_no - 1 else 1
+        if not self._chose_again:  # incremental evaluation saved it all
+            task.streak = 0
+        elif task.last_cycle == self.cycle_no - 1:
+            task.streak += 1
+        else:
+            task.streak = 1
         task.last_cycle = self.cycle_no
         if task.streak >= EAGER_AFTER:
             task.streak = 0
@@ -749,6 +757,7 @@ class Agent:
             marks = marks[:start]
         else:
             reads, marks = [], []
+        self._chose_again = True
         self.reading = reads
         try:
             result = self._choose_from(sf, start, marks)

@@ -271,7 +271,7 @@ def test_a_match_inside_a_negation_leaves_its_variable_unbound() -> None:
     assert query(agent, "forall(member(Z, [1]) => [W] = [Z]) & [W] = [3]") == [{"W": 3}]
 
 
-def test_a_match_assigns_a_variable_met_first_there() -> None:
+def test_a_match_gives_the_values_of_the_variables_met_first_there() -> None:
     agent = agent_with(STACK)
     assert query(agent, "[B1, B2 | R] = [a, b, c] & tower([B2 | R])") == [
         {"B1": "a", "B2": "b", "R": make_list(["c"])}

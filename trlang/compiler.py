@@ -705,15 +705,21 @@ def _ground_relation_test(rel: CompiledRelation, builders: list[Builder]) -> Tes
         found = _call_key(key, args)  # None: a float in the arguments
         if ctx.relation_cache is None or found is None:
             return rel.prove_ground(ctx, (key, *args), trail)
-        call = found[0]
-        hit = ctx.relation_cache.get(call)
-        if hit is not None:
-            if ctx.reading is not None:
-                ctx.reading.append(hit[1])
-            return hit[0]
-        return prove_cached(ctx, rel, call, trail)
+        return ask_cached(ctx, rel, found[0], trail)
 
     return test_rel
+
+
+def ask_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
+    """A ground call answered from the cache (its token read), or else proved
+    and kept (``prove_cached``). The generated code of
+    ``trlang.fusion.relation_emit`` does the same inline."""
+    hit = ctx.relation_cache.get(call)
+    if hit is None:
+        return prove_cached(ctx, rel, call, trail)
+    if ctx.reading is not None:
+        ctx.reading.append(hit[1])
+    return hit[0]
 
 
 def prove_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
@@ -736,7 +742,7 @@ def prove_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
 def _relation_call(rel: CompiledRelation, builders: list[Builder]) -> Solve:
     """Clauses in source order, one generator frame per level of recursion
     (as deep relations need). When the agent keeps a cache, a call whose
-    arguments turn out to be ground is a test (``prove_cached``), and one
+    arguments turn out to be ground is a test (``ask_cached``), and one
     with variables is answered from its table (``_answers``)."""
     key = (rel.name, rel.arity)
 
@@ -748,14 +754,7 @@ def _relation_call(rel: CompiledRelation, builders: list[Builder]) -> Solve:
             if keyed is not None:
                 call, ground = keyed
                 if ground:
-                    hit = cache.get(call)
-                    if hit is not None:
-                        if ctx.reading is not None:
-                            ctx.reading.append(hit[1])
-                        found = hit[0]
-                    else:
-                        found = prove_cached(ctx, rel, call, trail)
-                    if found:
+                    if ask_cached(ctx, rel, call, trail):
                         yield
                     return
                 answers = _answers(ctx, rel, call, args, trail)

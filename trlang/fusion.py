@@ -203,27 +203,27 @@ def constant_value(node: ast.TermNode) -> tuple[bool, object]:
     if isinstance(node, ast.Str):
         return True, String(node.value)
     if isinstance(node, ast.Compound):
-        values = []
-        for a in node.args:
-            ok, v = constant_value(a)
-            if not ok:
-                return False, None
-            values.append(v)
-        return True, (node.functor, *values)
+        values = _constant_values(node.args)
+        return (False, None) if values is None else (True, (node.functor, *values))
     if isinstance(node, ast.ListTerm):
-        values = []
-        for a in node.items:
-            ok, v = constant_value(a)
-            if not ok:
-                return False, None
-            values.append(v)
-        tail: object = NIL
-        if node.tail is not None:
-            ok, tail = constant_value(node.tail)
-            if not ok:
-                return False, None
-        return True, make_list(values, tail)
+        values = _constant_values(node.items if node.tail is None else [*node.items, node.tail])
+        if values is None:
+            return False, None
+        if node.tail is None:
+            return True, make_list(values)
+        return True, make_list(values[:-1], values[-1])
     return False, None
+
+
+def _constant_values(nodes: list[ast.TermNode]) -> list | None:
+    """Each node's constant value; ``None`` if one is not ground."""
+    values = []
+    for node in nodes:
+        ok, value = constant_value(node)
+        if not ok:
+            return None
+        values.append(value)
+    return values
 
 
 def term_expr(node: ast.TermNode, slots, src: Source) -> str:

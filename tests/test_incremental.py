@@ -283,6 +283,43 @@ def test_a_task_whose_reads_change_every_cycle_goes_eager_and_comes_back() -> No
     assert agent.actions == (("turn", 99),)
 
 
+def test_eager_spans_double_while_looking_does_not_pay_and_start_over_when_it_does() -> None:
+    from trlang.runtime import agent as agent_module
+
+    program = compile_source(
+        "percept see(int), other(int)\naction turn(int)\n"
+        "proc seek { see(X) ~> turn(X) }\ntask main = seek\n",
+        "seek.tr",
+    )
+    after, span = agent_module.EAGER_AFTER, agent_module.EAGER_CYCLES
+    agent = Agent(program)
+    eager_at = []
+    for step in range(1, after + span + after + 2 * span + 4):  # 3 cycles into looking again
+        agent.sense(float(step), percepts=[("see", step)])
+        eager_at.append(bool(agent._eager))
+    # cycle k is step k: eager from the cycle after the streak for `span`
+    # cycles; then `after` cycles incremental, all choosing again (the last
+    # of them the streak): eager again for twice the span; then looking again
+    first = eager_at.index(True)
+    back = eager_at.index(False, first)
+    again = eager_at.index(True, back)
+    assert (first, back - first, again - back) == (after - 1, span + 1, after - 1)
+    assert eager_at.index(False, again) - again == 2 * span + 1
+    # a cycle in which it is not evaluated (only `other` changed) while it
+    # looks: the next span is the first one's again
+    step += 1
+    agent.sense(float(step), percepts=[("see", step - 1), ("other", 1)])
+    assert not agent._eager
+    eager_at = []
+    for _ in range(after + span + 1):
+        step += 1
+        agent.sense(float(step), percepts=[("see", step), ("other", 1)])
+        eager_at.append(bool(agent._eager))
+    first = eager_at.index(True)
+    assert (first, eager_at.index(False, first) - first) == (after - 1, span + 1)
+    assert agent.actions == (("turn", step),)
+
+
 def test_tasks_only_waiting_or_continuing_do_not_go_eager() -> None:
     # many tasks queue for few resources: the queue changes every cycle, so
     # the waiting tasks are evaluated every cycle; but their frames are kept

@@ -1011,7 +1011,7 @@ _BUILTINS: dict[tuple[str, int], Callable[..., Solve]] = {
 
 @dataclass
 class TimedStepC:
-    actions: list[Builder]
+    actions: Callable[[Frame], tuple]  # the step's tuple of ground actions
     duration: Callable[[Frame], int | float] | None
 
 
@@ -1041,7 +1041,8 @@ class CompiledRule:
     while_cond: Goal | None
     min_time: Callable[[Frame], int | float] | None
     action_kind: str  # "none", "prims", "call", "timed"
-    prims: list[Builder]  # each gives a ground action (it checks, where that is not sure)
+    # the tuple of ground primitive actions (checked, where that is not sure)
+    prims: Callable[[Frame], tuple] | None
     call: Builder | None  # likewise
     steps: list[TimedStepC]
     updates: list[UpdateC]
@@ -1108,7 +1109,7 @@ def compile_rule(
     binding_slots = tuple(slots.index[n] for n in bound)
     while_cond = gc.compile(rule.while_cond, slots) if rule.while_cond is not None else None
     min_time = compile_expr(rule.min_time, slots) if rule.min_time is not None else None
-    prims: list[Builder] = []
+    prims: Callable[[Frame], tuple] | None = None
     call: Builder | None = None
     steps: list[TimedStepC] = []
     action = rule.action
@@ -1125,12 +1126,13 @@ def compile_rule(
             call = action_term(first, "the procedure call")
         else:
             kind = "prims"
-            prims = [action_term(c, "the action") for c in calls]
+            prims = _actions_builder(calls, [action_term(c, "the action") for c in calls])
     else:
         kind = "timed"
         for step in action.steps:
             duration = compile_expr(step.duration, slots) if step.duration is not None else None
-            steps.append(TimedStepC([action_term(c, "the action") for c in step.actions], duration))
+            builders = [action_term(c, "the action") for c in step.actions]
+            steps.append(TimedStepC(_actions_builder(step.actions, builders), duration))
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]
@@ -1155,6 +1157,18 @@ def compile_rule(
         steps=steps,
         updates=updates,
     )
+
+
+def _actions_builder(calls: list[ast.TermNode], builders: list[Builder]) -> Callable:
+    """The tuple of a rule's actions: built once if they are constants."""
+    consts = [constant_value(c) for c in calls]
+    if all(ok for ok, _ in consts):
+        actions = tuple(value for _, value in consts)
+        return lambda f: actions
+    if len(builders) == 1:
+        (build,) = builders
+        return lambda f: (build(f),)
+    return lambda f: tuple([b(f) for b in builders])
 
 
 def compile_relation(

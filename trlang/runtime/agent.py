@@ -47,9 +47,12 @@ MAX_CYCLES_PER_INSTANT = 1000
 #: cycles in a row is evaluated *eagerly* for the next ``EAGER_CYCLES``:
 #: every frame chosen afresh, nothing it reads recorded (what a task whose
 #: reads change every cycle would pay for in vain); then incrementally again,
-#: to see whether that pays.
+#: to see whether that pays. If it did not (the task went eager again without
+#: a cycle saved in between), the next eager span is twice as long, up to
+#: ``EAGER_MAX_CYCLES``, so that looking costs ever less.
 EAGER_AFTER = 8
 EAGER_CYCLES = 64
+EAGER_MAX_CYCLES = 4096
 
 #: Python's recursion limit while agents run: a relation recurses in Python,
 #: a few frames a level, and a tower may be hundreds of blocks tall
@@ -101,6 +104,8 @@ class Task:
     streak: int = 0  # cycles in a row in which it chose again (see EAGER_AFTER)
     last_cycle: int = -1  # the cycle of its last evaluation
     eager_until: int = 0  # evaluated eagerly up to this cycle (0: not)
+    eager_span: int = 0  # the length of its last eager span
+    probing: bool = False  # back from eager, and choosing again in every cycle since
 
     @property
     def held(self) -> tuple:
@@ -198,6 +203,12 @@ class Agent:
         self._force = True  # the task being evaluated is one of them
         self._chose_again = False  # a frame of the task being evaluated was re-chosen
         self._timed: set[Task] = set()  # tasks with a pending timer
+        # whether any rule has a timer (min_time, a timed sequence) to look for
+        self._timers = any(
+            r.min_time is not None or r.action_kind == "timed"
+            for proc in program.procs.values()
+            for r in proc.rules
+        )
         self._eager: set[Task] = set()  # tasks evaluated every cycle (see EAGER_AFTER)
         self._last_time: float | None = None
         self._tasks_changed = False
@@ -468,17 +479,16 @@ class Agent:
         """The tasks that must be evaluated this cycle. Those started or with
         a timer run out are *forced*: each frame of theirs is chosen afresh;
         the others re-choose only in the frames whose reads changed."""
-        forced: set[Task] = set(self._fresh)
+        forced: set[Task] = set()
         if self._fresh:
+            forced.update(self._fresh)
             self._fresh = []
         if self._timed:
             now = self.now
             for task in self._timed:
                 if task.deadline is not None and task.deadline <= now:
                     forced.add(task)
-        dirty = set(forced) if forced else set()
-        if self._eager:
-            dirty |= self._eager
+        dirty = forced | self._eager
         readers = self._readers
         for key in changed:
             tasks = readers.get(key)
@@ -498,6 +508,8 @@ class Agent:
                 eager = self.cycle_no <= task.eager_until
                 if not eager:  # incrementally again: nothing recorded of its reads
                     task.eager_until = 0
+                    task.probing = True  # (a streak from now on doubles the next span)
+                    task.last_cycle = self.cycle_no - 1
                     self._eager.discard(task)
                     afresh = True
             if not eager:
@@ -505,7 +517,9 @@ class Agent:
                 self._force = afresh or task in self._forced
                 self._chose_again = False
         try:
-            self._run_task(task)
+            self._walk(task)
+        except TRRuntimeError as e:
+            self._end_task(task, reason="error", error=str(e))
         finally:
             reads, self.reading = self.reading, None
         if task.actions != before and not task.ended:
@@ -518,15 +532,27 @@ class Agent:
         self._record_deps(task, reads)
         if not self._chose_again:  # incremental evaluation saved it all
             task.streak = 0
+            task.probing = False
         elif task.last_cycle == self.cycle_no - 1:
             task.streak += 1
-        else:
+        else:  # a cycle without it came between
             task.streak = 1
+            task.probing = False
         task.last_cycle = self.cycle_no
         if task.streak >= EAGER_AFTER:
-            task.streak = 0
-            task.eager_until = self.cycle_no + EAGER_CYCLES
-            self._eager.add(task)
+            self._go_eager(task)
+
+    def _go_eager(self, task: Task) -> None:
+        """Evaluate the task eagerly for a span (see ``EAGER_AFTER``). What
+        its reads were is no longer kept up to date, so the index forgets
+        them; when it comes back it is chosen afresh and they are recorded."""
+        task.streak = 0
+        span = min(2 * task.eager_span, EAGER_MAX_CYCLES) if task.probing else EAGER_CYCLES
+        task.eager_span = span
+        task.probing = False
+        task.eager_until = self.cycle_no + span
+        self._eager.add(task)
+        self._unindex(task)
 
     def _record_deps(self, task: Task, reads: list) -> None:
         """Note what this evaluation read and when its next timer runs out."""
@@ -542,6 +568,9 @@ class Agent:
 
     def _note_timers(self, task: Task) -> None:
         """When the task's next timer runs out; the resource queue it saw."""
+        task.seen_version = self.resources.version
+        if not self._timers:
+            return
         deadline = None
         stack = task.stack
         for depth, sf in enumerate(stack):
@@ -554,18 +583,22 @@ class Agent:
                 _, boundary = _timed_step(choice, self.now)
                 if boundary is not None and (deadline is None or boundary < deadline):
                     deadline = boundary
-        task.seen_version = self.resources.version
         task.deadline = deadline
         if deadline is None:
             self._timed.discard(task)
         else:
             self._timed.add(task)
 
-    def _forget_deps(self, task: Task) -> None:
+    def _unindex(self, task: Task) -> None:
+        """Forget what the task read."""
+        readers = self._readers
         for key in task.indexed:
-            self._readers[key].discard(task)
+            readers[key].discard(task)
         task.indexed = set()
         task.reads = frozenset()
+
+    def _forget_deps(self, task: Task) -> None:
+        self._unindex(task)
         self._timed.discard(task)
         self._eager.discard(task)
         if task in self._fresh:
@@ -597,13 +630,19 @@ class Agent:
         self._started, self._stopped = [], []
         if len(stopped) > 1:
             stop = [a for a in dict.fromkeys(stopped) if a not in counts and a in active]
+        elif stopped:
+            a = stopped[0]
+            stop = [a] if a not in counts and a in active else []
         else:
-            stop = [a for a in stopped if a not in counts and a in active]
+            stop = stopped
         if len(started) > 1:
             start = [a for _, _, a in sorted(started, key=_by_task) if a not in active]
             start = [a for a in dict.fromkeys(start) if a in counts]
+        elif started:
+            a = started[0][2]
+            start = [a] if a not in active and a in counts else []
         else:
-            start = [a for _, _, a in started if a not in active and a in counts]
+            start = []
         if not start and not stop:
             return None
         if len(stop) > 1:
@@ -621,18 +660,14 @@ class Agent:
                 self._emit("start", action=_text(a))
         return CycleOutput(self.now, self.cycle_no, start, stop, self.actions)
 
-    def _run_task(self, task: Task) -> None:
-        try:
-            self._walk(task)
-        except TRRuntimeError as e:
-            self._end_task(task, reason="error", error=str(e))
-
     def _walk(self, task: Task) -> None:
         depth = 0
         outer_held: tuple | None = None  # resources of the enclosing atomic call
         while True:
             sf = task.stack[depth]
-            result = self._choose(sf)
+            result = (
+                self._choose(sf) if self.reading is not None else self._choose_from(sf, 0, None)
+            )
             if result is None:
                 self._end_task(
                     task,
@@ -725,7 +760,8 @@ class Agent:
             undo(trail, 0)
 
     def _choose(self, sf: StackFrame) -> tuple[Choice, str] | None:
-        """The rule this frame fires this cycle (section 4's evaluation).
+        """The rule this frame fires this cycle (section 4's evaluation), its
+        reads recorded (``_choose_from`` where they are not).
 
         Incrementally, a frame whose rules up to the chosen one read nothing
         that changed keeps its choice (exactly what evaluating them again would
@@ -733,8 +769,6 @@ class Agent:
         bindings), and a frame whose reads changed starts at the first rule
         whose reads did."""
         task_reads = self.reading
-        if task_reads is None:
-            return self._choose_from(sf, 0, None)
         prev = sf.choice
         marks = sf.marks
         start = 0
@@ -829,13 +863,13 @@ class Agent:
         choice = Choice(rule, bindings, self.now, values)
         kind = rule.action_kind
         if kind == "prims":
-            choice.prims = tuple([b(values) for b in rule.prims])
+            choice.prims = rule.prims(values)
         elif kind == "call":
             choice.call = rule.call(values)
         elif kind == "timed":
             steps = []
             for step in rule.steps:
-                actions = tuple([b(values) for b in step.actions])
+                actions = step.actions(values)
                 duration = step.duration(values) if step.duration is not None else None
                 if duration is not None and duration < 0:
                     raise TRRuntimeError(f"a timed step has a negative duration ({duration})")

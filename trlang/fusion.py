@@ -40,6 +40,10 @@ class Source:
         # what a part writes where it fails: leave the function, or (for a
         # clause written inside a relation's prover) its loop
         self.fail = "return False"
+        self._hoisted: dict[str, str] = {}
+        # in a function that makes the frame itself (``_write_attempt``): the
+        # slots a match gave their first value, which need no variable
+        self.assigned: set[int] | None = None
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -47,6 +51,20 @@ class Source:
     def local(self) -> str:
         self._count += 1
         return f"v{self._count}"
+
+    def ctx(self, attribute: str) -> str:
+        """A local holding ``ctx.<attribute>`` (``store.tables``, ``reading``,
+        ``relation_cache``), read once at the function's start: nothing the
+        function calls leaves them changed (``compiler.prove_cached`` puts
+        ``reading`` back as it found it)."""
+        local = self._hoisted.get(attribute)
+        if local is None:
+            local = self._hoisted[attribute] = "c_" + attribute.replace(".", "_")
+        return local
+
+    def body(self) -> list[str]:
+        """The function's lines, the locals of ``ctx`` first."""
+        return [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()] + self.lines
 
     def name(self, value: object) -> str:
         """A global of the generated code holding ``value``."""
@@ -116,12 +134,17 @@ def _write_attempt(rule: RuleCode, src: Source, found: str, undo_first: bool = F
     """A fresh frame, the guard (``src.fail`` where it fails), then ``return``
     ``found`` followed by the values and bindings (see ``fuse_attempt``), the
     trail undone first if ``undo_first``."""
-    own = rule.n_slots - rule.n_params
-    src.line(f"f = [*args, {', '.join(['Var()'] * own)}]" if own else "f = args")
+    own = range(rule.n_params, rule.n_slots)
+    src.line("f = args")
+    at, src.assigned = len(src.lines) - 1, set()
     rule.guard(src)
+    assigned, src.assigned = src.assigned, None
+    if own:
+        new = ", ".join("None" if i in assigned else "Var()" for i in own)
+        src.lines[at] = f"{src.indent}f = [*args, {new}]"
     parts = []
     for i in range(rule.n_slots):
-        if i < rule.n_params:
+        if i < rule.n_params or i in assigned:
             parts.append(f"f[{i}]")
         elif i in rule.sure:
             parts.append(f"deref(f[{i}])")
@@ -162,7 +185,7 @@ def fuse_choose(rules: list[RuleCode], what: str) -> Callable:
         src.indent = "    "
         src.line(f"if start <= {k}:")
         src.indent = "        "
-        src.line("if marks is not None: marks.append(len(ctx.reading))")
+        src.line(f"if marks is not None: marks.append(len({src.ctx('reading')}))")
         src.line("while True:")
         src.indent = "            "
         src.fail = "break"
@@ -176,7 +199,7 @@ def fuse_choose(rules: list[RuleCode], what: str) -> Callable:
 
 def _define(src: Source, signature: str, what: str) -> Callable:
     """The function ``signature`` whose body ``src`` holds."""
-    code = f"def {signature}:\n" + "\n".join(src.lines) + "\n"
+    code = f"def {signature}:\n" + "\n".join(src.body()) + "\n"
     namespace = dict(src.names)
     exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace[signature.split("(")[0]]
@@ -239,7 +262,9 @@ def term_expr(node: ast.TermNode, slots, src: Source) -> str:
         if node.name == "_":
             return "Var('_')"
         i = slot(node.name)
-        return f"f[{i}]" if i in plain else f"deref(f[{i}])"
+        if i in plain or (src.assigned is not None and i in src.assigned):
+            return f"f[{i}]"
+        return f"deref(f[{i}])"
     if isinstance(node, ast.Atom):
         return repr(node.name)
     if isinstance(node, ast.Num):
@@ -268,9 +293,8 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
     def emit(src: Source) -> None:
         exprs = [term_expr(a, slots, src) for a in args]
         k = src.name(key)
-        r, t = src.local(), src.local()
-        src.line(f"{t} = ctx.store.tables.get({k}) or ctx.store.table({k})")
-        src.line(f"{r} = ctx.reading")
+        r, t = src.ctx("reading"), src.local()
+        src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
         if arity == 0:
             src.line(f"if {r} is not None: {r}.append({t}.whole)")
             src.line(f"if {name!r} not in {t}.facts: {src.fail}")
@@ -297,9 +321,9 @@ def relation_emit(
 
     def emit(src: Source) -> None:
         exprs = [term_expr(a, slots, src) for a in args]
-        q, c, h, r, k = src.local(), src.local(), src.local(), src.local(), src.name(rel)
+        q, h, k = src.local(), src.local(), src.name(rel)
+        c, r = src.ctx("relation_cache"), src.ctx("reading")
         src.line(f"{q} = ({src.name(key)}, {', '.join(exprs)})")
-        src.line(f"{c} = ctx.relation_cache")
         src.line(f"if {c} is None:")
         src.line(f"    if not {k}.prove_ground(ctx, {q}, trail): {src.fail}")
         src.line("else:")
@@ -307,7 +331,6 @@ def relation_emit(
         src.line(f"    if {h} is None:")
         src.line(f"        if not {src.name(miss)}(ctx, {k}, {q}, trail): {src.fail}")
         src.line("    else:")
-        src.line(f"        {r} = ctx.reading")
         src.line(f"        if {r} is not None: {r}.append({h}[1])")
         src.line(f"        if not {h}[0]: {src.fail}")
 
@@ -350,6 +373,10 @@ def _match(
             return
         if fresh and i in fresh:
             fresh.discard(i)
+            if src.assigned is not None:  # the frame's own slot: nothing there yet
+                src.assigned.add(i)
+                src.line(f"f[{i}] = {v}")
+                return
             x = src.local()
             src.line(f"{x} = f[{i}]")
             src.line(f"if type({x}) is Var: f[{i}] = {v}")

@@ -276,3 +276,32 @@ def test_a_match_gives_the_values_of_the_variables_met_first_there() -> None:
     assert query(agent, "[B1, B2 | R] = [a, b, c] & tower([B2 | R])") == [
         {"B1": "a", "B2": "b", "R": make_list(["c"])}
     ]
+
+
+def test_a_rule_whose_match_meets_its_variables_first_acts_on_their_values() -> None:
+    # a rule's own frame (fusion.fuse_choose / fuse_attempt) is made with
+    # nothing in the slots a match assigns: the guard's later goals, the
+    # action and the bindings see the values
+    program = compile_source(
+        """
+type block = {a, b, c}
+percept on(block, block)
+action  stack(block, block, list(block)), wait
+rel     top(list(block))
+top([B | _]) <= not on(_, B)
+proc build(L: list(block)) {
+    L = [B1, B2 | R] & on(B1, B2) & top([B1 | R]) ~> stack(B1, B2, R)
+    L = [_, B | _] & on(B, _)                    ~> stack(B, B, [])
+    true                                         ~> wait
+}
+task t = build([a, b, c])
+""",
+        "match.tr",
+    )
+    agent = Agent(program)
+    agent.sense(0.0, percepts=[parse_term("on(a, b)")])
+    assert agent.actions == (("stack", "a", "b", make_list(["c"])),)
+    agent.sense(1.0, percepts=[parse_term("on(b, c)")])
+    assert agent.actions == (("stack", "b", "b", "[]"),)
+    agent.sense(2.0, percepts=[parse_term("on(c, a)")])
+    assert agent.actions == ("wait",)

@@ -254,6 +254,61 @@ proc idle { true ~> () }
     assert query(agent, "X = 1.0 & one(X)") == []
 
 
+def test_a_float_is_not_the_integer_it_equals_in_index_buckets() -> None:
+    source = """
+percept w(num, atom), v(atom, num)
+proc idle { true ~> () }
+"""
+    agent = Agent(compile_source(source, "floats.tr"), tasks=[])
+    agent.sense(0.0, percepts=[("w", 1.0, "a"), ("v", "b", 2)])
+    # the bucket of 1 holds w(1.0, a), that of 2.0 holds v(b, 2): neither matches
+    assert query(agent, "w(1, X)") == []
+    assert values(query(agent, "w(1.0, X)"), "X") == ["a"]
+    assert query(agent, "v(X, 2.0)") == []
+    assert query(agent, "not w(1, _)") == [{}]
+    assert query(agent, "not w(1.0, _)") == []
+    assert query(agent, "not v(_, 2.0)") == [{}]
+    assert query(agent, "not v(_, 2)") == []
+
+
+def test_negations_and_type_tests_written_as_code_agree_with_their_meaning() -> None:
+    # (fusion.negation_emit, exists_emit, type_emit, in a procedure's choice)
+    program = compile_source(
+        """
+type block = {a, b, c}
+type place = block | {table}
+type level = 1..3
+percept on(block, place), at(num), held(atom, atom)
+action  act(atom)
+proc p {
+    not on(_, a) & not on(b, _) & not held(_, _)    ~> act(one)
+    at(L) & level(L) & not (on(X, table) & X = c)   ~> act(two)
+    on(X, P) & place(P) & not block(P) & not at(_) ~> act(X)
+    true                                            ~> act(none)
+}
+task t = p
+""",
+        "neg.tr",
+    )
+    agent = Agent(program)
+    steps = [
+        ([], "one"),
+        (["on(c, table)"], "one"),
+        (["on(c, table)", "held(x, y)"], "c"),
+        (["on(c, table)", "on(b, c)"], "c"),
+        (["on(a, table)", "on(b, table)", "at(2)"], "two"),
+        (["on(c, table)", "at(2)", "on(b, a)"], "none"),
+        (["on(a, table)", "on(c, a)"], "a"),
+        (["on(a, table)", "on(b, table)", "at(2.0)"], "none"),  # 2.0 is no level
+    ]
+    for k, (percepts, action) in enumerate(steps):
+        agent.sense(float(k), percepts=[parse_term(p) for p in percepts])
+        assert agent.actions == (("act", action),), percepts
+        assert query(agent, "not on(_, a) & not on(b, _)") == (
+            [{}] if not any(p.startswith("on(b") or p.endswith(", a)") for p in percepts) else []
+        )
+
+
 # A variable met first in a match is assigned, not bound through the trail
 # (compiler.fresh_slots): only where nothing can run the match again with the
 # slot still holding the old value, and never inside `not` / `forall`.

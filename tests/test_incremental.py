@@ -74,6 +74,9 @@ GUARDS = [
     ("s(1, Y)", ["Y"]),
     ("s(X, 2) & not r(X)", ["X"]),
     ("p(X) & s(X, Y)", ["X", "Y"]),
+    ("not s(1, _)", []),
+    ("r(Y) & not s(_, Y)", ["Y"]),
+    ("p(X) & not s(X, _)", ["X"]),
     # relations: answered by tables, ground calls by cached tests
     ("has(X)", ["X"]),
     ("has(2)", []),

@@ -23,13 +23,16 @@ from trlang.fusion import (
     RuleCode,
     call_emit,
     constant_value,
+    exists_emit,
     fact_emit,
     fuse,
     fuse_attempt,
     fuse_choose,
     fuse_relation,
     match_emit,
+    negation_emit,
     relation_emit,
+    type_emit,
 )
 from trlang.reads import NOW_READ, TASKS_READ
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
@@ -376,10 +379,15 @@ class GuardCompiler:
             return self._conj([self.compile(p, slots) for p in node.parts])
         if isinstance(node, ast.NotGuard):
             outside = set(slots.ground)  # no binding leaves a negation
+            exists = self._exists(node.guard, slots)
             slots.nested += 1
             inner = self.compile(node.guard, slots)
             slots.nested -= 1
             slots.ground = outside
+            code = inner.emit or exists
+            if code is not None:
+                emit = negation_emit(code)
+                return Goal(True, test=fuse([emit], "negation"), emit=emit)
             return Goal(True, test=_negation(inner))
         if isinstance(node, ast.ForallGuard):
             outside = set(slots.ground)
@@ -402,6 +410,20 @@ class GuardCompiler:
         if not goal.det:
             slots.retry = True
         return goal
+
+    def _exists(self, node: ast.GuardNode, slots: Slots) -> Emit | None:
+        """Code for whether a fact call whose arguments are ``_`` but for at
+        most one ground first or second (``on(_, B)``) has a solution."""
+        if not isinstance(node, ast.CallGuard) or not isinstance(node.term, ast.Compound):
+            return None
+        args = node.term.args
+        sig = self.symbols.lookup(node.term.functor, len(args))
+        if sig is None or sig.kind not in (PERCEPT, BELIEF, FACT):
+            return None
+        named = [k for k, a in enumerate(args) if not (isinstance(a, ast.Var) and a.name == "_")]
+        if len(named) > 1 or (named and (named[0] > 1 or not known_ground(args[named[0]], slots))):
+            return None
+        return exists_emit((sig.name, sig.arity), args, slots, _same_ground)
 
     # ------------------------------------------------------------ conjunction
 
@@ -577,6 +599,12 @@ class GuardCompiler:
             texpr = ast.TypeRef(name)
         if texpr is not None:
             if ground:
+                size = self.symbols.size(texpr)
+                members = self.symbols.members(texpr) if size is not None and size <= 4096 else None
+                kinds = {type(m) for m in members} if members is not None else set()
+                if len(kinds) == 1 and kinds <= {str, int}:
+                    emit = type_emit(args[0], slots, frozenset(members), kinds.pop())
+                    return Goal(True, test=fuse([emit], "type"), emit=emit)
                 symbols, (b0,) = self.symbols, builders
                 return Goal(True, test=lambda ctx, f, trail: symbols.has_type(b0(f), texpr))
             return Goal(False, solve=_type_call(self.symbols, texpr, builders[0]))
@@ -664,14 +692,15 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
             candidates = table.by_first.get(first)
             if not candidates:
                 return
-            rest = range(2, arity + 1)
+            # (where facts hold numbers, the bucket of 1 holds 1.0's facts too)
+            rest = range(1 if table.numeric else 2, arity + 1)
         elif arity >= 2 and _indexable(args[1]):
             if reading is not None:
                 reading.append(table.second_read(args[1]))
             candidates = table.by_second.get(args[1])
             if not candidates:
                 return
-            rest = (1, *range(3, arity + 1))
+            rest = range(1, arity + 1) if table.numeric else (1, *range(3, arity + 1))
         else:
             if reading is not None:
                 reading.append(table.whole)

@@ -34,7 +34,7 @@ class Source:
 
     def __init__(self) -> None:
         self.lines: list[str] = []
-        self.names: dict[str, object] = {"deref": deref, "unify": unify, "Var": Var}
+        self.names: dict[str, object] = {"deref": deref, "unify": unify, "Var": Var, "undo": undo}
         self._count = 0
         self.indent = "    "
         # what a part writes where it fails: leave the function, or (for a
@@ -91,7 +91,6 @@ def fuse_relation(clauses: list[tuple], what: str) -> Callable:
     into a fresh frame (slots ``0 .. n_head - 1``), then the body. The trail
     is left as it was."""
     src = Source()
-    src.names["undo"] = undo
     src.line("mark = len(trail)")
     src.fail = "break"
     for heads, slots, n_head, n_slots, body in clauses:
@@ -179,7 +178,6 @@ def fuse_choose(rules: list[RuleCode], what: str) -> Callable:
     none of whose rules can go on without its guard holding.)"""
     src = Source()
     src.names["resolve"] = resolve
-    src.names["undo"] = undo
     src.line("trail = []")
     for k, rule in enumerate(rules):
         src.indent = "    "
@@ -307,6 +305,75 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
         src.line(f"{s} = {t}.facts.get({q})")
         src.line(f"if {s} is None or ({t}.numeric and not {src.name(same)}({s}, {q})): {src.fail}")
+
+    return emit
+
+
+def exists_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Callable) -> Emit:
+    """Whether some fact matches a call whose arguments are each ground or
+    ``_``, with at most one ground (``on(_, B)``): a look at the index bucket
+    of that argument (or at the table), with the read that
+    ``compiler._fact_call`` would record for the call. For a negation, which
+    needs no more than whether there is a solution."""
+    at = [k for k, a in enumerate(args, 1) if not (isinstance(a, ast.Var) and a.name == "_")]
+    assert len(at) <= 1 and (not at or at[0] <= 2), args
+
+    def emit(src: Source) -> None:
+        k, t, r = src.name(key), src.local(), src.ctx("reading")
+        src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
+        if not at:
+            src.line(f"if {r} is not None: {r}.append({t}.whole)")
+            src.line(f"if not {t}.facts: {src.fail}")
+            return
+        (i,) = at
+        which = "first" if i == 1 else "second"
+        v, b = src.local(), src.local()
+        src.line(f"{v} = {term_expr(args[i - 1], slots, src)}")
+        src.line(
+            f"if {r} is not None: {r}.append({t}.{which}_names.get({v}) or {t}.{which}_read({v}))"
+        )
+        src.line(f"{b} = {t}.by_{which}.get({v})")
+        # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
+        same_name = src.name(same)
+        src.line(
+            f"if not {b} or ({t}.numeric and not any({same_name}(x[{i}], {v}) for x in {b})): "
+            + src.fail
+        )
+
+    return emit
+
+
+def negation_emit(inner: Emit) -> Emit:
+    """``not G`` for a goal written as code: ``G`` run with its failure
+    leaving a loop, its bindings undone, and the negation failing if it held."""
+
+    def emit(src: Source) -> None:
+        held, mark = src.local(), src.local()
+        src.line(f"{mark} = len(trail)")
+        src.line(f"{held} = False")
+        src.line("while True:")
+        fail, indent = src.fail, src.indent
+        src.fail, src.indent = "break", indent + "    "
+        inner(src)
+        src.line(f"{held} = True")
+        src.line("break")
+        src.fail, src.indent = fail, indent
+        src.line(f"if len(trail) > {mark}: undo(trail, {mark})")
+        src.line(f"if {held}: {src.fail}")
+
+    return emit
+
+
+def type_emit(value: ast.TermNode, slots, members: frozenset, kind: type) -> Emit:
+    """A ground value's membership of a finite type whose members are all
+    atoms (``kind`` str) or all integers (``kind`` int)."""
+
+    def emit(src: Source) -> None:
+        v = src.local()
+        src.line(f"{v} = {term_expr(value, slots, src)}")
+        src.line(
+            f"if not (type({v}) is {src.name(kind)} and {v} in {src.name(members)}): {src.fail}"
+        )
 
     return emit
 

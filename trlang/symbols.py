@@ -53,6 +53,20 @@ class Symbols:
 
     # ------------------------------------------------------------ types
 
+    def size(self, texpr: ast.TypeExpr) -> int | None:
+        """At most how many members a finite type has (``None``: infinite),
+        without listing them."""
+        if isinstance(texpr, ast.EnumType):
+            return len(texpr.members)
+        if isinstance(texpr, ast.RangeType):
+            return max(0, texpr.high - texpr.low + 1)
+        if isinstance(texpr, ast.UnionType):
+            sizes = [self.size(m) for m in texpr.members]
+            return None if None in sizes else sum(sizes)
+        if isinstance(texpr, ast.TypeRef) and texpr.name in self.types:
+            return self.size(self.types[texpr.name])
+        return None
+
     def members(self, texpr: ast.TypeExpr) -> list[object] | None:
         """The members of a finite type in declaration order, or ``None``
         when the type is infinite (``int``, ``atom``, ``list(T)``...)."""

@@ -323,6 +323,33 @@ def test_eager_spans_double_while_looking_does_not_pay_and_start_over_when_it_do
     assert agent.actions == (("turn", step),)
 
 
+def test_an_eager_task_whose_choices_stop_changing_is_incremental_again() -> None:
+    from trlang.runtime import agent as agent_module
+
+    program = compile_source(
+        "percept see(int), other(int)\naction turn(int)\n"
+        "proc seek { see(X) ~> turn(X) }\ntask main = seek\n",
+        "seek.tr",
+    )
+    agent = Agent(program)
+    after, quiet = agent_module.EAGER_AFTER, agent_module.EAGER_QUIET
+    for step in range(1, after + 1):
+        agent.sense(float(step), percepts=[("see", step)])
+    assert agent._eager
+    # now only what it does not read changes: evaluated eagerly, its frame
+    # keeps its choice; after `quiet` such cycles, one more evaluation (afresh,
+    # its reads recorded), and then it is left alone
+    evaluated = []
+    for k in range(1, quiet + 10):
+        before = agent.evaluations
+        agent.sense(float(after + k), percepts=[("see", after), ("other", k)])
+        evaluated.append(agent.evaluations - before)
+    assert evaluated == [1] * (quiet + 1) + [0] * 8
+    assert not agent._eager
+    agent.sense(100.0, percepts=[("see", 7), ("other", 1)])
+    assert agent.actions == (("turn", 7),)
+
+
 def test_tasks_only_waiting_or_continuing_do_not_go_eager() -> None:
     # many tasks queue for few resources: the queue changes every cycle, so
     # the waiting tasks are evaluated every cycle; but their frames are kept

@@ -50,9 +50,13 @@ MAX_CYCLES_PER_INSTANT = 1000
 #: to see whether that pays. If it did not (the task went eager again without
 #: a cycle saved in between), the next eager span is twice as long, up to
 #: ``EAGER_MAX_CYCLES``, so that looking costs ever less.
+#: An eager task whose frames all kept their choices in ``EAGER_QUIET``
+#: cycles in a row (nothing it reads changes, or not enough to matter) is
+#: evaluated incrementally again at once: that costs nothing while it lasts.
 EAGER_AFTER = 8
 EAGER_CYCLES = 64
 EAGER_MAX_CYCLES = 4096
+EAGER_QUIET = EAGER_AFTER
 
 #: Python's recursion limit while agents run: a relation recurses in Python,
 #: a few frames a level, and a tower may be hundreds of blocks tall
@@ -106,6 +110,7 @@ class Task:
     eager_until: int = 0  # evaluated eagerly up to this cycle (0: not)
     eager_span: int = 0  # the length of its last eager span
     probing: bool = False  # back from eager, and choosing again in every cycle since
+    quiet: int = 0  # eager cycles in a row in which no frame's choice changed
 
     @property
     def held(self) -> tuple:
@@ -202,6 +207,7 @@ class Agent:
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
         self._force = True  # the task being evaluated is one of them
         self._chose_again = False  # a frame of the task being evaluated was re-chosen
+        self._moved = False  # a frame of the task being evaluated changed its choice
         self._timed: set[Task] = set()  # tasks with a pending timer
         # whether any rule has a timer (min_time, a timed sequence) to look for
         self._timers = any(
@@ -512,7 +518,9 @@ class Agent:
                     task.last_cycle = self.cycle_no - 1
                     self._eager.discard(task)
                     afresh = True
-            if not eager:
+            if eager:
+                self._moved = False
+            else:
                 self.reading = []
                 self._force = afresh or task in self._forced
                 self._chose_again = False
@@ -528,6 +536,12 @@ class Agent:
             return
         if eager:
             self._note_timers(task)
+            if self._moved:
+                task.quiet = 0
+            else:
+                task.quiet += 1
+                if task.quiet >= EAGER_QUIET:  # incrementally again from the next cycle
+                    task.eager_until = self.cycle_no
             return
         self._record_deps(task, reads)
         if not self._chose_again:  # incremental evaluation saved it all
@@ -550,6 +564,7 @@ class Agent:
         span = min(2 * task.eager_span, EAGER_MAX_CYCLES) if task.probing else EAGER_CYCLES
         task.eager_span = span
         task.probing = False
+        task.quiet = 0
         task.eager_until = self.cycle_no + span
         self._eager.add(task)
         self._unindex(task)
@@ -681,6 +696,7 @@ class Agent:
                     self._emit_rule("continued", task, sf, choice)
             else:
                 sf.choice = choice
+                self._moved = True
                 if self.trace.keep or self.trace.listeners:
                     self._emit_rule(status, task, sf, choice)
                 if len(task.stack) > depth + 1:

@@ -11,6 +11,7 @@ import pytest
 
 pytest.importorskip("py_trees")
 
+from bench.bench_floor import replay_floor  # noqa: E402
 from bench.bench_protocol import script_lines  # noqa: E402
 from bench.bench_pytrees import (  # noqa: E402
     PROGRAM_FILES,
@@ -79,3 +80,11 @@ def test_checked_in_programs_are_current(kind, n):
     program = load_program(path)
     # Nilsson's make_tower and make_clear end without a `true` rule, as he wrote them
     assert len(program.warnings) == (2 if kind == "tower" else 0)
+
+
+@pytest.mark.parametrize("n, seed", [(5, 1), (7, 2)])
+def test_the_tower_builder_written_by_hand_decides_as_the_program(n, seed):
+    # (bench/bench_floor.py: the floor it measures is of the same behaviour)
+    program = compile_behaviour("tower", n)
+    initial, updates, decided = lockstep("tower", n, 250, seed=seed, program=program)
+    assert replay_floor(program, n, initial, updates)[1] == decided

@@ -379,13 +379,7 @@ class Agent:
             if sf.held:
                 self.resources.release(task.name, sf.held)
                 self._released.update(sf.held)
-                self._emit(
-                    "release",
-                    task=task.name,
-                    proc=sf.proc.name,
-                    args=[format_term(a) for a in sf.args],
-                    resources=[format_term(r) for r in sf.held],
-                )
+                self._emit_call("release", task, sf, sf.held)
 
     # ------------------------------------------------------------ the cycle
 
@@ -918,11 +912,11 @@ class Agent:
         if kind == "remember":
             fact = ground_value(args[0], "the fact to remember")
             if self.store.remember(fact):
-                self._emit("remember", task=task.name, fact=format_term(fact))
+                self._emit_fact("remember", task, fact)
                 self._due = True
         elif kind == "forget":
             for fact in self.store.forget(resolve(args[0])):
-                self._emit("forget", task=task.name, fact=format_term(fact))
+                self._emit_fact("forget", task, fact)
                 self._due = True
         elif kind == "start_task":
             name = ground_value(args[0], "the task name")
@@ -953,14 +947,19 @@ class Agent:
                 line=choice.rule.line,
             )
 
+    def _emit_fact(self, event: str, task: Task, fact: object) -> None:
+        if self.trace.active:
+            self._emit(event, task=task.name, fact=format_term(fact))
+
     def _emit_call(self, event: str, task: Task, sf: StackFrame, resources: tuple) -> None:
-        self._emit(
-            event,
-            task=task.name,
-            proc=sf.proc.name,
-            args=[format_term(a) for a in sf.args],
-            resources=[format_term(r) for r in resources],
-        )
+        if self.trace.active:
+            self._emit(
+                event,
+                task=task.name,
+                proc=sf.proc.name,
+                args=[format_term(a) for a in sf.args],
+                resources=[format_term(r) for r in resources],
+            )
 
     # ------------------------------------------------------------ introspection
 

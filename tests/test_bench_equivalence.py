@@ -9,11 +9,9 @@ import json
 
 import pytest
 
-pytest.importorskip("py_trees")
-
-from bench.bench_floor import replay_floor  # noqa: E402
-from bench.bench_protocol import script_lines  # noqa: E402
-from bench.bench_pytrees import (  # noqa: E402
+from bench.bench_floor import replay_floor
+from bench.bench_protocol import script_lines
+from bench.bench_pytrees import (
     PROGRAM_FILES,
     SOURCES,
     compile_behaviour,
@@ -22,10 +20,10 @@ from bench.bench_pytrees import (  # noqa: E402
     replay_bt,
     replay_tr,
 )
-from bench.pytrees_agent import PyTreesAgent, run  # noqa: E402
-from trlang.program import load_program  # noqa: E402
-from trlang.runtime.agent import Agent  # noqa: E402
-from trlang.runtime.protocol import run_protocol  # noqa: E402
+from bench.pytrees_agent import PyTreesAgent, run
+from trlang.program import load_program
+from trlang.runtime.agent import Agent
+from trlang.runtime.protocol import run_protocol
 
 
 @pytest.mark.parametrize("kind, n", [("seeker", 5), ("seeker", 12), ("tower", 5), ("tower", 7)])

@@ -936,16 +936,20 @@ class Agent:
         if self.trace.active:
             self.trace.emit({"cycle": self.cycle_no, "time": self.now, "event": event, **fields})
 
+    def _emit_frame(self, event: str, task: Task, sf: StackFrame, **fields) -> None:
+        """An event at a frame of a task's stack: a rule chosen there, its call
+        admitted, waiting or released."""
+        self._emit(
+            event,
+            task=task.name,
+            proc=sf.proc.name,
+            args=[format_term(a) for a in sf.args],
+            **fields,
+        )
+
     def _emit_rule(self, event: str, task: Task, sf: StackFrame, choice: Choice) -> None:
         if self.trace.active:
-            self._emit(
-                event,
-                task=task.name,
-                proc=sf.proc.name,
-                args=[format_term(a) for a in sf.args],
-                rule=choice.rule.index,
-                line=choice.rule.line,
-            )
+            self._emit_frame(event, task, sf, rule=choice.rule.index, line=choice.rule.line)
 
     def _emit_fact(self, event: str, task: Task, fact: object) -> None:
         if self.trace.active:
@@ -953,13 +957,7 @@ class Agent:
 
     def _emit_call(self, event: str, task: Task, sf: StackFrame, resources: tuple) -> None:
         if self.trace.active:
-            self._emit(
-                event,
-                task=task.name,
-                proc=sf.proc.name,
-                args=[format_term(a) for a in sf.args],
-                resources=[format_term(r) for r in resources],
-            )
+            self._emit_frame(event, task, sf, resources=[format_term(r) for r in resources])
 
     # ------------------------------------------------------------ introspection
 

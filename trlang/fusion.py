@@ -3,13 +3,16 @@
 The compiler turns each goal into a closure, whose arguments are built by
 closures of their own. The commonest deterministic goals (a fact lookup on
 ground arguments, a relation test answered from the cache, ``=`` matching a
-pattern against a ground value) are instead written out here as code, with
+pattern against a ground value, a ground value's membership of a small
+finite type, and the negation of any of these or of a fact call such as
+``on(_, B)``) are instead written out here as code, with
 their arguments as plain Python expressions; and a conjunction of such goals
 is one function, so that a guard such as ``Bs = [B1, B2 | R] & tower([B2 |
 R])`` costs one call, not a dozen. Other parts are called as their closures.
 A relation called with ground arguments is one function too, its clauses
 inline (``fuse_relation``), and so is trying a rule: its frame, its guard and
-its values (``fuse_attempt``).
+its values (``fuse_attempt``), or all of a procedure's rules in turn
+(``fuse_choose``).
 
 Matching walks the value along the pattern, compares its constants and binds
 the pattern's variables to the parts they meet, through the trail, as

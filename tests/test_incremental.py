@@ -350,6 +350,24 @@ def test_an_eager_task_whose_choices_stop_changing_is_incremental_again() -> Non
     assert agent.actions == (("turn", 7),)
 
 
+def test_a_task_goes_eager_only_if_every_frame_of_it_chooses_again() -> None:
+    # eager evaluation chooses every frame afresh: it pays only where
+    # incremental evaluation could keep none of them
+    program = compile_source(
+        "percept mode(int), see(int)\naction turn(int)\n"
+        "proc top { mode(M) ~> seek(M) }\nproc seek(M: int) { see(X) ~> turn(X) }\n"
+        "task main = top\n",
+        "two.tr",
+    )
+    only_the_leaf, every_frame = Agent(program), Agent(program)
+    for step in range(1, 30):
+        only_the_leaf.sense(float(step), percepts=[("mode", 1), ("see", step)])
+        every_frame.sense(float(step), percepts=[("mode", step), ("see", step)])
+        assert not only_the_leaf._eager, step
+    assert every_frame._eager
+    assert only_the_leaf.actions == every_frame.actions == (("turn", 29),)
+
+
 def test_tasks_only_waiting_or_continuing_do_not_go_eager() -> None:
     # many tasks queue for few resources: the queue changes every cycle, so
     # the waiting tasks are evaluated every cycle; but their frames are kept

@@ -43,8 +43,9 @@ RELATION_CACHE_SIZE = 100_000
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
 
-#: A task that had to choose again (a frame whose reads changed) in this many
-#: cycles in a row is evaluated *eagerly* for the next ``EAGER_CYCLES``:
+#: A task that had to choose again in every frame of its stack (each had reads
+#: that changed) in this many cycles in a row is evaluated *eagerly* for the
+#: next ``EAGER_CYCLES``:
 #: every frame chosen afresh, nothing it reads recorded (what a task whose
 #: reads change every cycle would pay for in vain); then incrementally again,
 #: to see whether that pays. If it did not (the task went eager again without
@@ -105,11 +106,11 @@ class Task:
     indexed: set = field(default_factory=set)  # the reads the agent's index lists it under
     deadline: float | None = None  # the earliest timer of its stack
     seen_version: int = -1  # the resource queue's version it last saw
-    streak: int = 0  # cycles in a row in which it chose again (see EAGER_AFTER)
+    streak: int = 0  # cycles in a row in which every frame chose again (see EAGER_AFTER)
     last_cycle: int = -1  # the cycle of its last evaluation
     eager_until: int = 0  # evaluated eagerly up to this cycle (0: not)
     eager_span: int = 0  # the length of its last eager span
-    probing: bool = False  # back from eager, and choosing again in every cycle since
+    probing: bool = False  # back from eager, and every frame choosing again since
     quiet: int = 0  # eager cycles in a row in which no frame's choice changed
 
     @property
@@ -206,7 +207,7 @@ class Agent:
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
         self._force = True  # the task being evaluated is one of them
-        self._chose_again = False  # a frame of the task being evaluated was re-chosen
+        self._rechosen = 0  # frames of the task being evaluated that had to choose again
         self._moved = False  # a frame of the task being evaluated changed its choice
         self._timed: set[Task] = set()  # tasks with a pending timer
         # whether any rule has a timer (min_time, a timed sequence) to look for
@@ -517,7 +518,7 @@ class Agent:
             else:
                 self.reading = []
                 self._force = afresh or task in self._forced
-                self._chose_again = False
+                self._rechosen = 0
         try:
             self._walk(task)
         except TRRuntimeError as e:
@@ -538,7 +539,7 @@ class Agent:
                     task.eager_until = self.cycle_no
             return
         self._record_deps(task, reads)
-        if not self._chose_again:  # incremental evaluation saved it all
+        if self._rechosen < len(task.stack):  # incremental evaluation saved a frame
             task.streak = 0
             task.probing = False
         elif task.last_cycle == self.cycle_no - 1:
@@ -801,7 +802,7 @@ class Agent:
             marks = marks[:start]
         else:
             reads, marks = [], []
-        self._chose_again = True
+        self._rechosen += 1
         self.reading = reads
         try:
             result = self._choose_from(sf, start, marks)

@@ -423,7 +423,8 @@ class GuardCompiler:
         named = [k for k, a in enumerate(args) if not (isinstance(a, ast.Var) and a.name == "_")]
         if len(named) > 1 or (named and (named[0] > 1 or not known_ground(args[named[0]], slots))):
             return None
-        return exists_emit((sig.name, sig.arity), args, slots, _same_ground)
+        at = named[0] if named else None
+        return exists_emit((sig.name, sig.arity), args, at, slots, _same_ground)
 
     # ------------------------------------------------------------ conjunction
 

@@ -293,18 +293,13 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
 
     def emit(src: Source) -> None:
         exprs = [term_expr(a, slots, src) for a in args]
-        k = src.name(key)
-        r, t = src.ctx("reading"), src.local()
-        src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
         if arity == 0:
-            src.line(f"if {r} is not None: {r}.append({t}.whole)")
+            t = _table_read(src, key, None, None)
             src.line(f"if {name!r} not in {t}.facts: {src.fail}")
             return
         first, q, s = src.local(), src.local(), src.local()
         src.line(f"{first} = {exprs[0]}")
-        src.line(
-            f"if {r} is not None: {r}.append({t}.first_names.get({first}) or {t}.first_read({first}))"
-        )
+        t = _table_read(src, key, "first", first)
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
         src.line(f"{s} = {t}.facts.get({q})")
         src.line(f"if {s} is None or ({t}.numeric and not {src.name(same)}({s}, {q})): {src.fail}")
@@ -312,29 +307,39 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
     return emit
 
 
-def exists_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Callable) -> Emit:
-    """Whether some fact matches a call whose arguments are each ground or
-    ``_``, with at most one ground (``on(_, B)``): a look at the index bucket
-    of that argument (or at the table), with the read that
-    ``compiler._fact_call`` would record for the call. For a negation, which
-    needs no more than whether there is a solution."""
-    at = [k for k, a in enumerate(args, 1) if not (isinstance(a, ast.Var) and a.name == "_")]
-    assert len(at) <= 1 and (not at or at[0] <= 2), args
+def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str | None) -> str:
+    """Write the lookup of ``key``'s fact table and the read a call on it
+    records (as ``compiler._fact_call`` does): the bucket of ``value`` in the
+    index ``which`` (``"first"`` or ``"second"``), or with no index the whole
+    table. The table's local."""
+    k, t, r = src.name(key), src.local(), src.ctx("reading")
+    src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
+    if which is None:
+        src.line(f"if {r} is not None: {r}.append({t}.whole)")
+    else:
+        read = f"{t}.{which}_names.get({value}) or {t}.{which}_read({value})"
+        src.line(f"if {r} is not None: {r}.append({read})")
+    return t
+
+
+def exists_emit(
+    key: tuple[str, int], args: list[ast.TermNode], at: int | None, slots, same: Callable
+) -> Emit:
+    """Whether some fact matches a call whose arguments are all ``_`` but
+    the one at index ``at`` (0 or 1; ``None``: none), which is ground, as in
+    ``on(_, B)``: a look at that argument's index bucket (or at the table),
+    with the read that ``compiler._fact_call`` would record for the call.
+    For a negation, which needs no more than whether there is a solution."""
 
     def emit(src: Source) -> None:
-        k, t, r = src.name(key), src.local(), src.ctx("reading")
-        src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
-        if not at:
-            src.line(f"if {r} is not None: {r}.append({t}.whole)")
+        if at is None:
+            t = _table_read(src, key, None, None)
             src.line(f"if not {t}.facts: {src.fail}")
             return
-        (i,) = at
-        which = "first" if i == 1 else "second"
+        which, i = ("first", 1) if at == 0 else ("second", 2)
         v, b = src.local(), src.local()
-        src.line(f"{v} = {term_expr(args[i - 1], slots, src)}")
-        src.line(
-            f"if {r} is not None: {r}.append({t}.{which}_names.get({v}) or {t}.{which}_read({v}))"
-        )
+        src.line(f"{v} = {term_expr(args[at], slots, src)}")
+        t = _table_read(src, key, which, v)
         src.line(f"{b} = {t}.by_{which}.get({v})")
         # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
         same_name = src.name(same)

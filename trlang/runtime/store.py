@@ -55,46 +55,68 @@ class FactTable:
 
     def add(self, fact: object, changes: set | None = None) -> bool:
         """Add ``fact``; if it is new and ``changes`` is given, note there the
-        reads it changes (see ``note_change``)."""
-        if fact in self.facts:
+        reads it changes: the whole table, and the buckets of its first and
+        second arguments. (Written out in one function: percepts change every
+        cycle.)"""
+        facts = self.facts
+        if fact in facts:
             return False
-        self.facts[fact] = fact
-        if type(fact) is tuple:
-            if not self.numeric:
-                for x in fact[1:]:  # (most facts hold only atoms)
-                    if type(x) is not str:
-                        self.numeric = _has_number(fact)
-                        break
-            _put(self.by_first, fact[1], fact)
-            if len(fact) > 2:
-                _put(self.by_second, fact[2], fact)
+        facts[fact] = fact
         if changes is not None:
-            self.note_change(fact, changes)
+            changes.add(self.whole)
+        if type(fact) is not tuple:
+            return True
+        if not self.numeric:
+            for x in fact[1:]:  # (most facts hold only atoms)
+                if type(x) is not str:
+                    self.numeric = _has_number(fact)
+                    break
+        first = fact[1]
+        bucket = self.by_first.get(first)
+        if bucket is None:
+            self.by_first[first] = {fact: None}
+        else:
+            bucket[fact] = None
+        if changes is not None:
+            changes.add(self.first_names.get(first) or self.first_read(first))
+        if len(fact) > 2:
+            second = fact[2]
+            bucket = self.by_second.get(second)
+            if bucket is None:
+                self.by_second[second] = {fact: None}
+            else:
+                bucket[fact] = None
+            if changes is not None:
+                changes.add(self.second_names.get(second) or self.second_read(second))
         return True
 
     def remove(self, fact: object, changes: set | None = None) -> bool:
-        """Remove ``fact``; if it was there and ``changes`` is given, note the reads it changes."""
-        if fact not in self.facts:
+        """Remove ``fact``; if it was there and ``changes`` is given, note the
+        reads it changes (as ``add`` does)."""
+        facts = self.facts
+        if fact not in facts:
             return False
-        del self.facts[fact]
-        if type(fact) is tuple:
-            _drop(self.by_first, fact[1], fact)
-            if len(fact) > 2:
-                _drop(self.by_second, fact[2], fact)
+        del facts[fact]
         if changes is not None:
-            self.note_change(fact, changes)
-        return True
-
-    def note_change(self, fact: object, changes: set) -> None:
-        """The reads that adding or removing ``fact`` changes: the whole
-        table, and the buckets of its first and second arguments."""
-        changes.add(self.whole)
-        if type(fact) is tuple:
-            first = fact[1]
+            changes.add(self.whole)
+        if type(fact) is not tuple:
+            return True
+        first = fact[1]
+        bucket = self.by_first[first]
+        del bucket[fact]
+        if not bucket:
+            del self.by_first[first]
+        if changes is not None:
             changes.add(self.first_names.get(first) or self.first_read(first))
-            if len(fact) > 2:
-                second = fact[2]
+        if len(fact) > 2:
+            second = fact[2]
+            bucket = self.by_second[second]
+            del bucket[fact]
+            if not bucket:
+                del self.by_second[second]
+            if changes is not None:
                 changes.add(self.second_names.get(second) or self.second_read(second))
+        return True
 
     def clear(self) -> None:
         self.facts.clear()
@@ -125,21 +147,6 @@ def _has_number(t: object) -> bool:
             elif tx is int or tx is float or tx is bool:
                 return True
         t = t[-1]
-
-
-def _put(index: dict, value: object, fact: object) -> None:
-    bucket = index.get(value)
-    if bucket is None:
-        index[value] = {fact: None}
-    else:
-        bucket[fact] = None
-
-
-def _drop(index: dict, value: object, fact: object) -> None:
-    bucket = index[value]
-    del bucket[fact]
-    if not bucket:
-        del index[value]
 
 
 class BeliefStore:
@@ -222,15 +229,18 @@ class BeliefStore:
     def edit_percepts(self, add: Iterable[object] = (), remove: Iterable[object] = ()) -> bool:
         """Remove, then add; ``True`` if the set of percepts changed."""
         changed = False
+        percepts, tables, changes = self.percepts, self.tables, self.changes
         for fact in remove:
-            if fact in self.percepts:
-                del self.percepts[fact]
-                self._remove(fact)
+            if fact in percepts:
+                del percepts[fact]
+                key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
+                (tables.get(key) or self.table(key)).remove(fact, changes)
                 changed = True
         for fact in add:
-            if fact not in self.percepts:
-                self.percepts[fact] = None
-                self._add(fact)
+            if fact not in percepts:
+                percepts[fact] = None
+                key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
+                (tables.get(key) or self.table(key)).add(fact, changes)
                 changed = True
         return changed
 

@@ -2,6 +2,8 @@
 indexing and arithmetic, through queries against a belief store."""
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from trlang.errors import TRRuntimeError
 from trlang.program import compile_source
@@ -360,3 +362,61 @@ task t = build([a, b, c])
     assert agent.actions == (("stack", "b", "b", "[]"),)
     agent.sense(2.0, percepts=[parse_term("on(c, a)")])
     assert agent.actions == ("wait",)
+
+
+# Each ground relation call and each procedure's choice is written twice
+# (trlang.fusion.Source.direct): the form that records reads and asks the
+# cache, for incremental evaluation, and the direct form, for an evaluation
+# that records nothing. They must give the same answers.
+
+TOWER = """
+type block = {a, b, c, d}
+type place = block | {table}
+percept on(block, place), holding(block)
+action  pickup(block), putdown(place)
+rel     clear(place), ordered(list(block)), tower(list(block))
+
+clear(table)
+clear(B)               <= block(B) & not on(_, B)
+ordered([B])           <= on(B, table)
+ordered([B1, B2 | Bs]) <= on(B1, B2) & ordered([B2 | Bs])
+tower(Bs)              <= Bs = [B | _] & ordered(Bs) & clear(B)
+
+proc make_tower(Bs: list(block)) {
+    tower(Bs)                           ~> ()
+    Bs = [B | _] & ordered(Bs)          ~> pickup(B)
+    Bs = [B]                            ~> putdown(B)
+    Bs = [B1, B2 | R] & tower([B2 | R]) ~> putdown(B1)
+    Bs = [_ | R]                        ~> make_tower(R)
+}
+"""
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.tuples(st.sampled_from("abcd"), st.sampled_from("abcd") | st.just("table"))),
+    st.permutations("abcd"),
+)
+def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
+    ons: list[tuple[str, str]], blocks: list[str]
+) -> None:
+    program = compile_source(TOWER, "tower.tr")
+    agent = Agent(program, tasks=[])
+    agent.sense(0.0, percepts=[("on", b, p) for b, p in ons])
+    rels = program.relations
+    goals = [make_list(blocks[k:]) for k in range(4)]
+    for rel, args in [
+        *[(rels[("clear", 1)], (p,)) for p in [*"abcd", "table"]],
+        *[(rels[(name, 1)], (g,)) for name in ("ordered", "tower") for g in goals],
+    ]:
+        call = ((rel.name, rel.arity), *args)
+        proved = rel.prove_ground(agent, call, [])
+        agent.reading = []  # as an incremental evaluation does: reads recorded, cache asked
+        try:
+            assert rel.prove_ground(agent, call, []) is proved
+        finally:
+            agent.reading = None
+        assert rel.prove_direct(agent, [], *args) is proved, call
+    proc = program.procs[("make_tower", 1)]
+    for g in goals:
+        assert proc.choose_direct(agent, (g,)) == proc.choose(agent, (g,), 0, None)

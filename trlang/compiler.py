@@ -346,6 +346,10 @@ def _no_proof(ctx, call: tuple, trail: list) -> bool:
     return False
 
 
+def _no_direct_proof(ctx, trail: list, *args: object) -> bool:
+    return False
+
+
 @dataclass
 class CompiledRelation:
     name: str
@@ -355,6 +359,9 @@ class CompiledRelation:
     # a proof, by the clauses compiled for ground calls, in one function
     # (``trlang.fusion.fuse_relation``); set once the relation is compiled
     prove_ground: Callable[..., bool] = _no_proof
+    # ``prove_direct(ctx, trail, *args)``: the same, for an evaluation that
+    # records no reads: it keeps none and asks no cache (``Source.direct``)
+    prove_direct: Callable[..., bool] = _no_direct_proof
 
 
 class GuardCompiler:
@@ -732,6 +739,8 @@ def _ground_relation_test(rel: CompiledRelation, builders: list[Builder]) -> Tes
 
     def test_rel(ctx, f, trail):
         args = [b(f) for b in builders]
+        if ctx.reading is None:  # nothing to record: no cache to ask
+            return rel.prove_direct(ctx, trail, *args)
         found = _call_key(key, args)  # None: a float in the arguments
         if ctx.relation_cache is None or found is None:
             return rel.prove_ground(ctx, (key, *args), trail)
@@ -1101,6 +1110,9 @@ class CompiledProc:
     # function (``trlang.fusion.fuse_choose``); ``None`` where a rule can go
     # on without its guard holding (``or_while``, ``min_time``, ``commit_while``)
     choose: Callable[..., tuple | None] | None = None
+    # ``choose_direct(ctx, args)``: the same from the first rule, for an
+    # evaluation that records no reads (``trlang.fusion.Source.direct``)
+    choose_direct: Callable[..., tuple | None] | None = None
 
     @property
     def arity(self) -> int:
@@ -1110,10 +1122,12 @@ class CompiledProc:
 def compile_procedure(proc: ast.Proc, gc: GuardCompiler, symbols: Symbols) -> CompiledProc:
     params = [p.name for p in proc.params]
     rules = [compile_rule(i + 1, r, params, gc, symbols) for i, r in enumerate(proc.rules)]
-    choose = None
+    choose = choose_direct = None
     if all(r.while_kind is None and r.min_time is None for r in rules):
-        choose = fuse_choose([r.code for r in rules], f"procedure {proc.name}")
-    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span, choose)
+        what = f"procedure {proc.name}"
+        choose = fuse_choose([r.code for r in rules], what)
+        choose_direct = fuse_choose([r.code for r in rules], what, direct=True)
+    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span, choose, choose_direct)
 
 
 def compile_rule(
@@ -1206,9 +1220,10 @@ def compile_relation(
 ) -> CompiledRelation:
     rel = gc.relation(key)
     rel.clauses = [_compile_clause(item, gc) for item in clauses]
-    rel.prove_ground = fuse_relation(
-        [_ground_clause(item, gc) for item in clauses], f"relation {key[0]}/{key[1]}"
-    )
+    ground = [_ground_clause(item, gc) for item in clauses]
+    what = f"relation {key[0]}/{key[1]}"
+    rel.prove_ground = fuse_relation(ground, what, key[1])
+    rel.prove_direct = fuse_relation(ground, what, key[1], direct=True)
     return rel
 
 

@@ -35,7 +35,7 @@ Emit = Callable[["Source"], None]
 class Source:
     """A function being written: its lines and the names its code uses."""
 
-    def __init__(self) -> None:
+    def __init__(self, direct: bool = False) -> None:
         self.lines: list[str] = []
         self.names: dict[str, object] = {"deref": deref, "unify": unify, "Var": Var, "undo": undo}
         self._count = 0
@@ -47,6 +47,13 @@ class Source:
         # in a function that makes the frame itself (``_write_attempt``): the
         # slots a match gave their first value, which need no variable
         self.assigned: set[int] | None = None
+        # the direct form of the code: for an evaluation that records no reads
+        # (eager, or full re-evaluation), so it keeps none and asks no cache
+        # of relation answers, proving each ground relation call at once
+        self.direct = direct
+        # whether the code written may leave a binding on the trail (a
+        # relation's prover that never does needs not put it back)
+        self.touched = False
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -86,36 +93,50 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     return _define(src, "fused(ctx, f, trail)", what)
 
 
-def fuse_relation(clauses: list[tuple], what: str) -> Callable:
+def fuse_relation(clauses: list[tuple], what: str, arity: int, direct: bool = False) -> Callable:
     """``prove(ctx, call, trail) -> bool`` for a relation called with ground
     arguments (``call`` is ``(key, *args)``): its clauses in order, in one
     function, each a loop left where it fails. A clause is ``(heads, slots,
     n_head, n_slots, body)``: the head matched, its variables assigned straight
-    into a fresh frame (slots ``0 .. n_head - 1``), then the body. The trail
-    is left as it was."""
-    src = Source()
+    into a fresh frame (slots ``0 .. n_head - 1``), then the body (whose own
+    variables a match meets first are assigned too, as in ``_write_attempt``). The trail
+    is left as it was. With ``direct``, ``prove_direct(ctx, trail, *args)``:
+    the same proof in the direct form (see ``Source.direct``)."""
+    src = Source(direct)
     src.line("mark = len(trail)")
     src.fail = "break"
+    touched = False
     for heads, slots, n_head, n_slots, body in clauses:
         src.line("while True:")
         src.indent = "        "
-        locals_ = n_slots - n_head
-        src.line(
-            f"f = [None] * {n_head}" + (f" + [Var() for _ in range({locals_})]" if locals_ else "")
-        )
+        at = len(src.lines)
+        src.line("f = ...")  # (written below: which slots need a variable)
         assigned: set[int] = set()
+        src.touched, src.assigned = False, set()
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
             v = src.local()
-            src.line(f"{v} = call[{k + 1}]")
+            src.line(f"{v} = {f'a{k}' if direct else f'call[{k + 1}]'}")
             _match(v, head, slots.slot, slots.plain, src, assigned)
         body(src)
-        src.line("if len(trail) > mark: undo(trail, mark)")
+        given, src.assigned = src.assigned, None
+        own = ", ".join("None" if i in given else "Var()" for i in range(n_head, n_slots))
+        src.lines[at] = f"{src.indent}f = [None] * {n_head}" + (f" + [{own}]" if own else "")
+        undo_line = "if len(trail) > mark: undo(trail, mark)"
+        if src.touched:
+            src.line(undo_line)
         src.line("return True")
         src.indent = "    "
-        src.line("if len(trail) > mark: undo(trail, mark)")
+        if src.touched:
+            src.line(undo_line)
+        touched = touched or src.touched
+    if not touched:  # no clause binds through the trail
+        del src.lines[0]
     src.line("return False")
+    if direct:
+        params = "".join(f", a{k}" for k in range(arity))
+        return _define(src, f"prove_direct(ctx, trail{params})", what)
     return _define(src, "prove(ctx, call, trail)", what)
 
 
@@ -172,29 +193,37 @@ def fuse_attempt(rule: RuleCode) -> Callable:
     return _define(src, "attempt(ctx, args, trail)", "rule")
 
 
-def fuse_choose(rules: list[RuleCode], what: str) -> Callable:
+def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Callable:
     """``choose(ctx, args, start, marks) -> (index, values, bindings) | None``:
     a procedure's rules from ``start`` on (0-based), each tried as
     ``fuse_attempt`` does, in one function; the first whose guard holds is
     the answer, its bindings undone. With ``marks``, where the reads of each
     rule tried begin in ``ctx.reading`` is appended to it. (For procedures
-    none of whose rules can go on without its guard holding.)"""
-    src = Source()
+    none of whose rules can go on without its guard holding.) With
+    ``direct``, ``choose_direct(ctx, args)``: from the first rule on, in the
+    direct form (see ``Source.direct``)."""
+    src = Source(direct)
     src.names["resolve"] = resolve
     src.line("trail = []")
     for k, rule in enumerate(rules):
-        src.indent = "    "
-        src.line(f"if start <= {k}:")
-        src.indent = "        "
-        src.line(f"if marks is not None: marks.append(len({src.ctx('reading')}))")
+        if direct:
+            src.indent = "    "
+        else:
+            src.indent = "    "
+            src.line(f"if start <= {k}:")
+            src.indent = "        "
+            src.line(f"if marks is not None: marks.append(len({src.ctx('reading')}))")
+        outer = src.indent
         src.line("while True:")
-        src.indent = "            "
+        src.indent = outer + "    "
         src.fail = "break"
         _write_attempt(rule, src, f"{k}, ", undo_first=True)
-        src.indent = "        "
+        src.indent = outer
         src.line("if trail: undo(trail, 0)")
     src.indent = "    "
     src.line("return None")
+    if direct:
+        return _define(src, "choose_direct(ctx, args)", what)
     return _define(src, "choose(ctx, args, start, marks)", what)
 
 
@@ -210,6 +239,7 @@ def call_emit(test: Callable) -> Emit:
     """A part that is called as its closure."""
 
     def emit(src: Source) -> None:
+        src.touched = True
         src.line(f"if not {src.name(test)}(ctx, f, trail): {src.fail}")
 
     return emit
@@ -312,8 +342,11 @@ def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str
     records (as ``compiler._fact_call`` does): the bucket of ``value`` in the
     index ``which`` (``"first"`` or ``"second"``), or with no index the whole
     table. The table's local."""
-    k, t, r = src.name(key), src.local(), src.ctx("reading")
+    k, t = src.name(key), src.local()
     src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
+    if src.direct:
+        return t
+    r = src.ctx("reading")
     if which is None:
         src.line(f"if {r} is not None: {r}.append({t}.whole)")
     else:
@@ -360,12 +393,12 @@ def negation_emit(inner: Emit) -> Emit:
         src.line(f"{mark} = len(trail)")
         src.line(f"{held} = False")
         src.line("while True:")
-        fail, indent = src.fail, src.indent
+        fail, indent, touched = src.fail, src.indent, src.touched
         src.fail, src.indent = "break", indent + "    "
         inner(src)
         src.line(f"{held} = True")
         src.line("break")
-        src.fail, src.indent = fail, indent
+        src.fail, src.indent, src.touched = fail, indent, touched  # (undone below)
         src.line(f"if len(trail) > {mark}: undo(trail, {mark})")
         src.line(f"if {held}: {src.fail}")
 
@@ -392,10 +425,14 @@ def relation_emit(
     """A relation call on ground arguments whose types hold no float (so the
     call is a cache key as it is): the cache's answer inline, else
     ``miss(ctx, rel, call, trail)`` (``compiler.prove_cached``), or with no
-    cache the relation's prover."""
+    cache the relation's prover; in the direct form, the prover straight away."""
 
     def emit(src: Source) -> None:
         exprs = [term_expr(a, slots, src) for a in args]
+        if src.direct:
+            k = src.name(rel)
+            src.line(f"if not {k}.prove_direct(ctx, trail, {', '.join(exprs)}): {src.fail}")
+            return
         q, h, k = src.local(), src.local(), src.name(rel)
         c, r = src.ctx("relation_cache"), src.ctx("reading")
         src.line(f"{q} = ({src.name(key)}, {', '.join(exprs)})")
@@ -453,10 +490,12 @@ def _match(
                 src.line(f"f[{i}] = {v}")
                 return
             x = src.local()
+            src.touched = True
             src.line(f"{x} = f[{i}]")
             src.line(f"if type({x}) is Var: f[{i}] = {v}")
             src.line(f"elif not unify({x}, {v}, trail): {src.fail}")
             return
+        src.touched = True
         if i in plain:
             src.line(f"if not unify(f[{i}], {v}, trail): {src.fail}")
             return

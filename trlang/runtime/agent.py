@@ -92,7 +92,7 @@ class StackFrame:
     marks: list[int] | None = None
 
 
-@dataclass(eq=False)
+@dataclass(eq=False, slots=True)
 class Task:
     name: str
     call: object
@@ -240,7 +240,13 @@ class Agent:
     ) -> list[CycleOutput]:
         """Apply one sensing update at ``time``: timers due first, then the
         update in a cycle of its own (if it changed anything)."""
-        outputs = self.advance(time)
+        if self.started and self.incremental and not self._timed:  # no timer can be due
+            time = float(time)
+            if time > self.now:
+                self.now = time
+            outputs = []
+        else:
+            outputs = self.advance(time)
         if percepts is not None:
             changed = self.store.set_percepts(percepts)
         else:
@@ -489,7 +495,7 @@ class Agent:
             for task in self._timed:
                 if task.deadline is not None and task.deadline <= now:
                     forced.add(task)
-        dirty = forced | self._eager
+        dirty = forced | self._eager if forced else self._eager.copy()
         readers = self._readers
         for key in changed:
             tasks = readers.get(key)
@@ -530,7 +536,10 @@ class Agent:
         if task.ended or not self.incremental:
             return
         if eager:
-            self._note_timers(task)
+            if self._timers:
+                self._note_timers(task)
+            else:
+                task.seen_version = self.resources.version
             if self._moved:
                 task.quiet = 0
             else:
@@ -663,7 +672,7 @@ class Agent:
         for a in start:
             active[a] = None
         self.actions = tuple(active)
-        if self.trace.active:
+        if self.trace.keep or self.trace.listeners:
             for a in stop:
                 self._emit("stop", action=_text(a))
             for a in start:
@@ -833,11 +842,19 @@ class Agent:
         prev_rule = prev.rule if prev is not None else None
         choose = sf.proc.choose
         if choose is not None:  # no rule goes on without its guard: one call
-            found = choose(self, args, start, marks)
+            if self.reading is None:  # (then start is 0): no reads to record
+                found = sf.proc.choose_direct(self, args)
+            else:
+                found = choose(self, args, start, marks)
             if found is None:
                 return None
             index, values, bindings = found
-            return self._chosen(rules[index], prev, values, bindings)
+            rule = rules[index]
+            if rule is prev_rule:  # (``_chosen``, written out: this is every cycle's path)
+                if bindings == prev.bindings:
+                    return prev, CONTINUED
+                return self._make_choice(rule, bindings, values), REFIRED
+            return self._make_choice(rule, bindings, values), FIRED
         reading = self.reading  # (the same list through the loop: only _choose swaps it)
         trail: list[Var] = []  # (empty again after each rule)
         for index in range(start, len(rules)):

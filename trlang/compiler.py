@@ -350,7 +350,7 @@ def _no_direct_proof(ctx, trail: list, *args: object) -> bool:
     return False
 
 
-@dataclass
+@dataclass(eq=False)
 class CompiledRelation:
     name: str
     arity: int
@@ -362,6 +362,12 @@ class CompiledRelation:
     # ``prove_direct(ctx, trail, *args)``: the same, for an evaluation that
     # records no reads: it keeps none and asks no cache (``Source.direct``)
     prove_direct: Callable[..., bool] = _no_direct_proof
+    # whether the direct form proves a ground call straight away rather than
+    # ask the cache: its proof is a chain of lookups (see ``settle_direct``)
+    direct: bool = False
+    # for each clause of the direct form: whether it calls a closure, and the
+    # relations it calls on ground arguments
+    profile: list[tuple[bool, list]] = field(default_factory=list)
 
 
 class GuardCompiler:
@@ -739,7 +745,7 @@ def _ground_relation_test(rel: CompiledRelation, builders: list[Builder]) -> Tes
 
     def test_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        if ctx.reading is None:  # nothing to record: no cache to ask
+        if ctx.reading is None and rel.direct:  # nothing to record, no cache to ask
             return rel.prove_direct(ctx, trail, *args)
         found = _call_key(key, args)  # None: a float in the arguments
         if ctx.relation_cache is None or found is None:
@@ -1223,8 +1229,45 @@ def compile_relation(
     ground = [_ground_clause(item, gc) for item in clauses]
     what = f"relation {key[0]}/{key[1]}"
     rel.prove_ground = fuse_relation(ground, what, key[1])
-    rel.prove_direct = fuse_relation(ground, what, key[1], direct=True)
+    rel.profile = []
+    rel.prove_direct = fuse_relation(ground, what, key[1], direct=True, profile=rel.profile)
     return rel
+
+
+def settle_direct(relations: dict[tuple[str, int], CompiledRelation]) -> None:
+    """Which relations the direct form proves without the cache: those whose
+    clauses are lookups and tests in generated code (no part that searches,
+    as a call with unbound arguments does), calling only such relations, and
+    each clause at most one relation that can call it back. Such a proof
+    costs at most a few steps per part of its arguments (``ordered`` over a
+    list: one lookup a block), less than the cache's keys, which are built and
+    hashed whole at every level. Any other relation may search, or branch
+    its recursion, and its answers are kept."""
+    calls = {rel: {c for _, callees in rel.profile for c in callees} for rel in relations.values()}
+    reach: dict[CompiledRelation, set] = {}
+    for rel in calls:  # the relations each one can call, at any depth
+        seen, work = set(), list(calls[rel])
+        while work:
+            r = work.pop()
+            if r not in seen:
+                seen.add(r)
+                work.extend(calls.get(r, ()))
+        reach[rel] = seen
+    direct = {
+        rel
+        for rel in calls
+        if not any(closures for closures, _ in rel.profile)
+        and all(sum(rel in reach[c] for c in callees) <= 1 for _, callees in rel.profile)
+    }
+    changed = True
+    while changed:  # and all they call is direct too
+        changed = False
+        for rel in list(direct):
+            if not calls[rel] <= direct:
+                direct.discard(rel)
+                changed = True
+    for rel in calls:
+        rel.direct = rel in direct
 
 
 def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:

@@ -54,6 +54,13 @@ class Source:
         # whether the code written may leave a binding on the trail (a
         # relation's prover that never does needs not put it back)
         self.touched = False
+        # what the code written calls: parts called as closures (which may
+        # search), and the relations called on ground arguments
+        self.closures = False
+        self.callees: list = []
+        # slot ``i`` of the frame is the local ``s<i>``, not ``f[i]``: where no
+        # part is called as a closure (which takes the frame as a list)
+        self.frame_locals = False
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -76,6 +83,10 @@ class Source:
         """The function's lines, the locals of ``ctx`` first."""
         return [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()] + self.lines
 
+    def slot(self, i: int) -> str:
+        """The expression of the frame's slot ``i``."""
+        return f"s{i}" if self.frame_locals else f"f[{i}]"
+
     def name(self, value: object) -> str:
         """A global of the generated code holding ``value``."""
         self._count += 1
@@ -93,26 +104,24 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     return _define(src, "fused(ctx, f, trail)", what)
 
 
-def fuse_relation(clauses: list[tuple], what: str, arity: int, direct: bool = False) -> Callable:
-    """``prove(ctx, call, trail) -> bool`` for a relation called with ground
-    arguments (``call`` is ``(key, *args)``): its clauses in order, in one
-    function, each a loop left where it fails. A clause is ``(heads, slots,
-    n_head, n_slots, body)``: the head matched, its variables assigned straight
-    into a fresh frame (slots ``0 .. n_head - 1``), then the body (whose own
-    variables a match meets first are assigned too, as in ``_write_attempt``). The trail
-    is left as it was. With ``direct``, ``prove_direct(ctx, trail, *args)``:
-    the same proof in the direct form (see ``Source.direct``)."""
+def _write_relation(
+    clauses: list[tuple], direct: bool, profile: list | None, frame_locals: bool
+) -> Source:
+    """The body of ``fuse_relation``'s function; ``src.closures`` set if a
+    clause calls a closure."""
     src = Source(direct)
+    src.frame_locals = frame_locals
     src.line("mark = len(trail)")
     src.fail = "break"
-    touched = False
+    touched = closures = False
     for heads, slots, n_head, n_slots, body in clauses:
         src.line("while True:")
         src.indent = "        "
         at = len(src.lines)
-        src.line("f = ...")  # (written below: which slots need a variable)
+        src.line("")  # (the frame, written below: which slots need a variable)
         assigned: set[int] = set()
         src.touched, src.assigned = False, set()
+        src.closures, src.callees = False, []
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
@@ -121,8 +130,16 @@ def fuse_relation(clauses: list[tuple], what: str, arity: int, direct: bool = Fa
             _match(v, head, slots.slot, slots.plain, src, assigned)
         body(src)
         given, src.assigned = src.assigned, None
-        own = ", ".join("None" if i in given else "Var()" for i in range(n_head, n_slots))
-        src.lines[at] = f"{src.indent}f = [None] * {n_head}" + (f" + [{own}]" if own else "")
+        own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
+        if frame_locals:
+            src.lines[at] = f"{src.indent}" + "; ".join(f"s{i} = Var()" for i in own)
+            if not own:
+                del src.lines[at]
+        else:
+            slot_values = ", ".join("Var()" if i in own else "None" for i in range(n_head, n_slots))
+            src.lines[at] = f"{src.indent}f = [None] * {n_head}" + (
+                f" + [{slot_values}]" if slot_values else ""
+            )
         undo_line = "if len(trail) > mark: undo(trail, mark)"
         if src.touched:
             src.line(undo_line)
@@ -131,9 +148,32 @@ def fuse_relation(clauses: list[tuple], what: str, arity: int, direct: bool = Fa
         if src.touched:
             src.line(undo_line)
         touched = touched or src.touched
+        closures = closures or src.closures
+        if profile is not None:
+            profile.append((src.closures, src.callees))
     if not touched:  # no clause binds through the trail
         del src.lines[0]
     src.line("return False")
+    src.closures = closures
+    return src
+
+
+def fuse_relation(
+    clauses: list[tuple], what: str, arity: int, direct: bool = False, profile: list | None = None
+) -> Callable:
+    """``prove(ctx, call, trail) -> bool`` for a relation called with ground
+    arguments (``call`` is ``(key, *args)``): its clauses in order, in one
+    function, each a loop left where it fails. A clause is ``(heads, slots,
+    n_head, n_slots, body)``: the head matched, its variables assigned straight
+    into a fresh frame (slots ``0 .. n_head - 1``; locals where no part is a
+    closure), then the body, whose own variables a match meets first are
+    assigned too (as in ``_write_attempt``). The trail is left as it was. With ``direct``, ``prove_direct(ctx, trail, *args)``:
+    the same proof in the direct form (see ``Source.direct``). ``profile``
+    gets, for each clause, whether it calls a closure and the relations it
+    calls on ground arguments (see ``compiler.settle_direct``)."""
+    src = _write_relation(clauses, direct, profile, frame_locals=False)
+    if not src.closures:  # (then no part takes the frame as a list)
+        src = _write_relation(clauses, direct, None, frame_locals=True)
     if direct:
         params = "".join(f", a{k}" for k in range(arity))
         return _define(src, f"prove_direct(ctx, trail{params})", what)
@@ -156,25 +196,50 @@ class RuleCode:
 def _write_attempt(rule: RuleCode, src: Source, found: str, undo_first: bool = False) -> None:
     """A fresh frame, the guard (``src.fail`` where it fails), then ``return``
     ``found`` followed by the values and bindings (see ``fuse_attempt``), the
-    trail undone first if ``undo_first``."""
+    trail undone first if ``undo_first`` (and the guard may bind through
+    it: ``src.touched`` says so afterwards). The frame's slots are locals
+    (``Source.frame_locals``) unless the guard calls a closure."""
+    start, closures = len(src.lines), src.closures
+    src.closures = src.touched = False
+    _write_attempt_as(rule, src, found, undo_first, frame_locals=False)
+    if not src.closures:
+        del src.lines[start:]
+        src.touched = False
+        _write_attempt_as(rule, src, found, undo_first, frame_locals=True)
+    src.closures = closures or src.closures
+
+
+def _write_attempt_as(
+    rule: RuleCode, src: Source, found: str, undo_first: bool, frame_locals: bool
+) -> None:
     own = range(rule.n_params, rule.n_slots)
+    src.frame_locals = frame_locals
+    if frame_locals and rule.n_params:
+        src.line(f"{', '.join(f's{i}' for i in range(rule.n_params))}, = args")
     src.line("f = args")
     at, src.assigned = len(src.lines) - 1, set()
     rule.guard(src)
     assigned, src.assigned = src.assigned, None
-    if own:
+    if frame_locals:
+        fresh = [f"s{i} = Var()" for i in own if i not in assigned]
+        if fresh:
+            src.lines[at] = src.indent + "; ".join(fresh)
+        else:
+            del src.lines[at]
+    elif own:
         new = ", ".join("None" if i in assigned else "Var()" for i in own)
         src.lines[at] = f"{src.indent}f = [*args, {new}]"
     parts = []
     for i in range(rule.n_slots):
         if i < rule.n_params or i in assigned:
-            parts.append(f"f[{i}]")
+            parts.append(src.slot(i))
         elif i in rule.sure:
-            parts.append(f"deref(f[{i}])")
+            parts.append(f"deref({src.slot(i)})")
         else:
-            parts.append(f"resolve(f[{i}])")
+            parts.append(f"resolve({src.slot(i)})")
+    src.frame_locals = False
     src.line(f"v = [{', '.join(parts)}]")
-    if undo_first:
+    if undo_first and src.touched:
         src.line("if trail: undo(trail, 0)")
     src.line(f"return {found}v, ({''.join(f'v[{i}], ' for i in rule.binding_slots)})")
 
@@ -219,7 +284,8 @@ def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Calla
         src.fail = "break"
         _write_attempt(rule, src, f"{k}, ", undo_first=True)
         src.indent = outer
-        src.line("if trail: undo(trail, 0)")
+        if src.touched:
+            src.line("if trail: undo(trail, 0)")
     src.indent = "    "
     src.line("return None")
     if direct:
@@ -239,7 +305,7 @@ def call_emit(test: Callable) -> Emit:
     """A part that is called as its closure."""
 
     def emit(src: Source) -> None:
-        src.touched = True
+        src.touched = src.closures = True
         src.line(f"if not {src.name(test)}(ctx, f, trail): {src.fail}")
 
     return emit
@@ -294,8 +360,8 @@ def term_expr(node: ast.TermNode, slots, src: Source) -> str:
             return "Var('_')"
         i = slot(node.name)
         if i in plain or (src.assigned is not None and i in src.assigned):
-            return f"f[{i}]"
-        return f"deref(f[{i}])"
+            return src.slot(i)
+        return f"deref({src.slot(i)})"
     if isinstance(node, ast.Atom):
         return repr(node.name)
     if isinstance(node, ast.Num):
@@ -390,16 +456,19 @@ def negation_emit(inner: Emit) -> Emit:
 
     def emit(src: Source) -> None:
         held, mark = src.local(), src.local()
-        src.line(f"{mark} = len(trail)")
+        at = len(src.lines)
         src.line(f"{held} = False")
         src.line("while True:")
         fail, indent, touched = src.fail, src.indent, src.touched
-        src.fail, src.indent = "break", indent + "    "
+        src.fail, src.indent, src.touched = "break", indent + "    ", False
         inner(src)
         src.line(f"{held} = True")
         src.line("break")
-        src.fail, src.indent, src.touched = fail, indent, touched  # (undone below)
-        src.line(f"if len(trail) > {mark}: undo(trail, {mark})")
+        binds = src.touched
+        src.fail, src.indent, src.touched = fail, indent, touched  # (undone here)
+        if binds:
+            src.lines.insert(at, f"{indent}{mark} = len(trail)")
+            src.line(f"if len(trail) > {mark}: undo(trail, {mark})")
         src.line(f"if {held}: {src.fail}")
 
     return emit
@@ -425,26 +494,36 @@ def relation_emit(
     """A relation call on ground arguments whose types hold no float (so the
     call is a cache key as it is): the cache's answer inline, else
     ``miss(ctx, rel, call, trail)`` (``compiler.prove_cached``), or with no
-    cache the relation's prover; in the direct form, the prover straight away."""
+    cache the relation's prover. In the direct form no read is recorded, and
+    a relation whose proof is a chain of lookups (``rel.direct``, see
+    ``compiler.settle_direct``) is proved straight away: asking the cache
+    would cost more than the proof."""
 
     def emit(src: Source) -> None:
-        exprs = [term_expr(a, slots, src) for a in args]
+        exprs = ", ".join(term_expr(a, slots, src) for a in args)
+        q, h, k, c = src.local(), src.local(), src.name(rel), src.ctx("relation_cache")
+        call = f"({src.name(key)}, {exprs})"
         if src.direct:
-            k = src.name(rel)
-            src.line(f"if not {k}.prove_direct(ctx, trail, {', '.join(exprs)}): {src.fail}")
-            return
-        q, h, k = src.local(), src.local(), src.name(rel)
-        c, r = src.ctx("relation_cache"), src.ctx("reading")
-        src.line(f"{q} = ({src.name(key)}, {', '.join(exprs)})")
-        src.line(f"if {c} is None:")
-        src.line(f"    if not {k}.prove_ground(ctx, {q}, trail): {src.fail}")
-        src.line("else:")
+            src.callees.append(rel)
+            src.line(f"if {k}.direct or {c} is None:")
+            src.line(f"    if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
+            src.line("else:")
+            src.line(f"    {q} = {call}")
+        else:
+            src.line(f"{q} = {call}")
+            src.line(f"if {c} is None:")
+            src.line(f"    if not {k}.prove_ground(ctx, {q}, trail): {src.fail}")
+            src.line("else:")
         src.line(f"    {h} = {c}.get({q})")
         src.line(f"    if {h} is None:")
         src.line(f"        if not {src.name(miss)}(ctx, {k}, {q}, trail): {src.fail}")
-        src.line("    else:")
-        src.line(f"        if {r} is not None: {r}.append({h}[1])")
-        src.line(f"        if not {h}[0]: {src.fail}")
+        if src.direct:
+            src.line(f"    elif not {h}[0]: {src.fail}")
+        else:
+            r = src.ctx("reading")
+            src.line("    else:")
+            src.line(f"        if {r} is not None: {r}.append({h}[1])")
+            src.line(f"        if not {h}[0]: {src.fail}")
 
     return emit
 
@@ -479,28 +558,29 @@ def _match(
         if node.name == "_":
             return
         i = slot(node.name)
+        at = src.slot(i)
         if assign is not None and i not in assign:
             assign.add(i)
-            src.line(f"f[{i}] = {v}")
+            src.line(f"{at} = {v}")
             return
         if fresh and i in fresh:
             fresh.discard(i)
             if src.assigned is not None:  # the frame's own slot: nothing there yet
                 src.assigned.add(i)
-                src.line(f"f[{i}] = {v}")
+                src.line(f"{at} = {v}")
                 return
             x = src.local()
             src.touched = True
-            src.line(f"{x} = f[{i}]")
-            src.line(f"if type({x}) is Var: f[{i}] = {v}")
+            src.line(f"{x} = {at}")
+            src.line(f"if type({x}) is Var: {at} = {v}")
             src.line(f"elif not unify({x}, {v}, trail): {src.fail}")
             return
         src.touched = True
         if i in plain:
-            src.line(f"if not unify(f[{i}], {v}, trail): {src.fail}")
+            src.line(f"if not unify({at}, {v}, trail): {src.fail}")
             return
         x = src.local()
-        src.line(f"{x} = deref(f[{i}])")
+        src.line(f"{x} = deref({at})")
         src.line(f"if type({x}) is Var:")
         src.line(f"    {x}.ref = {v}")
         src.line(f"    trail.append({x})")

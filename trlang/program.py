@@ -18,6 +18,7 @@ from trlang.compiler import (
     GuardCompiler,
     compile_procedure,
     compile_relation,
+    settle_direct,
 )
 from trlang.errors import CheckError, Diagnostic, TermSyntaxError
 from trlang.fusion import constant_value
@@ -118,6 +119,7 @@ def compile_source(source: str, file: str = "<string>") -> Program:
             grouped.setdefault(key, [])
     for key, items in grouped.items():
         relations[key] = compile_relation(key, items, gc)
+    settle_direct(relations)
     for item in tree.items:
         if isinstance(item, ast.Proc):
             cp = compile_procedure(item, gc, symbols)

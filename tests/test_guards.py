@@ -420,3 +420,27 @@ def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
     proc = program.procs[("make_tower", 1)]
     for g in goals:
         assert proc.choose_direct(agent, (g,)) == proc.choose(agent, (g,), 0, None)
+
+
+def test_only_relations_that_are_chains_of_lookups_are_proved_without_the_cache() -> None:
+    # (compiler.settle_direct) the direct form proves these at once; the
+    # others may search or branch their recursion, and keep their answers
+    program = compile_source(
+        TOWER
+        + """
+rel twice(list(block)), via(block), above(block, place), high(block)
+twice([_])          <= true
+twice([_ | Bs])     <= twice(Bs) & twice(Bs)
+via(B)              <= ordered([B]) & clear(B)
+above(X, Y)         <= on(X, Y)
+above(X, Y)         <= on(X, Z) & above(Z, Y)
+high(B)             <= above(B, a)
+""",
+        "direct.tr",
+    )
+    direct = {name for (name, _), rel in program.relations.items() if rel.direct}
+    assert direct == {"clear", "ordered", "tower", "via"}
+    agent = Agent(program, tasks=[])
+    facts = ["on(b, a)", "on(c, b)", "on(a, table)", "on(d, table)"]
+    agent.sense(0.0, percepts=[parse_term(p) for p in facts])
+    assert query(agent, "high(c) & twice([a, b, c]) & via(d) & not via(a)") == [{}]

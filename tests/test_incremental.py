@@ -297,7 +297,7 @@ def test_eager_spans_double_while_looking_does_not_pay_and_start_over_when_it_do
     after, span = agent_module.EAGER_AFTER, agent_module.EAGER_CYCLES
     agent = Agent(program)
     eager_at = []
-    for step in range(1, after + span + after + 2 * span + 4):  # 3 cycles into looking again
+    for step in range(1, 2 * after + 3 * span + 2):  # to the first cycle of looking again
         agent.sense(float(step), percepts=[("see", step)])
         eager_at.append(bool(agent._eager))
     # cycle k is step k: eager from the cycle after the streak for `span`

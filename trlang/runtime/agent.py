@@ -54,10 +54,13 @@ MAX_CYCLES_PER_INSTANT = 1000
 #: An eager task whose frames all kept their choices in ``EAGER_QUIET``
 #: cycles in a row (nothing it reads changes, or not enough to matter) is
 #: evaluated incrementally again at once: that costs nothing while it lasts.
-EAGER_AFTER = 8
+#: (The quiet exit bounds what going eager too soon costs, so a task goes
+#: early: 4 cycles, not 8, made the seeker of bench/bench_pytrees.py about
+#: 10% faster and nothing in bench/ slower.)
+EAGER_AFTER = 4
 EAGER_CYCLES = 64
 EAGER_MAX_CYCLES = 4096
-EAGER_QUIET = EAGER_AFTER
+EAGER_QUIET = 8
 
 #: Python's recursion limit while agents run: a relation recurses in Python,
 #: a few frames a level, and a tower may be hundreds of blocks tall
@@ -256,8 +259,9 @@ class Agent:
             changed = True
         if changed:
             self._due = True
-        outputs.extend(self._settle())
-        return outputs
+        elif not self._due:
+            return outputs
+        return self._settle(outputs)
 
     def advance(self, time: float) -> list[CycleOutput]:
         """Run the cycles of timers due at or before ``time``, each at its own
@@ -305,8 +309,10 @@ class Agent:
                         best = boundary
         return best
 
-    def _settle(self) -> list[CycleOutput]:
-        outputs = []
+    def _settle(self, outputs: list[CycleOutput] | None = None) -> list[CycleOutput]:
+        """Cycle while cycles follow; their outputs appended to ``outputs``."""
+        if outputs is None:
+            outputs = []
         count = 0
         while self._due:
             self._due = False
@@ -486,23 +492,25 @@ class Agent:
         """The tasks that must be evaluated this cycle. Those started or with
         a timer run out are *forced*: each frame of theirs is chosen afresh;
         the others re-choose only in the frames whose reads changed."""
-        forced: set[Task] = set()
-        if self._fresh:
-            forced.update(self._fresh)
+        if self._fresh or self._timed:
+            forced: set[Task] = set(self._fresh)
             self._fresh = []
-        if self._timed:
             now = self.now
             for task in self._timed:
                 if task.deadline is not None and task.deadline <= now:
                     forced.add(task)
-        dirty = forced | self._eager if forced else self._eager.copy()
+            dirty = forced | self._eager
+        else:
+            forced = _NO_TASKS
+            dirty = self._eager.copy()
         readers = self._readers
-        for key in changed:
-            tasks = readers.get(key)
-            if tasks:
-                for task in tasks:
-                    if key in task.reads:
-                        dirty.add(task)
+        if readers:  # (none while every task is eager)
+            for key in changed:
+                tasks = readers.get(key)
+                if tasks:
+                    for task in tasks:
+                        if key in task.reads:
+                            dirty.add(task)
         self._forced = forced
         return dirty
 
@@ -612,7 +620,10 @@ class Agent:
         """Forget what the task read."""
         readers = self._readers
         for key in task.indexed:
-            readers[key].discard(task)
+            tasks = readers[key]
+            tasks.discard(task)
+            if not tasks:
+                del readers[key]
         task.indexed = set()
         task.reads = frozenset()
 
@@ -998,6 +1009,9 @@ class Agent:
         lines.append("resources:")
         lines.append(self.resources.describe())
         return "\n".join(lines)
+
+
+_NO_TASKS: frozenset[Task] = frozenset()
 
 
 def _holds(task: Task) -> bool:

@@ -436,6 +436,8 @@ class GuardCompiler:
         named = [k for k, a in enumerate(args) if not (isinstance(a, ast.Var) and a.name == "_")]
         if len(named) > 1 or (named and (named[0] > 1 or not known_ground(args[named[0]], slots))):
             return None
+        if named and len(args) == 1:  # a ground fact call, which needs no index
+            return None
         at = named[0] if named else None
         return exists_emit((sig.name, sig.arity), args, at, slots, _same_ground)
 

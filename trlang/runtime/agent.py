@@ -695,9 +695,17 @@ class Agent:
         outer_held: tuple | None = None  # resources of the enclosing atomic call
         while True:
             sf = task.stack[depth]
-            result = (
-                self._choose(sf) if self.reading is not None else self._choose_from(sf, 0, None)
-            )
+            if self.reading is not None:
+                result = self._choose(sf)
+            elif sf.proc.choose_direct is not None:  # (``_choose_from``'s path, in short)
+                found = sf.proc.choose_direct(self, sf.args)
+                if found is None:
+                    result = None
+                else:
+                    index, values, bindings = found
+                    result = self._chosen(sf.proc.rules[index], sf.choice, values, bindings)
+            else:
+                result = self._choose_from(sf, 0, None)
             if result is None:
                 self._end_task(
                     task,
@@ -853,19 +861,11 @@ class Agent:
         prev_rule = prev.rule if prev is not None else None
         choose = sf.proc.choose
         if choose is not None:  # no rule goes on without its guard: one call
-            if self.reading is None:  # (then start is 0): no reads to record
-                found = sf.proc.choose_direct(self, args)
-            else:
-                found = choose(self, args, start, marks)
+            found = choose(self, args, start, marks)
             if found is None:
                 return None
             index, values, bindings = found
-            rule = rules[index]
-            if rule is prev_rule:  # (``_chosen``, written out: this is every cycle's path)
-                if bindings == prev.bindings:
-                    return prev, CONTINUED
-                return self._make_choice(rule, bindings, values), REFIRED
-            return self._make_choice(rule, bindings, values), FIRED
+            return self._chosen(rules[index], prev, values, bindings)
         reading = self.reading  # (the same list through the loop: only _choose swaps it)
         trail: list[Var] = []  # (empty again after each rule)
         for index in range(start, len(rules)):

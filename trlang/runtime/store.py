@@ -19,7 +19,8 @@ MAX_NAMES = 100_000
 
 
 class FactTable:
-    """One predicate's facts, in order, indexed on the first and second argument."""
+    """One predicate's facts, in order, indexed on the first and second argument
+    (a predicate of one argument needs no index: each fact is its own key)."""
 
     __slots__ = (
         "key",
@@ -72,14 +73,14 @@ class FactTable:
                     self.numeric = _has_number(fact)
                     break
         first = fact[1]
-        bucket = self.by_first.get(first)
-        if bucket is None:
-            self.by_first[first] = {fact: None}
-        else:
-            bucket[fact] = None
         if changes is not None:
             changes.add(self.first_names.get(first) or self.first_read(first))
         if len(fact) > 2:
+            bucket = self.by_first.get(first)
+            if bucket is None:
+                self.by_first[first] = {fact: None}
+            else:
+                bucket[fact] = None
             second = fact[2]
             bucket = self.by_second.get(second)
             if bucket is None:
@@ -102,13 +103,13 @@ class FactTable:
         if type(fact) is not tuple:
             return True
         first = fact[1]
-        bucket = self.by_first[first]
-        del bucket[fact]
-        if not bucket:
-            del self.by_first[first]
         if changes is not None:
             changes.add(self.first_names.get(first) or self.first_read(first))
         if len(fact) > 2:
+            bucket = self.by_first[first]
+            del bucket[fact]
+            if not bucket:
+                del self.by_first[first]
             second = fact[2]
             bucket = self.by_second[second]
             del bucket[fact]

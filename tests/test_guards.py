@@ -444,3 +444,26 @@ high(B)             <= above(B, a)
     facts = ["on(b, a)", "on(c, b)", "on(a, table)", "on(d, table)"]
     agent.sense(0.0, percepts=[parse_term(p) for p in facts])
     assert query(agent, "high(c) & twice([a, b, c]) & via(d) & not via(a)") == [{}]
+
+
+def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -> None:
+    # (fusion._write_relation) the direct form loops where the last clause
+    # ends in such a call; one that is not the last must still fail over
+    program = compile_source(
+        """
+type item = {x, y, z}
+rel ok(list(item)), tail_ok(list(item))
+ok([_ | T])      <= ok(T)
+ok([x | _])      <= true
+tail_ok([x])     <= true
+tail_ok([_ | T]) <= tail_ok(T)
+""",
+        "loop.tr",
+    )
+    assert program.relations[("ok", 1)].direct and program.relations[("tail_ok", 1)].direct
+    agent = Agent(program, tasks=[])
+    for items, ok, tail_ok in [("xy", True, False), ("yx", True, True), ("zy", False, False)]:
+        args = (make_list(list(items)),)
+        for name, expected in (("ok", ok), ("tail_ok", tail_ok)):
+            assert program.relations[(name, 1)].prove_direct(agent, [], *args) is expected
+            assert query(agent, f"{name}([{', '.join(items)}])") == ([{}] if expected else [])

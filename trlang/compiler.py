@@ -365,9 +365,10 @@ class CompiledRelation:
     # whether the direct form proves a ground call straight away rather than
     # ask the cache: its proof is a chain of lookups (see ``settle_direct``)
     direct: bool = False
-    # for each clause of the direct form: whether it calls a closure, and the
-    # relations it calls on ground arguments
+    # for each clause: whether it calls a closure, and the relations it calls
+    # on ground arguments
     profile: list[tuple[bool, list]] = field(default_factory=list)
+    ground: list[tuple] = field(default_factory=list)  # its clauses, for ground calls
 
 
 class GuardCompiler:
@@ -1228,12 +1229,14 @@ def compile_relation(
 ) -> CompiledRelation:
     rel = gc.relation(key)
     rel.clauses = [_compile_clause(item, gc) for item in clauses]
-    ground = [_ground_clause(item, gc) for item in clauses]
-    what = f"relation {key[0]}/{key[1]}"
-    rel.prove_ground = fuse_relation(ground, what, key[1])
+    rel.ground = [_ground_clause(item, gc) for item in clauses]
     rel.profile = []
-    rel.prove_direct = fuse_relation(ground, what, key[1], direct=True, profile=rel.profile)
+    rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel), profile=rel.profile)
     return rel
+
+
+def _what(rel: CompiledRelation) -> str:
+    return f"relation {rel.name}/{rel.arity}"
 
 
 def settle_direct(relations: dict[tuple[str, int], CompiledRelation]) -> None:
@@ -1270,6 +1273,8 @@ def settle_direct(relations: dict[tuple[str, int], CompiledRelation]) -> None:
                 changed = True
     for rel in calls:
         rel.direct = rel in direct
+    for rel in calls:  # (written now: each knows which of the relations it calls are direct)
+        rel.prove_direct = fuse_relation(rel.ground, rel, _what(rel), direct=True)
 
 
 def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:

@@ -58,6 +58,10 @@ class Source:
         # search), and the relations called on ground arguments
         self.closures = False
         self.callees: list = []
+        # in a relation's direct prover: the relation, and where a clause's
+        # ground calls of it (written on one line each) are
+        self.proving = None
+        self.self_calls: list[tuple[int, str]] = []
         # slot ``i`` of the frame is the local ``s<i>``, not ``f[i]``: where no
         # part is called as a closure (which takes the frame as a list)
         self.frame_locals = False
@@ -105,23 +109,24 @@ def fuse(parts: list[Emit], what: str) -> Callable:
 
 
 def _write_relation(
-    clauses: list[tuple], direct: bool, profile: list | None, frame_locals: bool
+    clauses: list[tuple], rel, direct: bool, profile: list | None, frame_locals: bool
 ) -> Source:
     """The body of ``fuse_relation``'s function; ``src.closures`` set if a
     clause calls a closure."""
     src = Source(direct)
     src.frame_locals = frame_locals
+    src.proving = rel if direct else None
     src.line("mark = len(trail)")
     src.fail = "break"
-    touched = closures = False
-    for heads, slots, n_head, n_slots, body in clauses:
+    touched = closures = tail = False
+    for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
         src.line("while True:")
         src.indent = "        "
         at = len(src.lines)
         src.line("")  # (the frame, written below: which slots need a variable)
         assigned: set[int] = set()
         src.touched, src.assigned = False, set()
-        src.closures, src.callees = False, []
+        src.closures, src.callees, src.self_calls = False, [], []
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
@@ -129,6 +134,16 @@ def _write_relation(
             src.line(f"{v} = {f'a{k}' if direct else f'call[{k + 1}]'}")
             _match(v, head, slots.slot, slots.plain, src, assigned)
         body(src)
+        last, calls = len(src.lines) - 1, src.self_calls
+        if number == len(clauses) and calls and calls[-1][0] == last and not src.touched:
+            # the last clause ends in a call of the relation itself: a loop,
+            # with that call's arguments, rather than a call (a list's length
+            # in Python frames otherwise)
+            tail = True
+            src.lines[last : last + 1] = [
+                f"{src.indent}{''.join(f'a{k}, ' for k in range(len(heads)))}= {calls[-1][1]}",
+                f"{src.indent}tail = True",
+            ]
         given, src.assigned = src.assigned, None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
         if frame_locals:
@@ -143,7 +158,7 @@ def _write_relation(
         undo_line = "if len(trail) > mark: undo(trail, mark)"
         if src.touched:
             src.line(undo_line)
-        src.line("return True")
+        src.line("break" if tail else "return True")
         src.indent = "    "
         if src.touched:
             src.line(undo_line)
@@ -153,13 +168,23 @@ def _write_relation(
             profile.append((src.closures, src.callees))
     if not touched:  # no clause binds through the trail
         del src.lines[0]
-    src.line("return False")
+    if tail:
+        src.lines = ["    tail = False", "    while True:"] + ["    " + x for x in src.lines]
+        src.line("    if not tail:")
+        src.line("        return False")
+        src.line("    tail = False")
+    else:
+        src.line("return False")
     src.closures = closures
     return src
 
 
 def fuse_relation(
-    clauses: list[tuple], what: str, arity: int, direct: bool = False, profile: list | None = None
+    clauses: list[tuple],
+    rel,
+    what: str,
+    direct: bool = False,
+    profile: list | None = None,
 ) -> Callable:
     """``prove(ctx, call, trail) -> bool`` for a relation called with ground
     arguments (``call`` is ``(key, *args)``): its clauses in order, in one
@@ -171,11 +196,11 @@ def fuse_relation(
     the same proof in the direct form (see ``Source.direct``). ``profile``
     gets, for each clause, whether it calls a closure and the relations it
     calls on ground arguments (see ``compiler.settle_direct``)."""
-    src = _write_relation(clauses, direct, profile, frame_locals=False)
+    src = _write_relation(clauses, rel, direct, profile, frame_locals=False)
     if not src.closures:  # (then no part takes the frame as a list)
-        src = _write_relation(clauses, direct, None, frame_locals=True)
+        src = _write_relation(clauses, rel, direct, None, frame_locals=True)
     if direct:
-        params = "".join(f", a{k}" for k in range(arity))
+        params = "".join(f", a{k}" for k in range(rel.arity))
         return _define(src, f"prove_direct(ctx, trail{params})", what)
     return _define(src, "prove(ctx, call, trail)", what)
 
@@ -501,11 +526,17 @@ def relation_emit(
 
     def emit(src: Source) -> None:
         exprs = ", ".join(term_expr(a, slots, src) for a in args)
-        q, h, k, c = src.local(), src.local(), src.name(rel), src.ctx("relation_cache")
+        k = src.name(rel)
+        src.callees.append(rel)
+        if src.direct and rel.direct:
+            if rel is src.proving:
+                src.self_calls.append((len(src.lines), f"({exprs},)"))
+            src.line(f"if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
+            return
+        q, h, c = src.local(), src.local(), src.ctx("relation_cache")
         call = f"({src.name(key)}, {exprs})"
         if src.direct:
-            src.callees.append(rel)
-            src.line(f"if {k}.direct or {c} is None:")
+            src.line(f"if {c} is None:")
             src.line(f"    if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
             src.line("else:")
             src.line(f"    {q} = {call}")

@@ -471,7 +471,7 @@ class Agent:
         if len(cache) >= RELATION_CACHE_SIZE:
             self._forget_reads()
             return
-        work = list(changed)
+        work = list(readers.keys() & changed)  # (the smaller one is looked through)
         while work:
             calls = readers.pop(work.pop(), None)
             if calls:
@@ -505,12 +505,10 @@ class Agent:
             dirty = self._eager.copy()
         readers = self._readers
         if readers:  # (none while every task is eager)
-            for key in changed:
-                tasks = readers.get(key)
-                if tasks:
-                    for task in tasks:
-                        if key in task.reads:
-                            dirty.add(task)
+            for key in readers.keys() & changed:  # (the smaller one is looked through)
+                for task in readers[key]:
+                    if key in task.reads:
+                        dirty.add(task)
         self._forced = forced
         return dirty
 

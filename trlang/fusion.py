@@ -44,6 +44,8 @@ class Source:
         # clause written inside a relation's prover) its loop
         self.fail = "return False"
         self._hoisted: dict[str, str] = {}
+        self._tables: dict[tuple[str, int], str] = {}
+        self._table_lines: list[str] = []
         # in a function that makes the frame itself (``_write_attempt``): the
         # slots a match gave their first value, which need no variable
         self.assigned: set[int] | None = None
@@ -83,9 +85,20 @@ class Source:
             local = self._hoisted[attribute] = "c_" + attribute.replace(".", "_")
         return local
 
+    def table(self, key: tuple[str, int]) -> str:
+        """A local holding the store's fact table for ``key``, looked up once
+        at the function's start (a table, once made, is never replaced)."""
+        local = self._tables.get(key)
+        if local is None:
+            k, tables = self.name(key), self.ctx("store.tables")
+            local = self._tables[key] = f"t_{k}"
+            self._table_lines.append(f"    {local} = {tables}.get({k}) or ctx.store.table({k})")
+        return local
+
     def body(self) -> list[str]:
-        """The function's lines, the locals of ``ctx`` first."""
-        return [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()] + self.lines
+        """The function's lines, the locals of ``ctx`` and the tables first."""
+        hoisted = [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()]
+        return hoisted + self._table_lines + self.lines
 
     def slot(self, i: int) -> str:
         """The expression of the frame's slot ``i``."""
@@ -433,8 +446,7 @@ def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str
     records (as ``compiler._fact_call`` does): the bucket of ``value`` in the
     index ``which`` (``"first"`` or ``"second"``), or with no index the whole
     table. The table's local."""
-    k, t = src.name(key), src.local()
-    src.line(f"{t} = {src.ctx('store.tables')}.get({k}) or ctx.store.table({k})")
+    t = src.table(key)
     if src.direct:
         return t
     r = src.ctx("reading")

@@ -748,8 +748,10 @@ def _ground_relation_test(rel: CompiledRelation, builders: list[Builder]) -> Tes
 
     def test_rel(ctx, f, trail):
         args = [b(f) for b in builders]
-        if ctx.reading is None and rel.direct:  # nothing to record, no cache to ask
-            return rel.prove_direct(ctx, trail, *args)
+        if rel.direct:  # no cache to ask (see settle_direct)
+            if ctx.reading is None:
+                return rel.prove_direct(ctx, trail, *args)
+            return rel.prove_ground(ctx, (key, *args), trail)
         found = _call_key(key, args)  # None: a float in the arguments
         if ctx.relation_cache is None or found is None:
             return rel.prove_ground(ctx, (key, *args), trail)
@@ -1273,7 +1275,8 @@ def settle_direct(relations: dict[tuple[str, int], CompiledRelation]) -> None:
                 changed = True
     for rel in calls:
         rel.direct = rel in direct
-    for rel in calls:  # (written now: each knows which of the relations it calls are direct)
+    for rel in calls:  # (written again: each knows which of the relations it calls are direct)
+        rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel))
         rel.prove_direct = fuse_relation(rel.ground, rel, _what(rel), direct=True)
 
 

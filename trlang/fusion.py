@@ -128,7 +128,7 @@ def _write_relation(
     clause calls a closure."""
     src = Source(direct)
     src.frame_locals = frame_locals
-    src.proving = rel if direct else None
+    src.proving = rel
     src.line("mark = len(trail)")
     src.fail = "break"
     touched = closures = tail = False
@@ -153,10 +153,13 @@ def _write_relation(
             # with that call's arguments, rather than a call (a list's length
             # in Python frames otherwise)
             tail = True
-            src.lines[last : last + 1] = [
-                f"{src.indent}{''.join(f'a{k}, ' for k in range(len(heads)))}= {calls[-1][1]}",
-                f"{src.indent}tail = True",
-            ]
+            exprs = calls[-1][1]
+            again = (
+                f"{''.join(f'a{k}, ' for k in range(len(heads)))}= ({exprs},)"
+                if direct
+                else f"call = ({src.name((rel.name, rel.arity))}, {exprs})"
+            )
+            src.lines[last : last + 1] = [f"{src.indent}{again}", f"{src.indent}tail = True"]
         given, src.assigned = src.assigned, None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
         if frame_locals:
@@ -531,19 +534,23 @@ def relation_emit(
     """A relation call on ground arguments whose types hold no float (so the
     call is a cache key as it is): the cache's answer inline, else
     ``miss(ctx, rel, call, trail)`` (``compiler.prove_cached``), or with no
-    cache the relation's prover. In the direct form no read is recorded, and
-    a relation whose proof is a chain of lookups (``rel.direct``, see
-    ``compiler.settle_direct``) is proved straight away: asking the cache
-    would cost more than the proof."""
+    cache the relation's prover. A relation whose proof is a chain of lookups
+    (``rel.direct``, see ``compiler.settle_direct``) is proved straight away,
+    what it reads recorded as any guard's reads are: asking the cache would
+    cost more than the proof. In the direct form no read is recorded."""
 
     def emit(src: Source) -> None:
         exprs = ", ".join(term_expr(a, slots, src) for a in args)
         k = src.name(rel)
         src.callees.append(rel)
-        if src.direct and rel.direct:
+        if rel.direct:  # proved at once (its reads, if any, recorded as they are made)
             if rel is src.proving:
-                src.self_calls.append((len(src.lines), f"({exprs},)"))
-            src.line(f"if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
+                src.self_calls.append((len(src.lines), exprs))
+            if src.direct:
+                src.line(f"if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
+            else:
+                call = f"({src.name(key)}, {exprs})"
+                src.line(f"if not {k}.prove_ground(ctx, {call}, trail): {src.fail}")
             return
         q, h, c = src.local(), src.local(), src.ctx("relation_cache")
         call = f"({src.name(key)}, {exprs})"

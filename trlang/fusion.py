@@ -67,6 +67,10 @@ class Source:
         # slot ``i`` of the frame is the local ``s<i>``, not ``f[i]``: where no
         # part is called as a closure (which takes the frame as a list)
         self.frame_locals = False
+        # values a match took apart into slots given their first value there:
+        # (functor, slots) -> the local holding it, which building that term
+        # again can take as it is (see ``_shape``)
+        self.matched: dict[tuple, str] = {}
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -138,7 +142,7 @@ def _write_relation(
         at = len(src.lines)
         src.line("")  # (the frame, written below: which slots need a variable)
         assigned: set[int] = set()
-        src.touched, src.assigned = False, set()
+        src.touched, src.assigned, src.matched = False, set(), {}
         src.closures, src.callees, src.self_calls = False, [], []
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
@@ -258,7 +262,7 @@ def _write_attempt_as(
     if frame_locals and rule.n_params:
         src.line(f"{', '.join(f's{i}' for i in range(rule.n_params))}, = args")
     src.line("f = args")
-    at, src.assigned = len(src.lines) - 1, set()
+    at, src.assigned, src.matched = len(src.lines) - 1, set(), {}
     rule.guard(src)
     assigned, src.assigned = src.assigned, None
     if frame_locals:
@@ -396,6 +400,9 @@ def term_expr(node: ast.TermNode, slots, src: Source) -> str:
         ok, value = constant_value(node)
         if ok:  # built once, here
             return src.name(value)
+        shape = _shape(node, slot)
+        if shape is not None and shape in src.matched:  # the very value taken apart
+            return src.matched[shape]
     if isinstance(node, ast.Var):
         if node.name == "_":
             return "Var('_')"
@@ -658,11 +665,31 @@ def _match(
             f"if not (type({v}) is tuple and len({v}) == {n} and {v}[0] == {node.functor!r}): "
             + src.fail
         )
+        given = set(assign or ()) | (src.assigned or set())
         for k, arg in enumerate(node.args, 1):
             if isinstance(arg, ast.Var) and arg.name == "_":
                 continue
             part = src.local()
             src.line(f"{part} = {v}[{k}]")
             _match(part, arg, slot, plain, src, assign, fresh)
+        shape = _shape(node, slot)
+        new = set(assign or ()) | (src.assigned or set())
+        if shape is not None and all(i in new and i not in given for i in shape[1]):
+            src.matched[shape] = v  # its slots hold its parts, just as they are
         return
     raise AssertionError(f"not a term: {node!r}")
+
+
+def _shape(node: ast.TermNode, slot) -> tuple | None:
+    """``(functor, slots)`` of a term all of whose arguments are distinct
+    named variables (``f(X, Y)``, ``[H | T]``), else ``None``."""
+    if isinstance(node, ast.ListTerm):
+        if len(node.items) != 1 or node.tail is None:
+            return None
+        node = ast.Compound(CONS, [node.items[0], node.tail])
+    if not isinstance(node, ast.Compound):
+        return None
+    if not all(isinstance(a, ast.Var) and a.name != "_" for a in node.args):
+        return None
+    slots = tuple(slot(a.name) for a in node.args)
+    return (node.functor, slots) if len(set(slots)) == len(slots) else None

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from bench.bench_pytrees import tower_source
 from trlang.errors import TRRuntimeError
 from trlang.program import compile_source
 from trlang.query import query
@@ -369,33 +370,15 @@ task t = build([a, b, c])
 # cache, for incremental evaluation, and the direct form, for an evaluation
 # that records nothing. They must give the same answers.
 
-TOWER = """
-type block = {a, b, c, d}
-type place = block | {table}
-percept on(block, place), holding(block)
-action  pickup(block), putdown(place)
-rel     clear(place), ordered(list(block)), tower(list(block))
-
-clear(table)
-clear(B)               <= block(B) & not on(_, B)
-ordered([B])           <= on(B, table)
-ordered([B1, B2 | Bs]) <= on(B1, B2) & ordered([B2 | Bs])
-tower(Bs)              <= Bs = [B | _] & ordered(Bs) & clear(B)
-
-proc make_tower(Bs: list(block)) {
-    tower(Bs)                           ~> ()
-    Bs = [B | _] & ordered(Bs)          ~> pickup(B)
-    Bs = [B]                            ~> putdown(B)
-    Bs = [B1, B2 | R] & tower([B2 | R]) ~> putdown(B1)
-    Bs = [_ | R]                        ~> make_tower(R)
-}
-"""
+#: Nilsson's tower builder over b1 .. b4 (as bench/bench_pytrees.py has it)
+TOWER = tower_source(4)
+BLOCKS4 = ["b1", "b2", "b3", "b4"]
 
 
 @settings(max_examples=60, deadline=None)
 @given(
-    st.lists(st.tuples(st.sampled_from("abcd"), st.sampled_from("abcd") | st.just("table"))),
-    st.permutations("abcd"),
+    st.lists(st.tuples(st.sampled_from(BLOCKS4), st.sampled_from([*BLOCKS4, "table"]))),
+    st.permutations(BLOCKS4),
 )
 def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
     ons: list[tuple[str, str]], blocks: list[str]
@@ -406,12 +389,12 @@ def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
     rels = program.relations
     goals = [make_list(blocks[k:]) for k in range(4)]
     for rel, args in [
-        *[(rels[("clear", 1)], (p,)) for p in [*"abcd", "table"]],
+        *[(rels[("clear", 1)], (p,)) for p in [*BLOCKS4, "table"]],
         *[(rels[(name, 1)], (g,)) for name in ("ordered", "tower") for g in goals],
     ]:
         call = ((rel.name, rel.arity), *args)
         proved = rel.prove_ground(agent, call, [])
-        agent.reading = []  # as an incremental evaluation does: reads recorded, cache asked
+        agent.reading = []  # as an incremental evaluation does: reads recorded
         try:
             assert rel.prove_ground(agent, call, []) is proved
         finally:
@@ -434,16 +417,16 @@ twice([_ | Bs])     <= twice(Bs) & twice(Bs)
 via(B)              <= ordered([B]) & clear(B)
 above(X, Y)         <= on(X, Y)
 above(X, Y)         <= on(X, Z) & above(Z, Y)
-high(B)             <= above(B, a)
+high(B)             <= above(B, b1)
 """,
         "direct.tr",
     )
     direct = {name for (name, _), rel in program.relations.items() if rel.direct}
     assert direct == {"clear", "ordered", "tower", "via"}
     agent = Agent(program, tasks=[])
-    facts = ["on(b, a)", "on(c, b)", "on(a, table)", "on(d, table)"]
+    facts = ["on(b2, b1)", "on(b3, b2)", "on(b1, table)", "on(b4, table)"]
     agent.sense(0.0, percepts=[parse_term(p) for p in facts])
-    assert query(agent, "high(c) & twice([a, b, c]) & via(d) & not via(a)") == [{}]
+    assert query(agent, "high(b3) & twice([b1, b2, b3]) & via(b4) & not via(b1)") == [{}]
 
 
 def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -> None:

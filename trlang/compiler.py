@@ -360,10 +360,10 @@ class CompiledRelation:
     # (``trlang.fusion.fuse_relation``); set once the relation is compiled
     prove_ground: Callable[..., bool] = _no_proof
     # ``prove_direct(ctx, trail, *args)``: the same, for an evaluation that
-    # records no reads: it keeps none and asks no cache (``Source.direct``)
+    # records no reads (``trlang.fusion.Source.direct``)
     prove_direct: Callable[..., bool] = _no_direct_proof
-    # whether the direct form proves a ground call straight away rather than
-    # ask the cache: its proof is a chain of lookups (see ``settle_direct``)
+    # whether a ground call is proved at once, its answer never kept in the
+    # cache: its proof is a chain of lookups (see ``settle_direct``)
     direct: bool = False
     # for each clause: whether it calls a closure, and the relations it calls
     # on ground arguments
@@ -1242,7 +1242,8 @@ def _what(rel: CompiledRelation) -> str:
 
 
 def settle_direct(relations: dict[tuple[str, int], CompiledRelation]) -> None:
-    """Which relations the direct form proves without the cache: those whose
+    """Which relations are *direct*, proved at once and never kept in the
+    relation cache (see ``fusion.relation_emit``): those whose
     clauses are lookups and tests in generated code (no part that searches,
     as a call with unbound arguments does), calling only such relations, and
     each clause at most one relation that can call it back. Such a proof

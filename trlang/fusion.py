@@ -12,7 +12,10 @@ R])`` costs one call, not a dozen. Other parts are called as their closures.
 A relation called with ground arguments is one function too, its clauses
 inline (``fuse_relation``), and so is trying a rule: its frame, its guard and
 its values (``fuse_attempt``), or all of a procedure's rules in turn
-(``fuse_choose``).
+(``fuse_choose``). Provers and choices are written twice: the form that
+records what it reads, for incremental evaluation, and the direct form, for
+an evaluation that records nothing (``Source.direct``). Where no part is
+called as a closure, a frame's slots are Python locals.
 
 Matching walks the value along the pattern, compares its constants and binds
 the pattern's variables to the parts they meet, through the trail, as
@@ -50,8 +53,8 @@ class Source:
         # slots a match gave their first value, which need no variable
         self.assigned: set[int] | None = None
         # the direct form of the code: for an evaluation that records no reads
-        # (eager, or full re-evaluation), so it keeps none and asks no cache
-        # of relation answers, proving each ground relation call at once
+        # (eager, or full re-evaluation), so it keeps none, and passes a
+        # relation call's arguments as they are (``relation_emit``)
         self.direct = direct
         # whether the code written may leave a binding on the trail (a
         # relation's prover that never does needs not put it back)
@@ -212,10 +215,14 @@ def fuse_relation(
     n_head, n_slots, body)``: the head matched, its variables assigned straight
     into a fresh frame (slots ``0 .. n_head - 1``; locals where no part is a
     closure), then the body, whose own variables a match meets first are
-    assigned too (as in ``_write_attempt``). The trail is left as it was. With ``direct``, ``prove_direct(ctx, trail, *args)``:
-    the same proof in the direct form (see ``Source.direct``). ``profile``
-    gets, for each clause, whether it calls a closure and the relations it
-    calls on ground arguments (see ``compiler.settle_direct``)."""
+    assigned too (as in ``_write_attempt``). Where the last clause ends in a
+    call of a direct relation's own (``ordered([B2 | Bs])``), the function
+    loops with that call's arguments instead. The trail is left as it was.
+
+    With ``direct``, ``prove_direct(ctx, trail, *args)``: the same proof in
+    the direct form (see ``Source.direct``). ``profile`` gets, for each
+    clause, whether it calls a closure and the relations it calls on ground
+    arguments (see ``compiler.settle_direct``)."""
     src = _write_relation(clauses, rel, direct, profile, frame_locals=False)
     if not src.closures:  # (then no part takes the frame as a list)
         src = _write_relation(clauses, rel, direct, None, frame_locals=True)
@@ -316,10 +323,8 @@ def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Calla
     src.names["resolve"] = resolve
     src.line("trail = []")
     for k, rule in enumerate(rules):
-        if direct:
-            src.indent = "    "
-        else:
-            src.indent = "    "
+        src.indent = "    "
+        if not direct:
             src.line(f"if start <= {k}:")
             src.indent = "        "
             src.line(f"if marks is not None: marks.append(len({src.ctx('reading')}))")

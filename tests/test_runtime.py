@@ -2,8 +2,15 @@
 timers in virtual time, updates, tasks that end with an error while others go
 on, and when cycles happen."""
 
+import json
+import math
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from trlang.program import compile_source
-from trlang.runtime.agent import Agent
+from trlang.runtime.agent import Agent, CycleOutput
+from trlang.runtime.protocol import json_line
 from trlang.runtime.trace import Trace
 from trlang.terms import format_term, parse_term
 
@@ -348,3 +355,26 @@ task t = p
     )
     agent.sense(0.0, percepts=[])
     assert actions(agent) == ["show(0)"]
+
+
+_ACTION_ARGS = st.one_of(
+    st.sampled_from(["a", "table", "Quoted one", "é", 'say "hi"', "\\back"]),
+    st.integers(-5, 5),
+    st.floats(allow_nan=False, allow_infinity=False, width=32),
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.floats(min_value=0, max_value=1e9) | st.just(math.inf),
+    st.integers(0, 10**6),
+    *[
+        st.lists(st.tuples(st.sampled_from(["go", "say", "turn"]), _ACTION_ARGS), max_size=3)
+        for _ in range(3)
+    ],
+)
+def test_an_output_line_is_the_json_of_its_cycle(time, cycle, start, stop, actions) -> None:
+    # (protocol.json_line writes it out with each action's JSON text kept)
+    out = CycleOutput(time, cycle, start, stop, tuple(actions))
+    assert json_line(out) == json.dumps(out.as_dict()) + "\n"
+    assert json.loads(json_line(out))["actions"] == [format_term(a) for a in actions]

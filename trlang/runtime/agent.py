@@ -14,7 +14,6 @@ never reads a clock, so a run is a function of its inputs.
 from __future__ import annotations
 
 import bisect
-import functools
 import math
 import sys
 from collections.abc import Callable, Iterable
@@ -133,15 +132,15 @@ class CycleOutput:
 
     @property
     def start(self) -> list[str]:
-        return [_text(a) for a in self.start_terms]
+        return [action_text(a) for a in self.start_terms]
 
     @property
     def stop(self) -> list[str]:
-        return [_text(a) for a in self.stop_terms]
+        return [action_text(a) for a in self.stop_terms]
 
     @property
     def actions(self) -> list[str]:
-        return [_text(a) for a in self.action_terms]
+        return [action_text(a) for a in self.action_terms]
 
     def as_dict(self) -> dict:
         return {
@@ -153,10 +152,26 @@ class CycleOutput:
         }
 
 
-@functools.lru_cache(maxsize=4096)
-def _text(action: object) -> str:
-    """Actions recur: their printed form is cached."""
-    return format_term(action)
+_TEXTS: dict[object, str] = {}
+
+
+def keeps_text(action: object) -> bool:
+    """Whether an action's printed form may be kept with the action as its
+    key: it is made of atoms. (Not one with a number: ``("go", 0) ==
+    ("go", 0.0)`` as keys, but they print as ``go(0)`` and ``go(0.0)``.)"""
+    return type(action) is str or (type(action) is tuple and all(type(x) is str for x in action))
+
+
+def action_text(action: object) -> str:
+    """An action's printed form; actions recur, so it is kept (``keeps_text``)."""
+    text = _TEXTS.get(action)
+    if text is None:
+        text = format_term(action)
+        if keeps_text(action):
+            if len(_TEXTS) >= 4096:
+                _TEXTS.clear()
+            _TEXTS[action] = text
+    return text
 
 
 class Agent:
@@ -683,9 +698,9 @@ class Agent:
         self.actions = tuple(active)
         if self.trace.keep or self.trace.listeners:
             for a in stop:
-                self._emit("stop", action=_text(a))
+                self._emit("stop", action=action_text(a))
             for a in start:
-                self._emit("start", action=_text(a))
+                self._emit("start", action=action_text(a))
         return CycleOutput(self.now, self.cycle_no, start, stop, self.actions)
 
     def _walk(self, task: Task) -> None:

@@ -9,6 +9,7 @@ percept or does not fit its types is reported and left out of its update.
 from __future__ import annotations
 
 import json
+import math
 import os
 import select
 import time
@@ -16,7 +17,7 @@ from collections.abc import Callable, Iterable
 from typing import IO
 
 from trlang.errors import TermSyntaxError
-from trlang.runtime.agent import Agent, CycleOutput
+from trlang.runtime.agent import Agent, CycleOutput, action_text, keeps_text
 from trlang.terms import parse_term
 
 _KEYS = frozenset({"time", "percepts", "add", "remove"})
@@ -81,7 +82,7 @@ def run_protocol(
 
     def write(outputs: list[CycleOutput]) -> None:
         for o in outputs:
-            out.write(json.dumps(o.as_dict()) + "\n")
+            out.write(json_line(o))
 
     for number, raw in enumerate(lines, start=1):
         rejected += _take_line(agent, reader, raw.strip(), f"{source}:{number}", write, err)
@@ -90,6 +91,35 @@ def run_protocol(
             out.flush()
     out.flush()
     return rejected
+
+
+def json_line(o: CycleOutput) -> str:
+    """The output line of a cycle: ``json.dumps(o.as_dict())`` and a newline,
+    written out with each action's JSON text kept (actions recur)."""
+    if not math.isfinite(o.time):  # (json writes Infinity, NaN)
+        return json.dumps(o.as_dict()) + "\n"
+    start = ", ".join([_json_text(a) for a in o.start_terms])
+    stop = ", ".join([_json_text(a) for a in o.stop_terms])
+    actions = ", ".join([_json_text(a) for a in o.action_terms])
+    return (
+        f'{{"time": {o.time!r}, "cycle": {o.cycle}, "start": [{start}], '
+        f'"stop": [{stop}], "actions": [{actions}]}}\n'
+    )
+
+
+def _json_text(action: object) -> str:
+    """An action's text as JSON, kept as ``agent.action_text`` keeps it."""
+    text = _JSON_TEXTS.get(action)
+    if text is None:
+        text = json.dumps(action_text(action))
+        if keeps_text(action):
+            if len(_JSON_TEXTS) >= 4096:
+                _JSON_TEXTS.clear()
+            _JSON_TEXTS[action] = text
+    return text
+
+
+_JSON_TEXTS: dict[object, str] = {}
 
 
 def _take_line(agent, reader, line, where, write, err, now: float | None = None) -> int:
@@ -124,7 +154,7 @@ def run_realtime(
 
     def write(outputs: list[CycleOutput]) -> None:
         for o in outputs:
-            out.write(json.dumps(o.as_dict()) + "\n")
+            out.write(json_line(o))
         out.flush()
 
     while True:
@@ -157,9 +187,9 @@ def _apply_line(agent, reader, line, where, write, now: float | None = None) -> 
         return f"not a JSON object ({e.msg})"
     if not isinstance(update, dict):
         return "not a JSON object"
-    unknown = set(update) - _KEYS
-    if unknown:
-        return f"unknown field {sorted(unknown)[0]!r} (expected time, percepts, add, remove)"
+    if not _KEYS.issuperset(update):
+        unknown = sorted(set(update) - _KEYS)[0]
+        return f"unknown field {unknown!r} (expected time, percepts, add, remove)"
     if now is not None:
         update["time"] = max(now, agent.now)
     time = update.get("time")

@@ -157,20 +157,28 @@ _TEXTS: dict[object, str] = {}
 
 def keeps_text(action: object) -> bool:
     """Whether an action's printed form may be kept with the action as its
-    key: it is made of atoms. (Not one with a number: ``("go", 0) ==
-    ("go", 0.0)`` as keys, but they print as ``go(0)`` and ``go(0.0)``.)"""
-    return type(action) is str or (type(action) is tuple and all(type(x) is str for x in action))
+    key: it is an atom, or made of atoms and integers. (Not one with a float
+    or a boolean: ``("go", 1) == ("go", 1.0) == ("go", True)`` as keys, but
+    they print differently.)"""
+    if type(action) is str:
+        return True
+    if type(action) is not tuple:
+        return False
+    for x in action:
+        if type(x) is not str and type(x) is not int:
+            return False
+    return True
 
 
 def action_text(action: object) -> str:
     """An action's printed form; actions recur, so it is kept (``keeps_text``)."""
+    if not keeps_text(action):
+        return format_term(action)
     text = _TEXTS.get(action)
     if text is None:
-        text = format_term(action)
-        if keeps_text(action):
-            if len(_TEXTS) >= 4096:
-                _TEXTS.clear()
-            _TEXTS[action] = text
+        if len(_TEXTS) >= 4096:
+            _TEXTS.clear()
+        text = _TEXTS[action] = format_term(action)
     return text
 
 

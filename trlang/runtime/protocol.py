@@ -109,13 +109,13 @@ def json_line(o: CycleOutput) -> str:
 
 def _json_text(action: object) -> str:
     """An action's text as JSON, kept as ``agent.action_text`` keeps it."""
+    if not keeps_text(action):
+        return json.dumps(action_text(action))
     text = _JSON_TEXTS.get(action)
     if text is None:
-        text = json.dumps(action_text(action))
-        if keeps_text(action):
-            if len(_JSON_TEXTS) >= 4096:
-                _JSON_TEXTS.clear()
-            _JSON_TEXTS[action] = text
+        if len(_JSON_TEXTS) >= 4096:
+            _JSON_TEXTS.clear()
+        text = _JSON_TEXTS[action] = json.dumps(action_text(action))
     return text
 
 

@@ -96,6 +96,10 @@ def measure(n_blocks: int, n_tasks: int, incremental: bool, rounds: int = 5, n: 
     return results
 
 
+#: updates a round of the full re-evaluation column measures, by blocks
+FULL_UPDATES = {6: 40, 30: 10, 100: 4}
+
+
 def main() -> None:
     print("two-arm tower program: microseconds per sensing update and its cycle")
     print(
@@ -105,7 +109,9 @@ def main() -> None:
     for n_blocks in (6, 30, 100):
         for n_tasks in (2, 10, 30):
             inc = measure(n_blocks, n_tasks, True)
-            full = measure(n_blocks, n_tasks, False, rounds=3, n=40)
+            # (every task evaluated every cycle, relations proved by their
+            # clauses, untabled: seconds an update at 100 blocks, so fewer)
+            full = measure(n_blocks, n_tasks, False, rounds=3, n=FULL_UPDATES[n_blocks])
             touched = inc["relevant touched"]
             print(
                 f"{n_blocks:>6} {n_tasks:>5} {inc['relevant']:>9.1f} {touched:>7.1f} "

@@ -435,18 +435,25 @@ def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -
     program = compile_source(
         """
 type item = {x, y, z}
-rel ok(list(item)), tail_ok(list(item))
+rel ok(list(item)), tail_ok(list(item)), all_x(list(item))
 ok([_ | T])      <= ok(T)
 ok([x | _])      <= true
 tail_ok([x])     <= true
 tail_ok([_ | T]) <= tail_ok(T)
+all_x([])        <= true
+all_x([x | T])   <= all_x(T)
 """,
         "loop.tr",
     )
     assert program.relations[("ok", 1)].direct and program.relations[("tail_ok", 1)].direct
     agent = Agent(program, tasks=[])
-    for items, ok, tail_ok in [("xy", True, False), ("yx", True, True), ("zy", False, False)]:
+    cases = [("xy", True, False, False), ("yx", True, True, False), ("zy", False, False, False)]
+    cases += [("xx", True, True, True), ("", False, False, True)]
+    for items, ok, tail_ok, all_x in cases:
         args = (make_list(list(items)),)
-        for name, expected in (("ok", ok), ("tail_ok", tail_ok)):
+        for name, expected in (("ok", ok), ("tail_ok", tail_ok), ("all_x", all_x)):
             assert program.relations[(name, 1)].prove_direct(agent, [], *args) is expected
             assert query(agent, f"{name}([{', '.join(items)}])") == ([{}] if expected else [])
+            assert (
+                program.relations[(name, 1)].prove_ground(agent, ((name, 1), *args), []) is expected
+            )

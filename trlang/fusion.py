@@ -139,6 +139,16 @@ def _write_relation(
     src.line("mark = len(trail)")
     src.fail = "break"
     touched = closures = tail = False
+    # an argument that every clause's head takes apart as the same compound
+    # is checked once, before the clauses (and where the loop goes round)
+    common = {}
+    for k in range(rel.arity):
+        principals = {_principal(heads[k]) for heads, *_ in clauses}
+        if len(principals) == 1 and None not in principals:
+            common[k] = principals.pop()
+    arg = (lambda k: f"a{k}") if direct else (lambda k: f"call[{k + 1}]")
+    for k, (functor, arity) in common.items():
+        src.line(f"if not {_is_compound(arg(k), functor, arity)}: return False")
     for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
         src.line("while True:")
         src.indent = "        "
@@ -151,8 +161,8 @@ def _write_relation(
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
             v = src.local()
-            src.line(f"{v} = {f'a{k}' if direct else f'call[{k + 1}]'}")
-            _match(v, head, slots.slot, slots.plain, src, assigned)
+            src.line(f"{v} = {arg(k)}")
+            _match(v, head, slots.slot, slots.plain, src, assigned, checked=k in common)
         body(src)
         last, calls = len(src.lines) - 1, src.self_calls
         if number == len(clauses) and calls and calls[-1][0] == last and not src.touched:
@@ -610,8 +620,10 @@ def _match(
     src: Source,
     assign: set[int] | None = None,
     fresh: set[int] | None = None,
+    checked: bool = False,
 ) -> None:
-    """Match the value in the local ``v`` against ``node``. With ``assign``
+    """Match the value in the local ``v`` against ``node`` (``checked``: a
+    compound whose functor and arity the caller has checked). With ``assign``
     (the slots given a value so far), a variable's first occurrence is
     assigned into the frame, which holds nothing there yet. The first
     occurrence of a slot in ``fresh`` is assigned too, over the slot's own
@@ -662,14 +674,11 @@ def _match(
         tail = node.tail if node.tail is not None else ast.Atom(NIL)
         for item in reversed(node.items):
             tail = ast.Compound(CONS, [item, tail])
-        _match(v, tail, slot, plain, src, assign, fresh)
+        _match(v, tail, slot, plain, src, assign, fresh, checked)
         return
     if isinstance(node, ast.Compound):
-        n = len(node.args) + 1
-        src.line(
-            f"if not (type({v}) is tuple and len({v}) == {n} and {v}[0] == {node.functor!r}): "
-            + src.fail
-        )
+        if not checked:
+            src.line(f"if not {_is_compound(v, node.functor, len(node.args))}: {src.fail}")
         given = set(assign or ()) | (src.assigned or set())
         for k, arg in enumerate(node.args, 1):
             if isinstance(arg, ast.Var) and arg.name == "_":
@@ -683,6 +692,20 @@ def _match(
             src.matched[shape] = v  # its slots hold its parts, just as they are
         return
     raise AssertionError(f"not a term: {node!r}")
+
+
+def _is_compound(v: str, functor: str, arity: int) -> str:
+    """The test that the value in ``v`` is a compound ``functor/arity``."""
+    return f"(type({v}) is tuple and len({v}) == {arity + 1} and {v}[0] == {functor!r})"
+
+
+def _principal(node: ast.TermNode) -> tuple[str, int] | None:
+    """The functor and arity of a compound or non-empty list pattern."""
+    if isinstance(node, ast.ListTerm):
+        return (CONS, 2) if node.items else None
+    if isinstance(node, ast.Compound):
+        return node.functor, len(node.args)
+    return None
 
 
 def _shape(node: ast.TermNode, slot) -> tuple | None:

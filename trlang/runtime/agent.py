@@ -152,7 +152,7 @@ class CycleOutput:
         }
 
 
-_TEXTS: dict[object, str] = {}
+_TEXTS: dict[object, tuple[object, str]] = {}
 
 
 def keeps_text(action: object) -> bool:
@@ -172,13 +172,26 @@ def keeps_text(action: object) -> bool:
 
 def action_text(action: object) -> str:
     """An action's printed form; actions recur, so it is kept (``keeps_text``)."""
+    return kept_text(_TEXTS, action, format_term)
+
+
+def kept_text(texts: dict, action: object, write: Callable[[object], str]) -> str:
+    """``write(action)``, kept in ``texts`` where ``keeps_text`` allows. The
+    action kept with it answers at once for the very same action (an action
+    that goes on is the same object from cycle to cycle), and the last equal
+    one met takes its place."""
+    hit = texts.get(action)
+    if hit is not None and hit[0] is action:
+        return hit[1]
     if not keeps_text(action):
-        return format_term(action)
-    text = _TEXTS.get(action)
-    if text is None:
-        if len(_TEXTS) >= 4096:
-            _TEXTS.clear()
-        text = _TEXTS[action] = format_term(action)
+        return write(action)
+    if hit is not None:  # an equal action: the same text, kept with this one now
+        texts[action] = (action, hit[1])
+        return hit[1]
+    if len(texts) >= 4096:
+        texts.clear()
+    text = write(action)
+    texts[action] = (action, text)
     return text
 
 

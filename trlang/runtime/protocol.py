@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable
 from typing import IO
 
 from trlang.errors import TermSyntaxError
-from trlang.runtime.agent import Agent, CycleOutput, action_text, keeps_text
+from trlang.runtime.agent import Agent, CycleOutput, action_text, kept_text
 from trlang.terms import parse_term
 
 _KEYS = frozenset({"time", "percepts", "add", "remove"})
@@ -109,17 +109,14 @@ def json_line(o: CycleOutput) -> str:
 
 def _json_text(action: object) -> str:
     """An action's text as JSON, kept as ``agent.action_text`` keeps it."""
-    if not keeps_text(action):
-        return json.dumps(action_text(action))
-    text = _JSON_TEXTS.get(action)
-    if text is None:
-        if len(_JSON_TEXTS) >= 4096:
-            _JSON_TEXTS.clear()
-        text = _JSON_TEXTS[action] = json.dumps(action_text(action))
-    return text
+    return kept_text(_JSON_TEXTS, action, _to_json)
 
 
-_JSON_TEXTS: dict[object, str] = {}
+def _to_json(action: object) -> str:
+    return json.dumps(action_text(action))
+
+
+_JSON_TEXTS: dict[object, tuple[object, str]] = {}
 
 
 def _take_line(agent, reader, line, where, write, err, now: float | None = None) -> int:

@@ -431,27 +431,32 @@ high(B)             <= above(B, b1)
 
 def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -> None:
     # (fusion._write_relation) the direct form loops where the last clause
-    # ends in such a call; one that is not the last must still fail over
+    # ends in such a call; one that is not the last must still fail over,
+    # and a call that is not the clause's last part is a call
     program = compile_source(
         """
 type item = {x, y, z}
-rel ok(list(item)), tail_ok(list(item)), all_x(list(item))
+percept flag
+rel ok(list(item)), tail_ok(list(item)), all_x(list(item)), flagged(list(item))
 ok([_ | T])      <= ok(T)
 ok([x | _])      <= true
 tail_ok([x])     <= true
 tail_ok([_ | T]) <= tail_ok(T)
 all_x([])        <= true
 all_x([x | T])   <= all_x(T)
+flagged([x])     <= true
+flagged([_ | T]) <= flagged(T) & flag
 """,
         "loop.tr",
     )
-    assert program.relations[("ok", 1)].direct and program.relations[("tail_ok", 1)].direct
-    agent = Agent(program, tasks=[])
+    names = ("ok", "tail_ok", "all_x", "flagged")
+    assert all(program.relations[(name, 1)].direct for name in names)
+    agent = Agent(program, tasks=[])  # (no flag)
     cases = [("xy", True, False, False), ("yx", True, True, False), ("zy", False, False, False)]
-    cases += [("xx", True, True, True), ("", False, False, True)]
-    for items, ok, tail_ok, all_x in cases:
+    cases += [("xx", True, True, True), ("", False, False, True), ("x", True, True, True)]
+    for items, *answers in cases:
         args = (make_list(list(items)),)
-        for name, expected in (("ok", ok), ("tail_ok", tail_ok), ("all_x", all_x)):
+        for name, expected in zip(names, [*answers, items == "x"], strict=True):
             assert program.relations[(name, 1)].prove_direct(agent, [], *args) is expected
             assert query(agent, f"{name}([{', '.join(items)}])") == ([{}] if expected else [])
             assert (

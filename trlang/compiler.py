@@ -32,6 +32,7 @@ from trlang.fusion import (
     match_emit,
     negation_emit,
     relation_emit,
+    relation_profile,
     type_emit,
 )
 from trlang.reads import NOW_READ, TASKS_READ
@@ -357,7 +358,7 @@ class CompiledRelation:
     clauses: list[Clause] = field(default_factory=list)
     # ``prove(ctx, call, trail)``: whether a ground call ``(key, *args)`` has
     # a proof, by the clauses compiled for ground calls, in one function
-    # (``trlang.fusion.fuse_relation``); set once the relation is compiled
+    # (``trlang.fusion.fuse_relation``); written by ``settle_direct``
     prove_ground: Callable[..., bool] = _no_proof
     # ``prove_direct(ctx, trail, *args)``: the same, for an evaluation that
     # records no reads (``trlang.fusion.Source.direct``)
@@ -1232,8 +1233,7 @@ def compile_relation(
     rel = gc.relation(key)
     rel.clauses = [_compile_clause(item, gc) for item in clauses]
     rel.ground = [_ground_clause(item, gc) for item in clauses]
-    rel.profile = []
-    rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel), profile=rel.profile)
+    rel.profile = relation_profile(rel.ground, rel)  # (its provers: see settle_direct)
     return rel
 
 
@@ -1276,7 +1276,7 @@ def settle_direct(relations: dict[tuple[str, int], CompiledRelation]) -> None:
                 changed = True
     for rel in calls:
         rel.direct = rel in direct
-    for rel in calls:  # (written again: each knows which of the relations it calls are direct)
+    for rel in calls:  # (written now: each knows which of the relations it calls are direct)
         rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel))
         rel.prove_direct = fuse_relation(rel.ground, rel, _what(rel), direct=True)
 

@@ -63,10 +63,10 @@ class Source:
         # search), and the relations called on ground arguments
         self.closures = False
         self.callees: list = []
-        # in a relation's direct prover: the relation, and where a clause's
-        # ground calls of it (written on one line each) are
+        # in a relation's prover: the relation, and a clause's ground calls
+        # of it (when it is direct: each one line), with their arguments
         self.proving = None
-        self.self_calls: list[tuple[int, str]] = []
+        self.self_calls: list[tuple[str, str]] = []
         # slot ``i`` of the frame is the local ``s<i>``, not ``f[i]``: where no
         # part is called as a closure (which takes the frame as a list)
         self.frame_locals = False
@@ -164,8 +164,8 @@ def _write_relation(
             src.line(f"{v} = {arg(k)}")
             _match(v, head, slots.slot, slots.plain, src, assigned, checked=k in common)
         body(src)
-        last, calls = len(src.lines) - 1, src.self_calls
-        if number == len(clauses) and calls and calls[-1][0] == last and not src.touched:
+        calls = src.self_calls
+        if number == len(clauses) and calls and calls[-1][0] is src.lines[-1] and not src.touched:
             # the last clause ends in a call of the relation itself: a loop,
             # with that call's arguments, rather than a call (a list's length
             # in Python frames otherwise)
@@ -176,7 +176,7 @@ def _write_relation(
                 if direct
                 else f"call = ({src.name((rel.name, rel.arity))}, {exprs})"
             )
-            src.lines[last : last + 1] = [f"{src.indent}{again}", f"{src.indent}tail = True"]
+            src.lines[-1:] = [f"{src.indent}{again}", f"{src.indent}tail = True"]
         given, src.assigned = src.assigned, None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
         if frame_locals:
@@ -212,13 +212,16 @@ def _write_relation(
     return src
 
 
-def fuse_relation(
-    clauses: list[tuple],
-    rel,
-    what: str,
-    direct: bool = False,
-    profile: list | None = None,
-) -> Callable:
+def relation_profile(clauses: list[tuple], rel) -> list[tuple[bool, list]]:
+    """For each clause of a relation's ground prover: whether it calls a
+    closure, and the relations it calls on ground arguments (what
+    ``compiler.settle_direct`` decides by, before the provers are written)."""
+    profile: list[tuple[bool, list]] = []
+    _write_relation(clauses, rel, False, profile, frame_locals=False)
+    return profile
+
+
+def fuse_relation(clauses: list[tuple], rel, what: str, direct: bool = False) -> Callable:
     """``prove(ctx, call, trail) -> bool`` for a relation called with ground
     arguments (``call`` is ``(key, *args)``): its clauses in order, in one
     function, each a loop left where it fails. A clause is ``(heads, slots,
@@ -230,10 +233,8 @@ def fuse_relation(
     loops with that call's arguments instead. The trail is left as it was.
 
     With ``direct``, ``prove_direct(ctx, trail, *args)``: the same proof in
-    the direct form (see ``Source.direct``). ``profile`` gets, for each
-    clause, whether it calls a closure and the relations it calls on ground
-    arguments (see ``compiler.settle_direct``)."""
-    src = _write_relation(clauses, rel, direct, profile, frame_locals=False)
+    the direct form (see ``Source.direct``)."""
+    src = _write_relation(clauses, rel, direct, None, frame_locals=False)
     if not src.closures:  # (then no part takes the frame as a list)
         src = _write_relation(clauses, rel, direct, None, frame_locals=True)
     if direct:
@@ -566,13 +567,13 @@ def relation_emit(
         k = src.name(rel)
         src.callees.append(rel)
         if rel.direct:  # proved at once (its reads, if any, recorded as they are made)
-            if rel is src.proving:
-                src.self_calls.append((len(src.lines), exprs))
             if src.direct:
                 src.line(f"if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
             else:
                 call = f"({src.name(key)}, {exprs})"
                 src.line(f"if not {k}.prove_ground(ctx, {call}, trail): {src.fail}")
+            if rel is src.proving:  # (the very line: a clause that ends in it may loop)
+                src.self_calls.append((src.lines[-1], exprs))
             return
         q, h, c = src.local(), src.local(), src.ctx("relation_cache")
         call = f"({src.name(key)}, {exprs})"

@@ -27,6 +27,7 @@ from trlang.fusion import (
     fact_emit,
     fuse,
     fuse_attempt,
+    fuse_build,
     fuse_choose,
     fuse_relation,
     match_emit,
@@ -560,7 +561,11 @@ class GuardCompiler:
         name = term.name if isinstance(term, ast.Atom) else term.functor
         args = [] if isinstance(term, ast.Atom) else term.args
         ground = all(known_ground(a, slots) for a in args)
-        goal = self._call_goal(name, args, ground, slots)
+        exists = None if ground else self._exists(node, slots)
+        if exists is not None:  # (``holding(_)``: ``_`` binds nothing, one solution is all)
+            goal = Goal(True, test=fuse([exists], "fact"), emit=exists)
+        else:
+            goal = self._call_goal(name, args, ground, slots)
         key = (name, len(args))
         # what a successful call is sure to have bound to ground values
         sig = self.symbols.lookup(name, len(args))
@@ -1149,17 +1154,31 @@ def compile_rule(
     guard = gc.compile(rule.guard, slots)
     sure = set(slots.ground)  # the slots sure to be ground once the guard holds
 
+    def sure_ground(node: ast.TermNode) -> bool:
+        inside, slots.ground = slots.ground, sure
+        try:
+            return known_ground(node, slots)
+        finally:
+            slots.ground = inside
+
     def action_term(node: ast.TermNode, what: str) -> Builder:
         """The builder of an action term (over the resolved frame), checking
         that it is ground unless that is sure."""
-        build = compile_term(node, slots)
-        inside, slots.ground = slots.ground, sure
-        try:
-            if known_ground(node, slots):
-                return build
-        finally:
-            slots.ground = inside
+        build = (
+            compile_term(node, slots)
+            if constant_value(node)[0]
+            else fuse_build([node], slots, False)
+        )
+        if sure_ground(node):
+            return build
         return lambda values: ground_value(build(values), what)
+
+    def actions_builder(calls: list[ast.TermNode]) -> Callable:
+        """The tuple of a rule's actions: built once if they are constants,
+        in one function if they are sure to be ground."""
+        if not all(constant_value(c)[0] for c in calls) and all(sure_ground(c) for c in calls):
+            return fuse_build(calls, slots, True)
+        return _actions_builder(calls, [action_term(c, "the action") for c in calls])
 
     bound = [n for n in guard_vars(rule.guard, []) if slots.index[n] >= slots.n_params]
     binding_slots = tuple(slots.index[n] for n in bound)
@@ -1182,13 +1201,12 @@ def compile_rule(
             call = action_term(first, "the procedure call")
         else:
             kind = "prims"
-            prims = _actions_builder(calls, [action_term(c, "the action") for c in calls])
+            prims = actions_builder(calls)
     else:
         kind = "timed"
         for step in action.steps:
             duration = compile_expr(step.duration, slots) if step.duration is not None else None
-            builders = [action_term(c, "the action") for c in step.actions]
-            steps.append(TimedStepC(_actions_builder(step.actions, builders), duration))
+            steps.append(TimedStepC(actions_builder(step.actions), duration))
     updates = [
         UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
     ]

@@ -66,7 +66,7 @@ class Source:
         # in a relation's prover: the relation, and a clause's ground calls
         # of it (when it is direct: each one line), with their arguments
         self.proving = None
-        self.self_calls: list[tuple[str, str]] = []
+        self.self_calls: list[tuple[str, list[str]]] = []
         # slot ``i`` of the frame is the local ``s<i>``, not ``f[i]``: where no
         # part is called as a closure (which takes the frame as a list)
         self.frame_locals = False
@@ -74,6 +74,9 @@ class Source:
         # (functor, slots) -> the local holding it, which building that term
         # again can take as it is (see ``_shape``)
         self.matched: dict[tuple, str] = {}
+        # in a relation's clause: the locals its top level checked to be a
+        # compound, with its functor and arity (a loop needs not check again)
+        self.compounds: dict[str, tuple[str, int]] | None = None
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -147,8 +150,11 @@ def _write_relation(
         if len(principals) == 1 and None not in principals:
             common[k] = principals.pop()
     arg = (lambda k: f"a{k}") if direct else (lambda k: f"call[{k + 1}]")
-    for k, (functor, arity) in common.items():
-        src.line(f"if not {_is_compound(arg(k), functor, arity)}: return False")
+    checks = [
+        f"if not {_is_compound(arg(k), functor, arity)}: return False"
+        for k, (functor, arity) in common.items()
+    ]
+    recheck = False  # whether the loop must check the arguments it goes round with
     for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
         src.line("while True:")
         src.indent = "        "
@@ -157,6 +163,7 @@ def _write_relation(
         assigned: set[int] = set()
         src.touched, src.assigned, src.matched = False, set(), {}
         src.closures, src.callees, src.self_calls = False, [], []
+        src.compounds = {}
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
@@ -171,10 +178,12 @@ def _write_relation(
             # in Python frames otherwise)
             tail = True
             exprs = calls[-1][1]
+            # (an argument this clause took apart as the common compound needs no check)
+            recheck = any(src.compounds.get(exprs[k]) != common[k] for k in common)
             again = (
-                f"{''.join(f'a{k}, ' for k in range(len(heads)))}= ({exprs},)"
+                f"{', '.join(f'a{k}' for k in range(len(heads)))} = {', '.join(exprs)}"
                 if direct
-                else f"call = ({src.name((rel.name, rel.arity))}, {exprs})"
+                else f"call = ({src.name((rel.name, rel.arity))}, {', '.join(exprs)})"
             )
             src.lines[-1:] = [f"{src.indent}{again}", f"{src.indent}tail = True"]
         given, src.assigned = src.assigned, None
@@ -201,12 +210,18 @@ def _write_relation(
             profile.append((src.closures, src.callees))
     if not touched:  # no clause binds through the trail
         del src.lines[0]
+    checks = ["    " + x for x in checks]
     if tail:
-        src.lines = ["    tail = False", "    while True:"] + ["    " + x for x in src.lines]
+        src.lines = (
+            checks + ["    tail = False", "    while True:"] + ["    " + x for x in src.lines]
+        )
         src.line("    if not tail:")
         src.line("        return False")
         src.line("    tail = False")
+        if recheck:
+            src.lines += ["    " + x for x in checks]
     else:
+        src.lines = checks + src.lines
         src.line("return False")
     src.closures = closures
     return src
@@ -360,6 +375,17 @@ def _define(src: Source, signature: str, what: str) -> Callable:
     namespace = dict(src.names)
     exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
     return namespace[signature.split("(")[0]]
+
+
+def fuse_build(nodes: list[ast.TermNode], slots, as_tuple: bool) -> Callable:
+    """``build(f)``: the term of the one node, or (``as_tuple``) the tuple
+    of the nodes' terms, from the frame ``f``, as ``compiler.compile_term``
+    builds them, in one function (a rule's actions are built each time it
+    fires)."""
+    src = Source()
+    exprs = [term_expr(n, slots, src) for n in nodes]
+    src.line(f"return ({''.join(e + ', ' for e in exprs)})" if as_tuple else f"return {exprs[0]}")
+    return _define(src, "build(f)", "term")
 
 
 def call_emit(test: Callable) -> Emit:
@@ -563,7 +589,8 @@ def relation_emit(
     cost more than the proof. In the direct form no read is recorded."""
 
     def emit(src: Source) -> None:
-        exprs = ", ".join(term_expr(a, slots, src) for a in args)
+        parts = [term_expr(a, slots, src) for a in args]
+        exprs = ", ".join(parts)
         k = src.name(rel)
         src.callees.append(rel)
         if rel.direct:  # proved at once (its reads, if any, recorded as they are made)
@@ -573,7 +600,7 @@ def relation_emit(
                 call = f"({src.name(key)}, {exprs})"
                 src.line(f"if not {k}.prove_ground(ctx, {call}, trail): {src.fail}")
             if rel is src.proving:  # (the very line: a clause that ends in it may loop)
-                src.self_calls.append((src.lines[-1], exprs))
+                src.self_calls.append((src.lines[-1], parts))
             return
         q, h, c = src.local(), src.local(), src.ctx("relation_cache")
         call = f"({src.name(key)}, {exprs})"
@@ -662,7 +689,8 @@ def _match(
         src.line(f"elif not unify({x}, {v}, trail): {src.fail}")
         return
     if isinstance(node, ast.Atom):
-        src.line(f"if not ({v} == {node.name!r} and type({v}) is str): {src.fail}")
+        # (only an atom equals a str: not a number, a String, a tuple or a Var)
+        src.line(f"if {v} != {node.name!r}: {src.fail}")
         return
     if isinstance(node, (ast.Num, ast.Str)):
         const = node.value if isinstance(node, ast.Num) else String(node.value)
@@ -680,6 +708,8 @@ def _match(
     if isinstance(node, ast.Compound):
         if not checked:
             src.line(f"if not {_is_compound(v, node.functor, len(node.args))}: {src.fail}")
+        if src.compounds is not None and src.indent == "        ":  # (a clause's top level)
+            src.compounds[v] = (node.functor, len(node.args))
         given = set(assign or ()) | (src.assigned or set())
         for k, arg in enumerate(node.args, 1):
             if isinstance(arg, ast.Var) and arg.name == "_":

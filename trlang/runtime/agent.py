@@ -727,27 +727,32 @@ class Agent:
     def _walk(self, task: Task) -> None:
         depth = 0
         outer_held: tuple | None = None  # resources of the enclosing atomic call
+        stack = task.stack
+        direct = self.reading is None
         while True:
-            sf = task.stack[depth]
-            if self.reading is not None:
-                result = self._choose(sf)
-            elif sf.proc.choose_direct is not None:  # (``_choose_from``'s path, in short)
-                found = sf.proc.choose_direct(self, sf.args)
+            sf = stack[depth]
+            proc = sf.proc
+            if direct and proc.choose_direct is not None:
+                # (``_choose_from`` and ``_chosen``, written out: eager tasks walk every cycle)
+                found = proc.choose_direct(self, sf.args)
                 if found is None:
-                    result = None
+                    self._no_rule(task, sf)
+                    return
+                index, values, bindings = found
+                rule = proc.rules[index]
+                prev = sf.choice
+                if prev is None or rule is not prev.rule:
+                    choice, status = self._make_choice(rule, bindings, values), FIRED
+                elif bindings == prev.bindings:
+                    choice, status = prev, CONTINUED
                 else:
-                    index, values, bindings = found
-                    result = self._chosen(sf.proc.rules[index], sf.choice, values, bindings)
+                    choice, status = self._make_choice(rule, bindings, values), REFIRED
             else:
-                result = self._choose_from(sf, 0, None)
-            if result is None:
-                self._end_task(
-                    task,
-                    reason="error",
-                    error=f"no rule of {sf.proc.name} applies to {format_term(sf.call)}",
-                )
-                return
-            choice, status = result
+                result = self._choose(sf) if not direct else self._choose_from(sf, 0, None)
+                if result is None:
+                    self._no_rule(task, sf)
+                    return
+                choice, status = result
             if status is CONTINUED:
                 if self.trace.continued:
                     self._emit_rule("continued", task, sf, choice)
@@ -756,26 +761,25 @@ class Agent:
                 self._moved = True
                 if self.trace.keep or self.trace.listeners:
                     self._emit_rule(status, task, sf, choice)
-                if len(task.stack) > depth + 1:
+                if len(stack) > depth + 1:
                     self._discard(task, depth + 1)
                 if choice.rule.updates:
                     if not task.updates:
                         self._updating.append(task)
                     task.updates.append(choice)
-            if choice.rule.action_kind != "call":
+            call = choice.call
+            if call is None:  # (a rule of primitive actions, timed ones, or none)
                 task.actions = _current_actions(choice, self.now) if choice.steps else choice.prims
                 if task.name in self.resources.wants:
                     self.resources.leave(task.name)
                 if self._waiting_call:
                     self._waiting_call.pop(task.name, None)
                 return
-            call = choice.call
-            if depth + 1 < len(task.stack):
-                child = task.stack[depth + 1]
+            if depth + 1 < len(stack):
+                child = stack[depth + 1]
             else:
-                proc = self.program.procs[functor_of(call)]
-                child = _frame(proc, call)
-                task.stack.append(child)
+                child = _frame(self.program.procs[functor_of(call)], call)
+                stack.append(child)
             if child.proc.atomic:
                 need = self._resources_of(child)
                 if outer_held is None:
@@ -804,6 +808,13 @@ class Agent:
                             "enclosing atomic call does not hold"
                         )
             depth += 1
+
+    def _no_rule(self, task: Task, sf: StackFrame) -> None:
+        self._end_task(
+            task,
+            reason="error",
+            error=f"no rule of {sf.proc.name} applies to {format_term(sf.call)}",
+        )
 
     def _admissible(self) -> bool:
         """Whether a waiting task could now be admitted (so a cycle must follow)."""

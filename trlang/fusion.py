@@ -49,6 +49,7 @@ class Source:
         self._hoisted: dict[str, str] = {}
         self._tables: dict[tuple[str, int], str] = {}
         self._table_lines: list[str] = []
+        self._facts: set[str] = set()
         # in a function that makes the frame itself (``_write_attempt``): the
         # slots a match gave their first value, which need no variable
         self.assigned: set[int] | None = None
@@ -105,6 +106,15 @@ class Source:
             self._table_lines.append(f"    {local} = {tables}.get({k}) or ctx.store.table({k})")
         return local
 
+    def facts(self, key: tuple[str, int]) -> str:
+        """A local holding the facts of ``key``'s table (a dict, never replaced)."""
+        t = self.table(key)
+        local = f"d_{t[2:]}"
+        if local not in self._facts:
+            self._facts.add(local)
+            self._table_lines.append(f"    {local} = {t}.facts")
+        return local
+
     def body(self) -> list[str]:
         """The function's lines, the locals of ``ctx`` and the tables first."""
         hoisted = [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()]
@@ -155,6 +165,11 @@ def _write_relation(
         for k, (functor, arity) in common.items()
     ]
     recheck = False  # whether the loop must check the arguments it goes round with
+    # (and the common compounds' arguments taken out once, for every clause)
+    parts = {k: [f"c{k}_{j}" for j in range(1, arity + 1)] for k, (_, arity) in common.items()}
+    src.lines += [
+        f"    {part} = {arg(k)}[{j}]" for k, names in parts.items() for j, part in enumerate(names, 1)
+    ]
     for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
         src.line("while True:")
         src.indent = "        "
@@ -167,9 +182,12 @@ def _write_relation(
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
-            v = src.local()
-            src.line(f"{v} = {arg(k)}")
-            _match(v, head, slots.slot, slots.plain, src, assigned, checked=k in common)
+            if direct:  # (an argument is a local already)
+                v = arg(k)
+            else:
+                v = src.local()
+                src.line(f"{v} = {arg(k)}")
+            _match(v, head, slots.slot, slots.plain, src, assigned, parts=parts.get(k))
         body(src)
         calls = src.self_calls
         if number == len(clauses) and calls and calls[-1][0] is src.lines[-1] and not src.touched:
@@ -381,8 +399,10 @@ def fuse_build(nodes: list[ast.TermNode], slots, as_tuple: bool) -> Callable:
     """``build(f)``: the term of the one node, or (``as_tuple``) the tuple
     of the nodes' terms, from the frame ``f``, as ``compiler.compile_term``
     builds them, in one function (a rule's actions are built each time it
-    fires)."""
+    fires). Its frame is a rule's values (``_write_attempt_as``), each slot
+    dereferenced already."""
     src = Source()
+    src.assigned = set(range(len(slots)))  # (a slot's value needs no deref)
     exprs = [term_expr(n, slots, src) for n in nodes]
     src.line(f"return ({''.join(e + ', ' for e in exprs)})" if as_tuple else f"return {exprs[0]}")
     return _define(src, "build(f)", "term")
@@ -483,12 +503,13 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
             t = _table_read(src, key, None, None)
             src.line(f"if {name!r} not in {t}.facts: {src.fail}")
             return
-        first, q, s = src.local(), src.local(), src.local()
+        first, q = src.local(), src.local()
         src.line(f"{first} = {exprs[0]}")
         t = _table_read(src, key, "first", first)
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
-        src.line(f"{s} = {t}.facts.get({q})")
-        src.line(f"if {s} is None or ({t}.numeric and not {src.name(same)}({s}, {q})): {src.fail}")
+        facts = src.facts(key)
+        src.line(f"if {q} not in {facts}: {src.fail}")
+        src.line(f"if {t}.numeric and not {src.name(same)}({facts}[{q}], {q}): {src.fail}")
 
     return emit
 
@@ -648,10 +669,11 @@ def _match(
     src: Source,
     assign: set[int] | None = None,
     fresh: set[int] | None = None,
-    checked: bool = False,
+    parts: list[str] | None = None,
 ) -> None:
-    """Match the value in the local ``v`` against ``node`` (``checked``: a
-    compound whose functor and arity the caller has checked). With ``assign``
+    """Match the value in the local ``v`` against ``node`` (``parts``: a
+    compound whose functor and arity the caller has checked, and the locals
+    holding its arguments). With ``assign``
     (the slots given a value so far), a variable's first occurrence is
     assigned into the frame, which holds nothing there yet. The first
     occurrence of a slot in ``fresh`` is assigned too, over the slot's own
@@ -703,10 +725,10 @@ def _match(
         tail = node.tail if node.tail is not None else ast.Atom(NIL)
         for item in reversed(node.items):
             tail = ast.Compound(CONS, [item, tail])
-        _match(v, tail, slot, plain, src, assign, fresh, checked)
+        _match(v, tail, slot, plain, src, assign, fresh, parts)
         return
     if isinstance(node, ast.Compound):
-        if not checked:
+        if parts is None:
             src.line(f"if not {_is_compound(v, node.functor, len(node.args))}: {src.fail}")
         if src.compounds is not None and src.indent == "        ":  # (a clause's top level)
             src.compounds[v] = (node.functor, len(node.args))
@@ -714,8 +736,11 @@ def _match(
         for k, arg in enumerate(node.args, 1):
             if isinstance(arg, ast.Var) and arg.name == "_":
                 continue
-            part = src.local()
-            src.line(f"{part} = {v}[{k}]")
+            if parts is None:
+                part = src.local()
+                src.line(f"{part} = {v}[{k}]")
+            else:
+                part = parts[k - 1]
             _match(part, arg, slot, plain, src, assign, fresh)
         shape = _shape(node, slot)
         new = set(assign or ()) | (src.assigned or set())

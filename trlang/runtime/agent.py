@@ -729,6 +729,8 @@ class Agent:
         outer_held: tuple | None = None  # resources of the enclosing atomic call
         stack = task.stack
         direct = self.reading is None
+        trace = self.trace
+        tracing = trace.keep or trace.listeners
         while True:
             sf = stack[depth]
             proc = sf.proc
@@ -754,12 +756,12 @@ class Agent:
                     return
                 choice, status = result
             if status is CONTINUED:
-                if self.trace.continued:
+                if trace.continued:
                     self._emit_rule("continued", task, sf, choice)
             else:
                 sf.choice = choice
                 self._moved = True
-                if self.trace.keep or self.trace.listeners:
+                if tracing:
                     self._emit_rule(status, task, sf, choice)
                 if len(stack) > depth + 1:
                     self._discard(task, depth + 1)

@@ -78,6 +78,11 @@ class Source:
         # in a relation's clause: the locals its top level checked to be a
         # compound, with its functor and arity (a loop needs not check again)
         self.compounds: dict[str, tuple[str, int]] | None = None
+        # in a clause or rule (``begin``): the slots that are other locals
+        # (``give``), and its top level's indentation
+        self.aliases: dict[int, str] = {}
+        self.top = ""
+        self.loops = False  # (see ``_write_relation``)
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -120,9 +125,26 @@ class Source:
         hoisted = [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()]
         return hoisted + self._table_lines + self.lines
 
+    def begin(self) -> None:
+        """A clause or rule starts here, at the current indentation."""
+        self.touched, self.assigned, self.matched, self.aliases = False, set(), {}, {}
+        self.top = self.indent
+
     def slot(self, i: int) -> str:
         """The expression of the frame's slot ``i``."""
-        return f"s{i}" if self.frame_locals else f"f[{i}]"
+        if self.frame_locals:
+            return self.aliases.get(i) or f"s{i}"
+        return f"f[{i}]"
+
+    def give(self, i: int, value: str) -> None:
+        """Give slot ``i`` (which holds nothing yet) the value of the
+        expression ``value``: where the slot is a local and ``value`` a local
+        that keeps it (the clause's or rule's top level), the slot is that
+        local, with no copy."""
+        if self.frame_locals and self.indent == self.top and value.isidentifier():
+            self.aliases[i] = value
+        else:
+            self.line(f"{self.slot(i)} = {value}")
 
     def name(self, value: object) -> str:
         """A global of the generated code holding ``value``."""
@@ -142,16 +164,23 @@ def fuse(parts: list[Emit], what: str) -> Callable:
 
 
 def _write_relation(
-    clauses: list[tuple], rel, direct: bool, profile: list | None, frame_locals: bool
+    clauses: list[tuple],
+    rel,
+    direct: bool,
+    profile: list | None,
+    frame_locals: bool,
+    loop: bool = False,
 ) -> Source:
     """The body of ``fuse_relation``'s function; ``src.closures`` set if a
-    clause calls a closure."""
+    clause calls a closure, ``src.loops`` if the last clause ends in a call
+    of the relation itself that can be a loop: written again with ``loop``,
+    that clause is the loop's last part, left by ``return False`` where it
+    fails."""
     src = Source(direct)
     src.frame_locals = frame_locals
     src.proving = rel
     src.line("mark = len(trail)")
-    src.fail = "break"
-    touched = closures = tail = False
+    touched = closures = False
     # an argument that every clause's head takes apart as the same compound
     # is checked once, before the clauses (and where the loop goes round)
     common = {}
@@ -164,19 +193,25 @@ def _write_relation(
         f"if not {_is_compound(arg(k), functor, arity)}: return False"
         for k, (functor, arity) in common.items()
     ]
-    recheck = False  # whether the loop must check the arguments it goes round with
     # (and the common compounds' arguments taken out once, for every clause)
     parts = {k: [f"c{k}_{j}" for j in range(1, arity + 1)] for k, (_, arity) in common.items()}
     src.lines += [
-        f"    {part} = {arg(k)}[{j}]" for k, names in parts.items() for j, part in enumerate(names, 1)
+        f"    {part} = {arg(k)}[{j}]"
+        for k, names in parts.items()
+        for j, part in enumerate(names, 1)
     ]
     for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
-        src.line("while True:")
-        src.indent = "        "
+        last = loop and number == len(clauses)
+        if last:  # (the loop's last part: its failure is the relation's)
+            src.fail = "return False"
+        else:
+            src.fail = "break"
+            src.line("while True:")
+            src.indent = "        "
         at = len(src.lines)
         src.line("")  # (the frame, written below: which slots need a variable)
         assigned: set[int] = set()
-        src.touched, src.assigned, src.matched = False, set(), {}
+        src.begin()
         src.closures, src.callees, src.self_calls = False, [], []
         src.compounds = {}
         for k, head in enumerate(heads):
@@ -194,17 +229,20 @@ def _write_relation(
             # the last clause ends in a call of the relation itself: a loop,
             # with that call's arguments, rather than a call (a list's length
             # in Python frames otherwise)
-            tail = True
-            exprs = calls[-1][1]
-            # (an argument this clause took apart as the common compound needs no check)
-            recheck = any(src.compounds.get(exprs[k]) != common[k] for k in common)
-            again = (
-                f"{', '.join(f'a{k}' for k in range(len(heads)))} = {', '.join(exprs)}"
-                if direct
-                else f"call = ({src.name((rel.name, rel.arity))}, {', '.join(exprs)})"
-            )
-            src.lines[-1:] = [f"{src.indent}{again}", f"{src.indent}tail = True"]
-        given, src.assigned = src.assigned, None
+            src.loops = True
+            if last:
+                exprs = calls[-1][1]
+                again = (
+                    f"{', '.join(f'a{k}' for k in range(len(heads)))} = {', '.join(exprs)}"
+                    if direct
+                    else f"call = ({src.name((rel.name, rel.arity))}, {', '.join(exprs)})"
+                )
+                src.lines[-1:] = [src.indent + again]
+                # (an argument this clause took apart as the common compound needs no check)
+                if any(src.compounds.get(exprs[k]) != common[k] for k in common):
+                    src.lines += [src.indent + x for x in checks]
+        given = src.assigned
+        src.assigned = None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
         if frame_locals:
             src.lines[at] = f"{src.indent}" + "; ".join(f"s{i} = Var()" for i in own)
@@ -215,10 +253,12 @@ def _write_relation(
             src.lines[at] = f"{src.indent}f = [None] * {n_head}" + (
                 f" + [{slot_values}]" if slot_values else ""
             )
+        if last:
+            break
         undo_line = "if len(trail) > mark: undo(trail, mark)"
         if src.touched:
             src.line(undo_line)
-        src.line("break" if tail else "return True")
+        src.line("return True")
         src.indent = "    "
         if src.touched:
             src.line(undo_line)
@@ -229,15 +269,8 @@ def _write_relation(
     if not touched:  # no clause binds through the trail
         del src.lines[0]
     checks = ["    " + x for x in checks]
-    if tail:
-        src.lines = (
-            checks + ["    tail = False", "    while True:"] + ["    " + x for x in src.lines]
-        )
-        src.line("    if not tail:")
-        src.line("        return False")
-        src.line("    tail = False")
-        if recheck:
-            src.lines += ["    " + x for x in checks]
+    if loop:
+        src.lines = checks + ["    while True:"] + ["    " + x for x in src.lines]
     else:
         src.lines = checks + src.lines
         src.line("return False")
@@ -270,6 +303,8 @@ def fuse_relation(clauses: list[tuple], rel, what: str, direct: bool = False) ->
     src = _write_relation(clauses, rel, direct, None, frame_locals=False)
     if not src.closures:  # (then no part takes the frame as a list)
         src = _write_relation(clauses, rel, direct, None, frame_locals=True)
+        if src.loops:
+            src = _write_relation(clauses, rel, direct, None, frame_locals=True, loop=True)
     if direct:
         params = "".join(f", a{k}" for k in range(rel.arity))
         return _define(src, f"prove_direct(ctx, trail{params})", what)
@@ -313,7 +348,10 @@ def _write_attempt_as(
     if frame_locals and rule.n_params:
         src.line(f"{', '.join(f's{i}' for i in range(rule.n_params))}, = args")
     src.line("f = args")
-    at, src.assigned, src.matched = len(src.lines) - 1, set(), {}
+    at = len(src.lines) - 1
+    touched = src.touched
+    src.begin()
+    src.touched = touched
     rule.guard(src)
     assigned, src.assigned = src.assigned, None
     if frame_locals:
@@ -503,8 +541,10 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
             t = _table_read(src, key, None, None)
             src.line(f"if {name!r} not in {t}.facts: {src.fail}")
             return
-        first, q = src.local(), src.local()
-        src.line(f"{first} = {exprs[0]}")
+        first, q = exprs[0], src.local()
+        if not first.isidentifier():  # (worked out once: the read and the key use it)
+            first = src.local()
+            src.line(f"{first} = {exprs[0]}")
         t = _table_read(src, key, "first", first)
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
         facts = src.facts(key)
@@ -546,8 +586,10 @@ def exists_emit(
             src.line(f"if not {t}.facts: {src.fail}")
             return
         which, i = ("first", 1) if at == 0 else ("second", 2)
-        v, b = src.local(), src.local()
-        src.line(f"{v} = {term_expr(args[at], slots, src)}")
+        v, b = term_expr(args[at], slots, src), src.local()
+        if not v.isidentifier():
+            v = src.local()
+            src.line(f"{v} = {term_expr(args[at], slots, src)}")
         t = _table_read(src, key, which, v)
         src.line(f"{b} = {t}.by_{which}.get({v})")
         # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
@@ -682,23 +724,24 @@ def _match(
         if node.name == "_":
             return
         i = slot(node.name)
-        at = src.slot(i)
         if assign is not None and i not in assign:
             assign.add(i)
-            src.line(f"{at} = {v}")
+            src.give(i, v)
             return
         if fresh and i in fresh:
             fresh.discard(i)
             if src.assigned is not None:  # the frame's own slot: nothing there yet
                 src.assigned.add(i)
-                src.line(f"{at} = {v}")
+                src.give(i, v)
                 return
+            at = src.slot(i)
             x = src.local()
             src.touched = True
             src.line(f"{x} = {at}")
             src.line(f"if type({x}) is Var: {at} = {v}")
             src.line(f"elif not unify({x}, {v}, trail): {src.fail}")
             return
+        at = src.slot(i)
         src.touched = True
         if i in plain:
             src.line(f"if not unify({at}, {v}, trail): {src.fail}")
@@ -730,7 +773,7 @@ def _match(
     if isinstance(node, ast.Compound):
         if parts is None:
             src.line(f"if not {_is_compound(v, node.functor, len(node.args))}: {src.fail}")
-        if src.compounds is not None and src.indent == "        ":  # (a clause's top level)
+        if src.compounds is not None and src.indent == src.top:  # (a clause's top level)
             src.compounds[v] = (node.functor, len(node.args))
         given = set(assign or ()) | (src.assigned or set())
         for k, arg in enumerate(node.args, 1):

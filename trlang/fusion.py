@@ -120,6 +120,16 @@ class Source:
             self._table_lines.append(f"    {local} = {t}.facts")
         return local
 
+    def numeric(self, key: tuple[str, int]) -> str:
+        """A local holding whether ``key``'s table holds a number (which no
+        proof changes: facts change between cycles)."""
+        t = self.table(key)
+        local = f"n_{t[2:]}"
+        if local not in self._facts:
+            self._facts.add(local)
+            self._table_lines.append(f"    {local} = {t}.numeric")
+        return local
+
     def body(self) -> list[str]:
         """The function's lines, the locals of ``ctx`` and the tables first."""
         hoisted = [f"    {local} = ctx.{a}" for a, local in self._hoisted.items()]
@@ -141,7 +151,7 @@ class Source:
         expression ``value``: where the slot is a local and ``value`` a local
         that keeps it (the clause's or rule's top level), the slot is that
         local, with no copy."""
-        if self.frame_locals and self.indent == self.top and value.isidentifier():
+        if self.frame_locals and self.indent == self.top and _kept(value):
             self.aliases[i] = value
         else:
             self.line(f"{self.slot(i)} = {value}")
@@ -152,6 +162,13 @@ class Source:
         key = f"k{self._count}"
         self.names[key] = value
         return key
+
+
+def _kept(value: str) -> bool:
+    """Whether the expression ``value`` is a local, or a part of one
+    (``v3[2]``), which no code changes."""
+    name, _, index = value.partition("[")
+    return name.isidentifier() and (not index or index[:-1].isdigit() and index[-1] == "]")
 
 
 def fuse(parts: list[Emit], what: str) -> Callable:
@@ -549,7 +566,7 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
         facts = src.facts(key)
         src.line(f"if {q} not in {facts}: {src.fail}")
-        src.line(f"if {t}.numeric and not {src.name(same)}({facts}[{q}], {q}): {src.fail}")
+        src.line(f"if {src.numeric(key)} and not {src.name(same)}({facts}[{q}], {q}): {src.fail}")
 
     return emit
 
@@ -595,7 +612,7 @@ def exists_emit(
         # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
         same_name = src.name(same)
         src.line(
-            f"if not {b} or ({t}.numeric and not any({same_name}(x[{i}], {v}) for x in {b})): "
+            f"if not {b} or ({src.numeric(key)} and not any({same_name}(x[{i}], {v}) for x in {b})): "
             + src.fail
         )
 
@@ -779,11 +796,13 @@ def _match(
         for k, arg in enumerate(node.args, 1):
             if isinstance(arg, ast.Var) and arg.name == "_":
                 continue
-            if parts is None:
+            if parts is not None:
+                part = parts[k - 1]
+            elif isinstance(arg, (ast.Var, ast.Atom)):  # (used where it is met: no local)
+                part = f"{v}[{k}]"
+            else:
                 part = src.local()
                 src.line(f"{part} = {v}[{k}]")
-            else:
-                part = parts[k - 1]
             _match(part, arg, slot, plain, src, assign, fresh)
         shape = _shape(node, slot)
         new = set(assign or ()) | (src.assigned or set())

@@ -255,6 +255,16 @@ class Agent:
             for proc in program.procs.values()
             for r in proc.rules
         )
+        # whether every procedure is plain: rules of a guard and primitive
+        # actions or a call, no atomic procedure, no timer, no update, no
+        # while (then a cycle where every task is evaluated in full, with
+        # no trace, is ``_cycle_plain``)
+        self._plain = not self._timers and all(
+            not proc.atomic
+            and proc.choose_direct is not None
+            and all(r.action_kind != "timed" and not r.updates for r in proc.rules)
+            for proc in program.procs.values()
+        )
         self._eager: set[Task] = set()  # tasks evaluated every cycle (see EAGER_AFTER)
         self._last_time: float | None = None
         self._tasks_changed = False
@@ -434,6 +444,11 @@ class Agent:
 
     def cycle(self) -> CycleOutput | None:
         """One evaluation cycle at the current time; the action change, if any."""
+        if self._plain and not (self.trace.keep or self.trace.listeners):
+            if not self.incremental or (
+                not self._fresh and self._renames == read_names.renames and self._all_eager()
+            ):
+                return self._cycle_plain()
         self.cycle_no += 1
         if self._released:
             self._released = set()
@@ -481,6 +496,84 @@ class Agent:
         ):
             self._due = True
         return output
+
+    def _all_eager(self) -> bool:
+        """Whether every task is evaluated eagerly in the next cycle."""
+        tasks = self.tasks
+        if len(self._eager) != len(tasks):
+            return False
+        after = self.cycle_no + 1
+        for task in tasks:
+            if task.eager_until < after:
+                return False
+        return True
+
+    def _cycle_plain(self) -> CycleOutput | None:
+        """``cycle`` where every task is evaluated in full (eager, or with
+        full re-evaluation) in a program of plain procedures (see ``_plain``),
+        with no trace: the same steps, without those of what cannot happen
+        here (resources, timers, updates, a task's reads to look up, trace
+        events). A decision costs about half as much (bench/bench_pytrees.py)."""
+        self.cycle_no += 1
+        changed = self.store.take_changes()
+        if self.relation_cache:  # (what changed matters to no task here, only to the cache)
+            if self._last_time != self.now:
+                changed.add(NOW_READ)
+            if self._tasks_changed:
+                changed.add(TASKS_READ)
+            self._invalidate(changed)
+        self._last_time = self.now
+        self._tasks_changed = False
+        for task in self.tasks:  # (in their start order; one that ends leaves a new list)
+            if task.ended:
+                continue
+            self.evaluations += 1
+            before = task.actions
+            self._moved = False
+            try:
+                self._walk_plain(task)
+            except TRRuntimeError as e:
+                self._end_task(task, reason="error", error=str(e))
+            if task.actions != before and not task.ended:
+                self._retally(task, before, task.actions)
+            if task.ended or not self.incremental:
+                continue
+            task.seen_version = self.resources.version
+            if self._moved:
+                task.quiet = 0
+            else:
+                task.quiet += 1
+                if task.quiet >= EAGER_QUIET:  # incrementally again from the next cycle
+                    task.eager_until = self.cycle_no
+        return self._diff_actions() if self._started or self._stopped else None
+
+    def _walk_plain(self, task: Task) -> None:
+        """``_walk`` in a cycle of ``_cycle_plain``: each frame's choice
+        from its first rule, in the direct form, down to primitive actions."""
+        stack = task.stack
+        depth = 0
+        while True:
+            sf = stack[depth]
+            proc = sf.proc
+            found = proc.choose_direct(self, sf.args)
+            if found is None:
+                self._no_rule(task, sf)
+                return
+            index, values, bindings = found
+            rule = proc.rules[index]
+            choice = sf.choice
+            if choice is None or rule is not choice.rule or bindings != choice.bindings:
+                choice = sf.choice = self._make_choice(rule, bindings, values)
+                self._moved = True
+                if len(stack) > depth + 1:
+                    del stack[depth + 1 :]  # (no frame of a plain program holds a resource)
+            call = choice.call
+            if call is None:
+                task.actions = choice.prims
+                return
+            depth += 1
+            if depth == len(stack):
+                stack.append(_frame(self.program.procs[functor_of(call)], call))
 
     def remember_relation(self, call: tuple, found: object, reads: list) -> int:
         """Keep a relation call's answer until something it read changes: a

@@ -400,7 +400,10 @@ class GuardCompiler:
             inner = self.compile(node.guard, slots)
             slots.nested -= 1
             slots.ground = outside
-            code = inner.emit or exists
+            if exists is not None:  # (no fact: one test, with no loop)
+                emit = self._exists(node.guard, slots, negated=True)
+                return Goal(True, test=fuse([emit], "negation"), emit=emit)
+            code = inner.emit
             if code is not None:
                 emit = negation_emit(code)
                 return Goal(True, test=fuse([emit], "negation"), emit=emit)
@@ -427,7 +430,7 @@ class GuardCompiler:
             slots.retry = True
         return goal
 
-    def _exists(self, node: ast.GuardNode, slots: Slots) -> Emit | None:
+    def _exists(self, node: ast.GuardNode, slots: Slots, negated: bool = False) -> Emit | None:
         """Code for whether a fact call whose arguments are ``_`` but for at
         most one ground first or second (``on(_, B)``) has a solution."""
         if not isinstance(node, ast.CallGuard) or not isinstance(node.term, ast.Compound):
@@ -442,7 +445,7 @@ class GuardCompiler:
         if named and len(args) == 1:  # a ground fact call, which needs no index
             return None
         at = named[0] if named else None
-        return exists_emit((sig.name, sig.arity), args, at, slots, _same_ground)
+        return exists_emit((sig.name, sig.arity), args, at, slots, _same_ground, negated)
 
     # ------------------------------------------------------------ conjunction
 

@@ -83,6 +83,7 @@ class Source:
         self.aliases: dict[int, str] = {}
         self.top = ""
         self.loops = False  # (see ``_write_relation``)
+        self.unpacked = False  # the parameters' locals are set at the function's start
 
     def line(self, text: str) -> None:
         self.lines.append(self.indent + text)
@@ -362,7 +363,7 @@ def _write_attempt_as(
 ) -> None:
     own = range(rule.n_params, rule.n_slots)
     src.frame_locals = frame_locals
-    if frame_locals and rule.n_params:
+    if frame_locals and rule.n_params and not src.unpacked:
         src.line(f"{', '.join(f's{i}' for i in range(rule.n_params))}, = args")
     src.line("f = args")
     at = len(src.lines) - 1
@@ -421,6 +422,10 @@ def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Calla
     src = Source(direct)
     src.names["resolve"] = resolve
     src.line("trail = []")
+    n_params = rules[0].n_params if rules else 0
+    if n_params:  # (once: no rule gives a parameter's local another value)
+        src.line(f"{', '.join(f's{i}' for i in range(n_params))}, = args")
+        src.unpacked = True
     for k, rule in enumerate(rules):
         src.indent = "    "
         if not direct:
@@ -589,18 +594,24 @@ def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str
 
 
 def exists_emit(
-    key: tuple[str, int], args: list[ast.TermNode], at: int | None, slots, same: Callable
+    key: tuple[str, int],
+    args: list[ast.TermNode],
+    at: int | None,
+    slots,
+    same: Callable,
+    negated: bool = False,
 ) -> Emit:
     """Whether some fact matches a call whose arguments are all ``_`` but
     the one at index ``at`` (0 or 1; ``None``: none), which is ground, as in
     ``on(_, B)``: a look at that argument's index bucket (or at the table),
     with the read that ``compiler._fact_call`` would record for the call.
-    For a negation, which needs no more than whether there is a solution."""
+    For a negation, which needs no more than whether there is a solution
+    (``negated``: the test that there is none, as one line)."""
 
     def emit(src: Source) -> None:
         if at is None:
             t = _table_read(src, key, None, None)
-            src.line(f"if not {t}.facts: {src.fail}")
+            src.line(f"if {'' if negated else 'not '}{t}.facts: {src.fail}")
             return
         which, i = ("first", 1) if at == 0 else ("second", 2)
         v, b = term_expr(args[at], slots, src), src.local()
@@ -611,10 +622,8 @@ def exists_emit(
         src.line(f"{b} = {t}.by_{which}.get({v})")
         # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
         same_name = src.name(same)
-        src.line(
-            f"if not {b} or ({src.numeric(key)} and not any({same_name}(x[{i}], {v}) for x in {b})): "
-            + src.fail
-        )
+        some = f"{b} and (not {src.numeric(key)} or any({same_name}(x[{i}], {v}) for x in {b}))"
+        src.line(f"if {some if negated else f'not ({some})'}: {src.fail}")
 
     return emit
 
@@ -713,8 +722,10 @@ def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots, fresh: set[int
     trail; those in ``fresh`` (``compiler.fresh_slots``) are assigned."""
 
     def emit(src: Source) -> None:
-        v = src.local()
-        src.line(f"{v} = {term_expr(value, slots, src)}")
+        v = term_expr(value, slots, src)
+        if not v.isidentifier():  # (a local already is matched as it is)
+            v = src.local()
+            src.line(f"{v} = {term_expr(value, slots, src)}")
         _match(v, pattern, slots.slot, slots.plain, src, fresh=set(fresh))
 
     return emit

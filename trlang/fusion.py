@@ -109,7 +109,7 @@ class Source:
         if local is None:
             k, tables = self.name(key), self.ctx("store.tables")
             local = self._tables[key] = f"t_{k}"
-            self._table_lines.append(f"    {local} = {tables}.get({k}) or ctx.store.table({k})")
+            self._table_lines.append(f"    {local} = {tables}[{k}]")
         return local
 
     def facts(self, key: tuple[str, int]) -> str:

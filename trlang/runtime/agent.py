@@ -289,7 +289,8 @@ class Agent:
     ) -> list[CycleOutput]:
         """Apply one sensing update at ``time``: timers due first, then the
         update in a cycle of its own (if it changed anything)."""
-        if self.started and self.incremental and not self._timed:  # no timer can be due
+        if self.started and (not self._timers or (self.incremental and not self._timed)):
+            # (no timer can be due)
             time = float(time)
             if time > self.now:
                 self.now = time
@@ -563,7 +564,16 @@ class Agent:
             rule = proc.rules[index]
             choice = sf.choice
             if choice is None or rule is not choice.rule or bindings != choice.bindings:
-                choice = sf.choice = self._make_choice(rule, bindings, values)
+                # (``_make_choice`` of a rule with no timer)
+                prims, build = rule.prims, rule.call
+                choice = sf.choice = Choice(
+                    rule,
+                    bindings,
+                    self.now,
+                    values,
+                    () if prims is None else prims(values),
+                    None if build is None else build(values),
+                )
                 self._moved = True
                 if len(stack) > depth + 1:
                     del stack[depth + 1 :]  # (no frame of a plain program holds a resource)

@@ -150,11 +150,22 @@ def _has_number(t: object) -> bool:
         t = t[-1]
 
 
+class Tables(dict):
+    """A store's fact tables by predicate, a table made when first asked
+    for (generated code looks one up by subscript: ``tables[key]``)."""
+
+    __slots__ = ()
+
+    def __missing__(self, key: tuple[str, int]) -> FactTable:
+        table = self[key] = FactTable(key)
+        return table
+
+
 class BeliefStore:
     """All the facts an agent's guards can read."""
 
     def __init__(self, static_facts: Iterable[object] = ()) -> None:
-        self.tables: dict[tuple[str, int], FactTable] = {}
+        self.tables: dict[tuple[str, int], FactTable] = Tables()
         self.percepts: dict[object, None] = {}  # in the order of the last sensing update
         self.beliefs: dict[object, None] = {}  # in the order remembered
         # what changed since the last cycle, as the reads it changes (see
@@ -164,18 +175,15 @@ class BeliefStore:
             self.table(functor_of(fact)).add(fact)
 
     def table(self, key: tuple[str, int]) -> FactTable:
-        table = self.tables.get(key)
-        if table is None:
-            table = self.tables[key] = FactTable(key)
-        return table
+        return self.tables[key]
 
     def _add(self, fact: object) -> None:
         key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-        (self.tables.get(key) or self.table(key)).add(fact, self.changes)
+        self.tables[key].add(fact, self.changes)
 
     def _remove(self, fact: object) -> None:
         key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-        (self.tables.get(key) or self.table(key)).remove(fact, self.changes)
+        self.tables[key].remove(fact, self.changes)
 
     def take_changes(self) -> set:
         """What changed since the last call, as the reads it affects (the
@@ -235,13 +243,13 @@ class BeliefStore:
             if fact in percepts:
                 del percepts[fact]
                 key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-                (tables.get(key) or self.table(key)).remove(fact, changes)
+                tables[key].remove(fact, changes)
                 changed = True
         for fact in add:
             if fact not in percepts:
                 percepts[fact] = None
                 key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-                (tables.get(key) or self.table(key)).add(fact, changes)
+                tables[key].add(fact, changes)
                 changed = True
         return changed
 

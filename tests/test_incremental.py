@@ -295,18 +295,20 @@ def test_eager_spans_double_while_looking_does_not_pay_and_start_over_when_it_do
         "seek.tr",
     )
     after, span = agent_module.EAGER_AFTER, agent_module.EAGER_CYCLES
+    looking = agent_module.EAGER_AGAIN
+    assert looking < after
     agent = Agent(program)
     eager_at = []
-    for step in range(1, 2 * after + 3 * span + 2):  # to the first cycle of looking again
+    for step in range(1, after + looking + 3 * span + 2):  # to the first cycle of looking again
         agent.sense(float(step), percepts=[("see", step)])
         eager_at.append(bool(agent._eager))
     # cycle k is step k: eager from the cycle after the streak for `span`
-    # cycles; then `after` cycles incremental, all choosing again (the last
-    # of them the streak): eager again for twice the span; then looking again
+    # cycles; then `looking` cycles incremental, all choosing again (the
+    # last of them the streak): eager again for twice the span; then looking again
     first = eager_at.index(True)
     back = eager_at.index(False, first)
     again = eager_at.index(True, back)
-    assert (first, back - first, again - back) == (after - 1, span + 1, after - 1)
+    assert (first, back - first, again - back) == (after - 1, span + 1, looking - 1)
     assert eager_at.index(False, again) - again == 2 * span + 1
     # a cycle in which it is not evaluated (only `other` changed) while it
     # looks: the next span is the first one's again

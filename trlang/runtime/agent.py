@@ -56,7 +56,13 @@ MAX_CYCLES_PER_INSTANT = 1000
 #: (The quiet exit bounds what going eager too soon costs, so a task goes
 #: early: 4 cycles, not 8, made the seeker of bench/bench_pytrees.py about
 #: 10% faster and nothing in bench/ slower.)
+#: A task back from an eager span needs only ``EAGER_AGAIN`` such cycles to
+#: go eager again: the first one chooses every frame afresh anyway (its reads
+#: were not kept), the second shows whether incremental evaluation saves a
+#: frame now (waiting longer made the tower builder's decisions about 5%
+#: slower in all).
 EAGER_AFTER = 4
+EAGER_AGAIN = 2
 EAGER_CYCLES = 64
 EAGER_MAX_CYCLES = 4096
 EAGER_QUIET = 8
@@ -702,7 +708,7 @@ class Agent:
             task.streak = 1
             task.probing = False
         task.last_cycle = self.cycle_no
-        if task.streak >= EAGER_AFTER:
+        if task.streak >= (EAGER_AGAIN if task.probing else EAGER_AFTER):
             self._go_eager(task)
 
     def _go_eager(self, task: Task) -> None:

@@ -272,6 +272,9 @@ class Agent:
             for proc in program.procs.values()
         )
         self._eager: set[Task] = set()  # tasks evaluated every cycle (see EAGER_AFTER)
+        # the last cycle up to which every task is known to be eager (0: not
+        # known; set so wherever a task starts, ends, or goes eager or back)
+        self._eager_through = 0
         self._last_time: float | None = None
         self._tasks_changed = False
         self._by_name: dict[str, Task] = {}
@@ -402,6 +405,7 @@ class Agent:
         self._task_seq += 1
         task = Task(name, call, self._task_seq, [_frame(proc, call)])
         self.tasks.append(task)
+        self._eager_through = 0
         self._by_name[name] = task
         self._fresh.append(task)
         self._tasks_changed = True
@@ -432,6 +436,7 @@ class Agent:
             self.report(f"error: task {task.name} ended: {error}")
         self._emit("task_end", **event)
         self.tasks = [t for t in self.tasks if t is not task]
+        self._eager_through = 0
         del self._by_name[task.name]
         self._forget_deps(task)
         self._tasks_changed = True
@@ -453,7 +458,9 @@ class Agent:
         """One evaluation cycle at the current time; the action change, if any."""
         if self._plain and not (self.trace.keep or self.trace.listeners):
             if not self.incremental or (
-                not self._fresh and self._renames == read_names.renames and self._all_eager()
+                (self._eager_through > self.cycle_no or self._all_eager())
+                and not self._fresh
+                and self._renames == read_names.renames
             ):
                 return self._cycle_plain()
         self.cycle_no += 1
@@ -505,15 +512,13 @@ class Agent:
         return output
 
     def _all_eager(self) -> bool:
-        """Whether every task is evaluated eagerly in the next cycle."""
+        """Whether every task is evaluated eagerly in the next cycle (and up
+        to which cycle, in ``_eager_through``)."""
         tasks = self.tasks
-        if len(self._eager) != len(tasks):
+        if not tasks or len(self._eager) != len(tasks):
             return False
-        after = self.cycle_no + 1
-        for task in tasks:
-            if task.eager_until < after:
-                return False
-        return True
+        self._eager_through = min(task.eager_until for task in tasks)
+        return self._eager_through > self.cycle_no
 
     def _cycle_plain(self) -> CycleOutput | None:
         """``cycle`` where every task is evaluated in full (eager, or with
@@ -552,6 +557,7 @@ class Agent:
                 task.quiet += 1
                 if task.quiet >= EAGER_QUIET:  # incrementally again from the next cycle
                     task.eager_until = self.cycle_no
+                    self._eager_through = 0
         return self._diff_actions() if self._started or self._stopped else None
 
     def _walk_plain(self, task: Task) -> None:
@@ -666,6 +672,7 @@ class Agent:
                 eager = self.cycle_no <= task.eager_until
                 if not eager:  # incrementally again: nothing recorded of its reads
                     task.eager_until = 0
+                    self._eager_through = 0
                     task.probing = True  # (a streak from now on doubles the next span)
                     task.last_cycle = self.cycle_no - 1
                     self._eager.discard(task)
@@ -697,6 +704,7 @@ class Agent:
                 task.quiet += 1
                 if task.quiet >= EAGER_QUIET:  # incrementally again from the next cycle
                     task.eager_until = self.cycle_no
+                    self._eager_through = 0
             return
         self._record_deps(task, reads)
         if self._rechosen < len(task.stack):  # incremental evaluation saved a frame
@@ -722,6 +730,7 @@ class Agent:
         task.quiet = 0
         task.eager_until = self.cycle_no + span
         self._eager.add(task)
+        self._eager_through = 0
         self._unindex(task)
 
     def _record_deps(self, task: Task, reads: list) -> None:
@@ -774,6 +783,7 @@ class Agent:
         self._unindex(task)
         self._timed.discard(task)
         self._eager.discard(task)
+        self._eager_through = 0
         if task in self._fresh:
             self._fresh.remove(task)
 

@@ -213,10 +213,8 @@ def _write_relation(
     ]
     # (and the common compounds' arguments taken out once, for every clause)
     parts = {k: [f"c{k}_{j}" for j in range(1, arity + 1)] for k, (_, arity) in common.items()}
-    src.lines += [
-        f"    {part} = {arg(k)}[{j}]"
-        for k, names in parts.items()
-        for j, part in enumerate(names, 1)
+    src.lines += [  # (unpacked: the check said it is a compound of this arity)
+        f"    c{k}_0, {', '.join(names)}, = {arg(k)}" for k, names in parts.items()
     ]
     for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
         last = loop and number == len(clauses)
@@ -567,11 +565,17 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         if not first.isidentifier():  # (worked out once: the read and the key use it)
             first = src.local()
             src.line(f"{first} = {exprs[0]}")
-        t = _table_read(src, key, "first", first)
-        src.line(f"{q} = ({name!r}, {', '.join([first, *exprs[1:]])})")
-        facts = src.facts(key)
-        src.line(f"if {q} not in {facts}: {src.fail}")
-        src.line(f"if {src.numeric(key)} and not {src.name(same)}({facts}[{q}], {q}): {src.fail}")
+        _table_read(src, key, "first", first)
+        fact = f"({name!r}, {', '.join([first, *exprs[1:]])})"
+        facts, numeric = src.facts(key), src.numeric(key)
+        # (in a table that holds numbers, a lookup finds 1.0 for 1 too: the
+        # fact found is checked; in any other, being there is enough)
+        src.line(f"if {numeric}:")
+        src.line(f"    {q} = {fact}")
+        src.line(
+            f"    if {q} not in {facts} or not {src.name(same)}({facts}[{q}], {q}): {src.fail}"
+        )
+        src.line(f"elif {fact} not in {facts}: {src.fail}")
 
     return emit
 

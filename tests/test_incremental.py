@@ -396,3 +396,53 @@ def test_tasks_only_waiting_or_continuing_do_not_go_eager() -> None:
         assert not agent._eager, step
         waited += len(agent.resources.queue)
     assert waited > 119 * 5  # tasks did queue, and were evaluated as it moved
+
+
+PLAIN_HEADER = HEADER[: HEADER.index("atomic proc hold")]
+assert "hold" not in PLAIN_HEADER
+
+
+@st.composite
+def plain_programs(draw):
+    """Programs whose procedures are all plain (``Agent._plain``): guards, and
+    primitive actions (one, two or none) or a call; no timer, while, update
+    or resource."""
+    n_procs = draw(st.integers(1, 3))
+    lines = [PLAIN_HEADER]
+    for i in range(n_procs):
+        rules = []
+        for _ in range(draw(st.integers(1, 4))):
+            guard, bound = draw(st.sampled_from(GUARDS))
+            actions = ["act(1)", "act(2)", "()", "act(1), act(2)", "act(2), act(1)"]
+            actions += [f"act({v})" for v in bound] + [f"act({v}), act(7)" for v in bound]
+            actions += [f"p{j}" for j in range(i + 1, n_procs)]
+            rules.append(f"    {guard} ~> {draw(st.sampled_from(actions))}")
+        if draw(st.integers(0, 4)) > 0:
+            rules.append(f"    true ~> {draw(st.sampled_from(['act(1)', 'act(3)', '()']))}")
+        lines.append(f"proc p{i} {{\n" + "\n".join(rules) + "\n}")
+    for t in range(1, draw(st.integers(1, 3)) + 1):
+        lines.append(f"task t{t} = p{draw(st.integers(0, n_procs - 1))}")
+    return "\n".join(lines)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plain_programs(), steps, st.booleans())
+def test_the_plain_cycle_gives_what_the_general_cycle_gives(source: str, script, incremental):
+    # a trace takes every cycle through the general path; with none, a plain
+    # program's cycles where every task is evaluated in full take _cycle_plain
+    program = compile_source(source, "plain.tr")
+    runs = []
+    for trace in (Trace(keep=True), Trace()):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr("trlang.runtime.agent.EAGER_AFTER", 2)
+            mp.setattr("trlang.runtime.agent.EAGER_CYCLES", 3)
+            mp.setattr("trlang.runtime.agent.EAGER_QUIET", 2)
+            agent = Agent(program, trace=trace, incremental=incremental, report=lambda m: None)
+            assert agent._plain
+            outputs, time = [], 0.0
+            for dt, snapshot in script:
+                time += dt
+                outputs.append([o.as_dict() for o in agent.sense(time, percepts=snapshot)])
+                outputs.append((agent.actions, agent.evaluations))
+            runs.append(outputs)
+    assert runs[0] == runs[1]

@@ -536,6 +536,9 @@ class Agent:
             self._invalidate(changed)
         self._last_time = self.now
         self._tasks_changed = False
+        # a lone task, and no change of actions noted yet (see ``_swap``)
+        alone = len(self.tasks) == 1 and not self._started and not self._stopped
+        swap = None
         for task in self.tasks:  # (in their start order; one that ends leaves a new list)
             if task.ended:
                 continue
@@ -546,8 +549,12 @@ class Agent:
                 self._walk_plain(task)
             except TRRuntimeError as e:
                 self._end_task(task, reason="error", error=str(e))
-            if task.actions != before and not task.ended:
-                self._retally(task, before, task.actions)
+            after = task.actions
+            if after != before and not task.ended:
+                if alone and len(before) < 2 and len(after) < 2:
+                    swap = before, after
+                else:
+                    self._retally(task, before, after)
             if task.ended or not self.incremental:
                 continue
             task.seen_version = self.resources.version
@@ -558,7 +565,23 @@ class Agent:
                 if task.quiet >= EAGER_QUIET:  # incrementally again from the next cycle
                     task.eager_until = self.cycle_no
                     self._eager_through = 0
+        if swap is not None:
+            return self._swap(*swap)
         return self._diff_actions() if self._started or self._stopped else None
+
+    def _swap(self, before: tuple, after: tuple) -> CycleOutput:
+        """The action change of a lone task that did one action or none,
+        and now does another one or none: what ``_retally`` and
+        ``_diff_actions`` give then, worked out at once (the agent's actions
+        are the task's, each counted once)."""
+        active = self._active
+        for a in before:
+            del active[a]
+        for a in after:
+            active[a] = None
+        self._action_count = dict.fromkeys(after, 1)
+        self.actions = tuple(active)
+        return CycleOutput(self.now, self.cycle_no, list(after), list(before), self.actions)
 
     def _walk_plain(self, task: Task) -> None:
         """``_walk`` in a cycle of ``_cycle_plain``: each frame's choice

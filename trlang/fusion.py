@@ -829,7 +829,8 @@ def _match(
 
 def _is_compound(v: str, functor: str, arity: int) -> str:
     """The test that the value in ``v`` is a compound ``functor/arity``."""
-    return f"(type({v}) is tuple and len({v}) == {arity + 1} and {v}[0] == {functor!r})"
+    # (``__class__`` is a little quicker than calling ``type``; no term overrides it)
+    return f"({v}.__class__ is tuple and len({v}) == {arity + 1} and {v}[0] == {functor!r})"
 
 
 def _principal(node: ast.TermNode) -> tuple[str, int] | None:

@@ -557,8 +557,7 @@ class Agent:
                     self._retally(task, before, after)
             if task.ended or not self.incremental:
                 continue
-            task.seen_version = self.resources.version
-            if self._moved:
+            if self._moved:  # (no task of a plain program waits for resources: no version to see)
                 task.quiet = 0
             else:
                 task.quiet += 1

@@ -525,7 +525,8 @@ class Agent:
         full re-evaluation) in a program of plain procedures (see ``_plain``),
         with no trace: the same steps, without those of what cannot happen
         here (resources, timers, updates, a task's reads to look up, trace
-        events). A decision costs about half as much (bench/bench_pytrees.py)."""
+        events). A decision of bench/bench_pytrees.py's tower builder costs
+        about a quarter less this way, one of its seeker about a sixth."""
         self.cycle_no += 1
         changed = self.store.take_changes()
         if self.relation_cache:  # (what changed matters to no task here, only to the cache)

@@ -88,24 +88,37 @@ GUARDS = [
     ("chain(1, 3)", []),
 ]
 CONDITIONS = ["q", "p(_)", "not r(_)", "b(_)"]
+PLAIN_HEADER = HEADER[: HEADER.index("atomic proc hold")]  # (no resource, no atomic procedure)
 
 
 @st.composite
-def programs(draw):
+def programs(draw, plain: bool = False):
+    """Random programs over HEADER; ``plain``: only plain procedures
+    (``Agent._plain``), see ``plain_rule``."""
     n_procs = draw(st.integers(1, 3))
-    lines = [HEADER]
+    lines = [PLAIN_HEADER if plain else HEADER]
+    make = plain_rule if plain else rule
     for i in range(n_procs):
         rules = []
         for _ in range(draw(st.integers(1, 4))):
             guard, bound = draw(st.sampled_from(GUARDS))
-            rules.append(rule(draw, guard, bound, i, n_procs))
+            rules.append(make(draw, guard, bound, i, n_procs))
         if draw(st.integers(0, 4)) > 0:
-            rules.append(rule(draw, "true", [], i, n_procs))
+            rules.append(make(draw, "true", [], i, n_procs))
         lines.append(f"proc p{i} {{\n" + "\n".join(rules) + "\n}")
     n_tasks = draw(st.integers(1, 3))
     for t in range(1, n_tasks + 1):
         lines.append(f"task t{t} = p{draw(st.integers(0, n_procs - 1))}")
     return "\n".join(lines)
+
+
+def plain_rule(draw, guard: str, bound: list[str], i: int, n_procs: int) -> str:
+    """A rule of primitive actions (one, two or none) or a call: no timer,
+    while, update or resource."""
+    actions = ["act(1)", "act(2)", "()", "act(1), act(2)", "act(2), act(1)"]
+    actions += [f"act({v})" for v in bound] + [f"act({v}), act(7)" for v in bound]
+    actions += [f"p{j}" for j in range(i + 1, n_procs)]
+    return f"    {guard} ~> {draw(st.sampled_from(actions))}"
 
 
 def rule(draw, guard: str, bound: list[str], i: int, n_procs: int) -> str:
@@ -398,35 +411,8 @@ def test_tasks_only_waiting_or_continuing_do_not_go_eager() -> None:
     assert waited > 119 * 5  # tasks did queue, and were evaluated as it moved
 
 
-PLAIN_HEADER = HEADER[: HEADER.index("atomic proc hold")]
-assert "hold" not in PLAIN_HEADER
-
-
-@st.composite
-def plain_programs(draw):
-    """Programs whose procedures are all plain (``Agent._plain``): guards, and
-    primitive actions (one, two or none) or a call; no timer, while, update
-    or resource."""
-    n_procs = draw(st.integers(1, 3))
-    lines = [PLAIN_HEADER]
-    for i in range(n_procs):
-        rules = []
-        for _ in range(draw(st.integers(1, 4))):
-            guard, bound = draw(st.sampled_from(GUARDS))
-            actions = ["act(1)", "act(2)", "()", "act(1), act(2)", "act(2), act(1)"]
-            actions += [f"act({v})" for v in bound] + [f"act({v}), act(7)" for v in bound]
-            actions += [f"p{j}" for j in range(i + 1, n_procs)]
-            rules.append(f"    {guard} ~> {draw(st.sampled_from(actions))}")
-        if draw(st.integers(0, 4)) > 0:
-            rules.append(f"    true ~> {draw(st.sampled_from(['act(1)', 'act(3)', '()']))}")
-        lines.append(f"proc p{i} {{\n" + "\n".join(rules) + "\n}")
-    for t in range(1, draw(st.integers(1, 3)) + 1):
-        lines.append(f"task t{t} = p{draw(st.integers(0, n_procs - 1))}")
-    return "\n".join(lines)
-
-
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(plain_programs(), steps, st.booleans())
+@given(programs(plain=True), steps, st.booleans())
 def test_the_plain_cycle_gives_what_the_general_cycle_gives(source: str, script, incremental):
     # a trace takes every cycle through the general path; with none, a plain
     # program's cycles where every task is evaluated in full take _cycle_plain
@@ -443,6 +429,6 @@ def test_the_plain_cycle_gives_what_the_general_cycle_gives(source: str, script,
             for dt, snapshot in script:
                 time += dt
                 outputs.append([o.as_dict() for o in agent.sense(time, percepts=snapshot)])
-                outputs.append((agent.actions, agent.evaluations))
+                outputs.append((agent.actions, agent.evaluations, agent.describe_tasks()))
             runs.append(outputs)
     assert runs[0] == runs[1]

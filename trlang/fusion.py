@@ -114,21 +114,19 @@ class Source:
 
     def facts(self, key: tuple[str, int]) -> str:
         """A local holding the facts of ``key``'s table (a dict, never replaced)."""
-        t = self.table(key)
-        local = f"d_{t[2:]}"
-        if local not in self._facts:
-            self._facts.add(local)
-            self._table_lines.append(f"    {local} = {t}.facts")
-        return local
+        return self._of_table(key, "facts", "d")
 
     def numeric(self, key: tuple[str, int]) -> str:
         """A local holding whether ``key``'s table holds a number (which no
         proof changes: facts change between cycles)."""
+        return self._of_table(key, "numeric", "n")
+
+    def _of_table(self, key: tuple[str, int], attribute: str, prefix: str) -> str:
         t = self.table(key)
-        local = f"n_{t[2:]}"
+        local = f"{prefix}_{t[2:]}"
         if local not in self._facts:
             self._facts.add(local)
-            self._table_lines.append(f"    {local} = {t}.numeric")
+            self._table_lines.append(f"    {local} = {t}.{attribute}")
         return local
 
     def body(self) -> list[str]:

@@ -1,6 +1,8 @@
 """The guard engine: each construct, the order of solutions, recursion,
 indexing and arithmetic, through queries against a belief store."""
 
+from pathlib import Path
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -427,6 +429,18 @@ high(B)             <= above(B, b1)
     facts = ["on(b2, b1)", "on(b3, b2)", "on(b1, table)", "on(b4, table)"]
     agent.sense(0.0, percepts=[parse_term(p) for p in facts])
     assert query(agent, "high(b3) & twice([b1, b2, b3]) & via(b4) & not via(b1)") == [{}]
+
+
+def test_a_relation_whose_clause_asks_for_some_fact_keeps_its_answers() -> None:
+    # a positive call with _ for all but one ground argument is an existence
+    # test in a rule's guard, but stays a call in a relation's clause, so that
+    # rests_on/2 (holding(_, X)), and standing/2 over a whole tower, keep
+    # their answers in programs/towers.tr (bench/bench_scaling.py)
+    towers = Path(__file__).resolve().parents[1] / "programs" / "towers.tr"
+    program = compile_source(towers.read_text(encoding="utf-8"), "towers.tr")
+    direct = {name for (name, _), rel in program.relations.items() if rel.direct}
+    assert {"rests_on", "standing", "next"}.isdisjoint(direct)
+    assert {"arm_for", "reaches"} <= direct
 
 
 def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -> None:

@@ -89,6 +89,8 @@ class Slots:
         self.seen: set[str] = set(params or [])
         self.retry = False
         self.nested = 0
+        # a rule's guard (a procedure's parameters given), not a relation's clause
+        self.in_rule = params is not None
 
     def slot(self, name: str) -> int:
         if name not in self.index:
@@ -564,7 +566,11 @@ class GuardCompiler:
         name = term.name if isinstance(term, ast.Atom) else term.functor
         args = [] if isinstance(term, ast.Atom) else term.args
         ground = all(known_ground(a, slots) for a in args)
-        exists = None if ground else self._exists(node, slots)
+        # (in a rule's guard only: in a relation's clause it stays a call, and
+        # keeps the relation in the cache, as ``rests_on/2`` of programs/towers.tr
+        # needs to be: a direct ``standing/2`` over a whole tower cost 60% more
+        # a relevant update at 100 blocks, bench/bench_scaling.py)
+        exists = None if ground or not slots.in_rule else self._exists(node, slots)
         if exists is not None:  # (``holding(_)``: ``_`` binds nothing, one solution is all)
             goal = Goal(True, test=fuse([exists], "fact"), emit=exists)
         else:

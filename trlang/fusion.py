@@ -255,6 +255,8 @@ def _write_relation(
                 # (an argument this clause took apart as the common compound needs no check)
                 if any(src.compounds.get(exprs[k]) != common[k] for k in common):
                     src.lines += [src.indent + x for x in checks]
+        elif last:  # (written the same way as before it was known to loop)
+            raise AssertionError(f"the last clause of {rel.name}/{rel.arity} does not loop")
         given = src.assigned
         src.assigned = None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable

@@ -397,14 +397,13 @@ class GuardCompiler:
             return self._conj([self.compile(p, slots) for p in node.parts])
         if isinstance(node, ast.NotGuard):
             outside = set(slots.ground)  # no binding leaves a negation
-            exists = self._exists(node.guard, slots)
+            none = self._exists(node.guard, slots, negated=True)
             slots.nested += 1
             inner = self.compile(node.guard, slots)
             slots.nested -= 1
             slots.ground = outside
-            if exists is not None:  # (no fact: one test, with no loop)
-                emit = self._exists(node.guard, slots, negated=True)
-                return Goal(True, test=fuse([emit], "negation"), emit=emit)
+            if none is not None:  # (no such fact: one test, with no loop)
+                return Goal(True, test=fuse([none], "negation"), emit=none)
             code = inner.emit
             if code is not None:
                 emit = negation_emit(code)

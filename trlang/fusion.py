@@ -619,9 +619,9 @@ def exists_emit(
             return
         which, i = ("first", 1) if at == 0 else ("second", 2)
         v, b = term_expr(args[at], slots, src), src.local()
-        if not v.isidentifier():
-            v = src.local()
-            src.line(f"{v} = {term_expr(args[at], slots, src)}")
+        if not v.isidentifier():  # (worked out once: the read and the look use it)
+            value, v = v, src.local()
+            src.line(f"{v} = {value}")
         t = _table_read(src, key, which, v)
         src.line(f"{b} = {t}.by_{which}.get({v})")
         # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
@@ -728,8 +728,8 @@ def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots, fresh: set[int
     def emit(src: Source) -> None:
         v = term_expr(value, slots, src)
         if not v.isidentifier():  # (a local already is matched as it is)
-            v = src.local()
-            src.line(f"{v} = {term_expr(value, slots, src)}")
+            expr, v = v, src.local()
+            src.line(f"{v} = {expr}")
         _match(v, pattern, slots.slot, slots.plain, src, fresh=set(fresh))
 
     return emit

@@ -432,3 +432,30 @@ def test_the_plain_cycle_gives_what_the_general_cycle_gives(source: str, script,
                 outputs.append((agent.actions, agent.evaluations, agent.describe_tasks()))
             runs.append(outputs)
     assert runs[0] == runs[1]
+
+
+def test_an_eager_plain_task_sees_the_cached_answers_of_a_relation_change() -> None:
+    # in _cycle_plain the belief store still notes what changes, for the
+    # relation cache (a relation that searches, not direct), and nothing else
+    program = compile_source(
+        """
+percept s(int, int)
+action  act(int)
+rel     chain(int, int)
+chain(X, Y) <= s(X, Y)
+chain(X, Z) <= s(X, Y) & chain(Y, Z)
+proc main {
+    chain(1, 3) ~> act(1)
+    true        ~> act(2)
+}
+task t = main
+""",
+        "chain.tr",
+    )
+    assert not program.relations[("chain", 2)].direct
+    agent = Agent(program)
+    path, broken = [("s", 1, 2), ("s", 2, 3)], [("s", 1, 2)]
+    for step in range(40):
+        agent.sense(float(step), percepts=path if step % 2 == 0 else broken)
+        assert agent.actions == (("act", 1 if step % 2 == 0 else 2),), step
+    assert agent.tasks[0].eager_until > agent.cycle_no  # (the steps above ran eagerly)

@@ -246,6 +246,13 @@ class Agent:
             {} if self.incremental else None
         )
         self._cache_readers: dict[tuple, set[tuple]] = {}
+        # whether the cache may hold an answer (a relation not direct: see
+        # compiler.settle_direct); if not, what changes matters only to tasks
+        # evaluated incrementally, and with full re-evaluation to no one
+        self._caching = self.incremental and not all(
+            rel.direct for rel in program.relations.values()
+        )
+        self.store.tracking = self.incremental
         self.tables_filling: set[tuple] = set()  # relation calls whose answers are being tabled
         self._renames = read_names.renames  # (see trlang.reads.renames)
         self._fresh: list[Task] = []  # started, not yet evaluated
@@ -528,13 +535,16 @@ class Agent:
         events). A decision of bench/bench_pytrees.py's tower builder costs
         about a quarter less this way, one of its seeker about a sixth."""
         self.cycle_no += 1
-        changed = self.store.take_changes()
-        if self.relation_cache:  # (what changed matters to no task here, only to the cache)
-            if self._last_time != self.now:
-                changed.add(NOW_READ)
-            if self._tasks_changed:
-                changed.add(TASKS_READ)
-            self._invalidate(changed)
+        if self._caching:  # (what changed matters to no task here, only to the cache)
+            changed = self.store.take_changes()
+            if self.relation_cache:
+                if self._last_time != self.now:
+                    changed.add(NOW_READ)
+                if self._tasks_changed:
+                    changed.add(TASKS_READ)
+                self._invalidate(changed)
+        else:  # not even to a cache: noted again only in the next general cycle
+            self.store.changes = None
         self._last_time = self.now
         self._tasks_changed = False
         # a lone task, and no change of actions noted yet (see ``_swap``)
@@ -574,14 +584,10 @@ class Agent:
         and now does another one or none: what ``_retally`` and
         ``_diff_actions`` give then, worked out at once (the agent's actions
         are the task's, each counted once)."""
-        active = self._active
-        for a in before:
-            del active[a]
-        for a in after:
-            active[a] = None
+        self._active = dict.fromkeys(after)
         self._action_count = dict.fromkeys(after, 1)
-        self.actions = tuple(active)
-        return CycleOutput(self.now, self.cycle_no, list(after), list(before), self.actions)
+        self.actions = after
+        return CycleOutput(self.now, self.cycle_no, list(after), list(before), after)
 
     def _walk_plain(self, task: Task) -> None:
         """``_walk`` in a cycle of ``_cycle_plain``: each frame's choice

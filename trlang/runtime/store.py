@@ -169,8 +169,11 @@ class BeliefStore:
         self.percepts: dict[object, None] = {}  # in the order of the last sensing update
         self.beliefs: dict[object, None] = {}  # in the order remembered
         # what changed since the last cycle, as the reads it changes (see
-        # ``take_changes``): facts added or removed, and a new order
-        self.changes: set = set()
+        # ``take_changes``): facts added or removed, and a new order; ``None``
+        # while no one will ask (see ``take_changes``)
+        self.changes: set | None = set()
+        # whether what changes is wanted at all (not with full re-evaluation)
+        self.tracking = True
         for fact in static_facts:
             self.table(functor_of(fact)).add(fact)
 
@@ -188,10 +191,15 @@ class BeliefStore:
     def take_changes(self) -> set:
         """What changed since the last call, as the reads it affects (the
         whole predicate, and the index buckets of each fact's first and second
-        arguments, or of a new order); then forget it."""
+        arguments, or of a new order); then forget it. Changes are noted from
+        now on if ``tracking``; until the next call if not.
+
+        (An agent that will not ask before it evaluates every task afresh
+        sets ``changes`` to ``None``: then nothing is noted till this is
+        called again, which costs a percept edit about a quarter less.)"""
         changes = self.changes
-        self.changes = set()
-        return changes
+        self.changes = set() if self.tracking else None
+        return set() if changes is None else changes
 
     # ------------------------------------------------------------ percepts
 
@@ -221,6 +229,12 @@ class BeliefStore:
     def _reorder(self, table: FactTable, ordered: list[object]) -> None:
         """Put a table's facts in ``ordered`` order, noting which reads see a
         new order (the whole predicate, and each index bucket whose order changed)."""
+        changes = self.changes
+        if changes is None:
+            table.clear()
+            for fact in ordered:
+                table.add(fact)
+            return
         before = [
             (i, {v: list(b) for v, b in index.items()})
             for i, index in ((1, table.by_first), (2, table.by_second))
@@ -228,12 +242,12 @@ class BeliefStore:
         table.clear()
         for fact in ordered:
             table.add(fact)
-        self.changes.add(table.whole)
+        changes.add(table.whole)
         for (position, old), index in zip(before, (table.by_first, table.by_second), strict=True):
             name = table.first_read if position == 1 else table.second_read
             for value, bucket in index.items():
                 if value in old and old[value] != list(bucket):
-                    self.changes.add(name(value))
+                    changes.add(name(value))
 
     def edit_percepts(self, add: Iterable[object] = (), remove: Iterable[object] = ()) -> bool:
         """Remove, then add; ``True`` if the set of percepts changed."""

@@ -67,6 +67,10 @@ SYNTAX = [
     ),
     ("percept 'abc\n", (1, 9, "unterminated quoted atom: it needs a closing ' on the same line")),
     ("on(a, b).\n", (1, 9, "unexpected '.': facts, clauses and rules have no terminator")),
+    (
+        "proc p {\n  on(x, '.'(a)) ~> b\n}",
+        (2, 9, "'.' names the list cell ('.'(H, T) is [H | T]) and takes 2 arguments, not 1"),
+    ),
     ("on(a, b) é\n", (1, 10, "unexpected character 'é'")),
     (
         "proc p {\n  a ~> b ++\n}",

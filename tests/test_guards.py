@@ -314,6 +314,45 @@ task t = p
         )
 
 
+def test_a_list_cell_is_known_by_its_functor_from_every_other_term() -> None:
+    # (fusion._is_compound: '.' is the list cell's functor alone, see trlang.terms)
+    program = compile_source(
+        """
+percept v(term)
+action  act(atom)
+rel     cell(term), second(term, term)
+cell([_ | _]) <= true
+second([_, X | _], X) <= true
+proc p {
+    v(L) & L = [_, _ | T] & cell(T) ~> act(three)
+    v(L) & second(L, X)             ~> act(X)
+    v(L) & cell(L)                  ~> act(one)
+    true                            ~> act(none)
+}
+task t = p
+""",
+        "cells.tr",
+    )
+    for incremental in (True, False):
+        agent = Agent(program, incremental=incremental)
+        steps = [
+            ("v([a])", "one"),
+            ("v([a, b])", "b"),
+            ("v([a, b, c])", "three"),
+            ("v([a | b])", "one"),
+            ("v('.')", "none"),
+            ("v(abc)", "none"),  # a three-letter atom
+            ("v(f(a, b))", "none"),  # a tuple of three that is no cell
+            ("v(f(a, [b]))", "none"),
+            ('v("abc")', "none"),
+            ("v([])", "none"),
+            ("v(['.', '.'])", "'.'"),
+        ]
+        for k, (percept, action) in enumerate(steps):
+            agent.sense(float(k), percepts=[parse_term(percept)])
+            assert agent.actions == (("act", parse_term(action)),), (percept, incremental)
+
+
 # A variable met first in a match is assigned, not bound through the trail
 # (compiler.fresh_slots): only where nothing can run the match again with the
 # slot still holding the old value, and never inside `not` / `forall`.

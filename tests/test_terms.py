@@ -82,6 +82,10 @@ def test_parse_term_round_trips(text: str) -> None:
     assert format_term(parse_term(text)) == text
 
 
+def test_the_list_cell_may_be_written_as_a_compound() -> None:
+    assert parse_term("'.'(a, '.'(b, []))") == parse_term("[a, b]")
+
+
 def test_parse_term_tolerates_layout() -> None:
     assert parse_term("on( a ,b )") == ("on", "a", "b")
 
@@ -96,6 +100,7 @@ def test_parse_term_tolerates_layout() -> None:
         ("on (a, b)", "column 4"),  # no space between a functor and its '('
         ("", "end of text"),
         ("on(a, $)", "column 7"),
+        ("f(b, '.'(a, b, c))", "column 6: '.' names the list cell"),  # only '.'/2
     ],
 )
 def test_parse_term_errors_say_where(text: str, where: str) -> None:

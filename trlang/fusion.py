@@ -830,6 +830,8 @@ def _match(
 def _is_compound(v: str, functor: str, arity: int) -> str:
     """The test that the value in ``v`` is a compound ``functor/arity``."""
     # (``__class__`` is a little quicker than calling ``type``; no term overrides it)
+    if functor == CONS and arity == 2:  # (no other term's tuple starts with '.': see trlang.terms)
+        return f"({v}.__class__ is tuple and {v}[0] == {CONS!r})"
     return f"({v}.__class__ is tuple and len({v}) == {arity + 1} and {v}[0] == {functor!r})"
 
 

@@ -7,7 +7,9 @@ compare them cheaply:
 - a number is an ``int`` or ``float``;
 - a string is a ``String``;
 - a compound ``f(a, b)`` is the tuple ``('f', 'a', 'b')``; a list cell
-  ``[H | T]`` is ``('.', H, T)``;
+  ``[H | T]`` is ``('.', H, T)``, and no other term is a tuple that starts
+  with ``'.'`` (both readers refuse ``'.'`` with other than two arguments),
+  so generated code knows a list cell by its functor alone;
 - a logic variable is a ``Var``, bound by setting ``Var.ref`` and undone
   through a trail (a list of the variables bound since a choice point).
 
@@ -296,6 +298,12 @@ def _unescape(body: str) -> str:
     return re.sub(r"\\(.)", r"\1", body)
 
 
+def cons_arity_problem(arity: int) -> str:
+    """What is wrong with ``'.'`` of ``arity`` arguments (the list cell's
+    functor takes two: ``'.'(H, T)`` is ``[H | T]``)."""
+    return f"'.' names the list cell ('.'(H, T) is [H | T]) and takes 2 arguments, not {arity}"
+
+
 def parse_term(text: str, allow_vars: bool = False) -> object:
     """Read one term (by default ground) without the full grammar: percepts
     arrive many times a second and must not cost a Lark parse each.
@@ -375,6 +383,8 @@ def parse_term(text: str, allow_vars: bool = False) -> object:
                         continue
                     break
                 expect(")")
+                if name == CONS and len(args) != 2:
+                    raise TermSyntaxError(f"column {_col}: {cons_arity_problem(len(args))}")
                 return (name, *args)
             return name
         if kind == "punct" and value == "[":

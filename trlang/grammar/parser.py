@@ -21,6 +21,7 @@ from lark.exceptions import LarkError, UnexpectedInput
 
 from trlang import ast
 from trlang.errors import Diagnostic, Span, TRSyntaxError
+from trlang.terms import CONS, cons_arity_problem
 
 _GRAMMAR = Path(__file__).with_name("tr.lark")
 _MAX_ERRORS = 50
@@ -568,7 +569,10 @@ class _Builder:
             return ast.Str(_unquote(str(kids[0])), span=span)
         if kind == "compound":
             args = [self.term(c) for c in self.subtrees(node)]
-            return ast.Compound(_name(kids[0]), args, span=span)
+            name = _name(kids[0])
+            if name == CONS and len(args) != 2:
+                self.error(cons_arity_problem(len(args)), span)
+            return ast.Compound(name, args, span=span)
         if kind == "list":
             return self.list_term(node, span)
         if kind == "binop":

@@ -16,6 +16,8 @@ from trlang.terms import Var, functor_of, undo, unify
 
 #: bucket names a table keeps for each argument before it renames them all
 MAX_NAMES = 100_000
+#: empty index buckets a table keeps beyond twice its facts before it sweeps them
+SWEEP_SLACK = 64
 
 
 class FactTable:
@@ -67,21 +69,26 @@ class FactTable:
             changes.add(self.whole)
         if type(fact) is not tuple:
             return True
-        if not self.numeric:
-            for x in fact[1:]:  # (most facts hold only atoms)
-                if type(x) is not str:
-                    self.numeric = _has_number(fact)
-                    break
         first = fact[1]
         if changes is not None:
             changes.add(self.first_names.get(first) or self.first_read(first))
         if len(fact) > 2:
+            second = fact[2]
+            if self.numeric:
+                pass
+            elif len(fact) == 3:  # (most facts hold only atoms: then no more is looked at)
+                if first.__class__ is not str or second.__class__ is not str:
+                    self.numeric = _has_number(fact)
+            else:
+                for x in fact[1:]:
+                    if x.__class__ is not str:
+                        self.numeric = _has_number(fact)
+                        break
             bucket = self.by_first.get(first)
             if bucket is None:
                 self.by_first[first] = {fact: None}
             else:
                 bucket[fact] = None
-            second = fact[2]
             bucket = self.by_second.get(second)
             if bucket is None:
                 self.by_second[second] = {fact: None}
@@ -89,11 +96,16 @@ class FactTable:
                 bucket[fact] = None
             if changes is not None:
                 changes.add(self.second_names.get(second) or self.second_read(second))
+        elif not self.numeric and first.__class__ is not str:
+            self.numeric = _has_number(fact)
         return True
 
     def remove(self, fact: object, changes: set | None = None) -> bool:
         """Remove ``fact``; if it was there and ``changes`` is given, note the
-        reads it changes (as ``add`` does)."""
+        reads it changes (as ``add`` does). A bucket left empty is kept, as
+        its value is likely to come back (a block put down where it was
+        picked up): making it again cost a percept edit a quarter of its
+        time. Readers take an empty bucket for none; ``_sweep`` drops them."""
         facts = self.facts
         if fact not in facts:
             return False
@@ -108,13 +120,13 @@ class FactTable:
         if len(fact) > 2:
             bucket = self.by_first[first]
             del bucket[fact]
-            if not bucket:
-                del self.by_first[first]
+            if not bucket and len(self.by_first) > 2 * len(facts) + SWEEP_SLACK:
+                _sweep(self.by_first)
             second = fact[2]
             bucket = self.by_second[second]
             del bucket[fact]
-            if not bucket:
-                del self.by_second[second]
+            if not bucket and len(self.by_second) > 2 * len(facts) + SWEEP_SLACK:
+                _sweep(self.by_second)
             if changes is not None:
                 changes.add(self.second_names.get(second) or self.second_read(second))
         return True
@@ -123,6 +135,13 @@ class FactTable:
         self.facts.clear()
         self.by_first.clear()
         self.by_second.clear()
+
+
+def _sweep(index: dict[object, dict[object, None]]) -> None:
+    """Drop an index's empty buckets (kept by ``FactTable.remove`` until they
+    outnumber the facts, so that values seen once do not pile up)."""
+    for value in [v for v, bucket in index.items() if not bucket]:
+        del index[value]
 
 
 def _bucket_name(names: dict[object, int], value: object) -> int:

@@ -605,16 +605,17 @@ class Agent:
             rule = proc.rules[index]
             choice = sf.choice
             if choice is None or rule is not choice.rule or bindings != choice.bindings:
-                # (``_make_choice`` of a rule with no timer)
+                # (``_make_choice`` of a rule with no timer; a frame's choice
+                # made anew in place, which costs a third of making a Choice:
+                # in this lane nothing else holds on to the one it replaces)
                 prims, build = rule.prims, rule.call
-                choice = sf.choice = Choice(
-                    rule,
-                    bindings,
-                    self.now,
-                    values,
-                    () if prims is None else prims(values),
-                    None if build is None else build(values),
-                )
+                prims = () if prims is None else prims(values)
+                build = None if build is None else build(values)
+                if choice is None:
+                    choice = sf.choice = Choice(rule, bindings, self.now, values, prims, build)
+                else:
+                    choice.rule, choice.bindings, choice.fired_at = rule, bindings, self.now
+                    choice.values, choice.prims, choice.call = values, prims, build
                 self._moved = True
                 if len(stack) > depth + 1:
                     del stack[depth + 1 :]  # (no frame of a plain program holds a resource)

@@ -459,3 +459,28 @@ task t = main
         agent.sense(float(step), percepts=path if step % 2 == 0 else broken)
         assert agent.actions == (("act", 1 if step % 2 == 0 else 2),), step
     assert agent.tasks[0].eager_until > agent.cycle_no  # (the steps above ran eagerly)
+
+
+def test_a_read_a_task_no_longer_makes_costs_it_one_evaluation_at_most() -> None:
+    # a frame chosen again lists its new reads; the old ones go when an
+    # evaluation finds every frame keeping its choice (or they pile up)
+    program = compile_source(
+        "percept mode(int), x(int), y(int)\naction act(int)\n"
+        "proc main {\n  mode(1) & x(X) ~> act(X)\n  y(Y) ~> act(Y)\n}\ntask t = main\n",
+        "stale.tr",
+    )
+    agent = Agent(program)
+    agent.sense(0.0, percepts=[("mode", 1), ("x", 5), ("y", 7)])
+    assert agent.actions == (("act", 5),)
+    agent.sense(1.0, percepts=[("mode", 2), ("x", 5), ("y", 7)])
+    assert agent.actions == (("act", 7),)
+    evaluated = []
+    for k in range(2, 12):
+        before = agent.evaluations
+        agent.sense(float(k), percepts=[("mode", 2), ("x", k), ("y", 7)])
+        evaluated.append(agent.evaluations - before)
+    assert evaluated[0] <= 1 and evaluated[1:] == [0] * 9
+    agent.sense(20.0, percepts=[("mode", 2), ("x", 1), ("y", 8)])
+    assert agent.actions == (("act", 8),)
+    for read in agent.tasks[0].indexed:  # (and what it lists, it reads)
+        assert any(read in sf.reads for sf in agent.tasks[0].stack)

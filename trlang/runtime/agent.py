@@ -67,6 +67,10 @@ EAGER_CYCLES = 64
 EAGER_MAX_CYCLES = 4096
 EAGER_QUIET = 8
 
+#: reads a task's index entry may gain (beyond half its size) before the
+#: reads its frames no longer make are dropped from it (see ``_record_deps``)
+SWEEP_READS = 16
+
 #: Python's recursion limit while agents run: a relation recurses in Python,
 #: a few frames a level, and a tower may be hundreds of blocks tall
 RECURSION_LIMIT = 10_000
@@ -98,6 +102,7 @@ class StackFrame:
     # (``marks`` None: the choice cannot be reused)
     reads: list = field(default_factory=list)
     marks: list[int] | None = None
+    readset: frozenset | None = None  # ``reads`` as a set, made when first needed
 
 
 @dataclass(eq=False, slots=True)
@@ -109,9 +114,11 @@ class Task:
     actions: tuple = ()
     ended: bool = False
     updates: list[Choice] = field(default_factory=list)  # rules fired this cycle with ++
-    # what the last evaluation depended on (incremental evaluation)
-    reads: frozenset = frozenset()  # what its guards looked at (see compiler._fact_call)
-    indexed: set = field(default_factory=set)  # the reads the agent's index lists it under
+    # what its evaluations depended on (incremental evaluation): the reads
+    # the agent's index lists it under, those of its current frames and maybe
+    # some of earlier ones (at most about as many, see ``_record_deps``)
+    indexed: set = field(default_factory=set)
+    grown: int = 0  # reads indexed since the index last dropped the task's old ones
     deadline: float | None = None  # the earliest timer of its stack
     seen_version: int = -1  # the resource queue's version it last saw
     streak: int = 0  # cycles in a row in which every frame chose again (see EAGER_AFTER)
@@ -687,9 +694,7 @@ class Agent:
         readers = self._readers
         if readers:  # (none while every task is eager)
             for key in readers.keys() & changed:  # (the smaller one is looked through)
-                for task in readers[key]:
-                    if key in task.reads:
-                        dirty.add(task)
+                dirty |= readers[key]
         self._forced = forced
         return dirty
 
@@ -764,16 +769,52 @@ class Agent:
         self._unindex(task)
 
     def _record_deps(self, task: Task, reads: list) -> None:
-        """Note what this evaluation read and when its next timer runs out."""
+        """Note what this evaluation read and when its next timer runs out.
+        ``reads`` are those of the frames chosen again and of the look at
+        an atomic call's goal; a frame that kept its choice read what it read
+        before, which is listed already. A read no longer made stays listed
+        (the task may be evaluated in vain, not left out) until it is, or its
+        new reads since the last sweep outnumber half its listed ones: then
+        the listing is made exact again (``_sweep_reads``). Listing every read
+        of every evaluation anew cost the tower builder of bench/ a third of
+        each cycle while it built a tower of 20 blocks."""
         self._note_timers(task)
-        new = frozenset(reads)
-        if new != task.reads:
-            task.reads = new
-            unlisted = new - task.indexed
-            if unlisted:
-                for key in unlisted:
-                    self._readers.setdefault(key, set()).add(task)
-                task.indexed |= unlisted
+        indexed = task.indexed
+        if self._rechosen == 0:  # (evaluated for a read it no longer makes)
+            self._sweep_reads(task, reads)
+            return
+        if indexed.issuperset(reads):
+            return
+        unlisted = set(reads) - indexed
+        readers = self._readers
+        for key in unlisted:
+            tasks = readers.get(key)
+            if tasks is None:
+                readers[key] = {task}
+            else:
+                tasks.add(task)
+        indexed |= unlisted
+        task.grown += len(unlisted)
+        if task.grown > SWEEP_READS + len(indexed) // 2:
+            self._sweep_reads(task, reads)
+
+    def _sweep_reads(self, task: Task, reads: list) -> None:
+        """List the task under exactly what it reads now: its frames' reads
+        and ``reads`` (this evaluation's, which has those of the look at an
+        atomic call's goal)."""
+        current = set(reads)
+        for sf in task.stack:
+            current.update(sf.reads)
+        readers = self._readers
+        for key in task.indexed - current:
+            tasks = readers[key]
+            tasks.discard(task)
+            if not tasks:
+                del readers[key]
+        for key in current - task.indexed:
+            readers.setdefault(key, set()).add(task)
+        task.indexed = current
+        task.grown = 0
 
     def _note_timers(self, task: Task) -> None:
         """When the task's next timer runs out; the resource queue it saw."""
@@ -807,7 +848,7 @@ class Agent:
             if not tasks:
                 del readers[key]
         task.indexed = set()
-        task.reads = frozenset()
+        task.grown = 0
 
     def _forget_deps(self, task: Task) -> None:
         self._unindex(task)
@@ -880,6 +921,8 @@ class Agent:
         direct = self.reading is None
         trace = self.trace
         tracing = trace.keep or trace.listeners
+        if not direct and not self._force:
+            depth = self._kept_prefix(stack)
         while True:
             sf = stack[depth]
             proc = sf.proc
@@ -960,6 +1003,29 @@ class Agent:
                         )
             depth += 1
 
+    def _kept_prefix(self, stack: list[StackFrame]) -> int:
+        """How many frames from the root keep their choices this cycle, as
+        ``_choose`` would find, with nothing else for the walk to do there:
+        a deep stack whose bottom changes is walked from where it changes
+        (its frames above cost more to walk through than to look at here).
+        It stops at the leaf, above an atomic call (whose resources the walk
+        looks at), and where ``_choose`` would have to look further."""
+        changed = self._changed
+        last = len(stack) - 1
+        depth = 0
+        while depth < last:
+            sf = stack[depth]
+            prev = sf.choice
+            if sf.marks is None or prev is None or prev.rule.while_kind == "commit_while":
+                break
+            readset = sf.readset
+            if readset is None:
+                readset = sf.readset = frozenset(sf.reads)
+            if not changed.isdisjoint(readset) or stack[depth + 1].proc.atomic:
+                break
+            depth += 1
+        return depth
+
     def _no_rule(self, task: Task, sf: StackFrame) -> None:
         self._end_task(
             task,
@@ -1015,8 +1081,10 @@ class Agent:
         ):
             reads = sf.reads
             changed = self._changed
-            if changed.isdisjoint(reads):
-                task_reads.extend(reads)
+            readset = sf.readset
+            if readset is None:
+                readset = sf.readset = frozenset(reads)
+            if changed.isdisjoint(readset):  # (what it read is listed already)
                 return prev, CONTINUED
             for first, read in enumerate(reads):  # noqa: B007 - the first changed read
                 if read in changed:
@@ -1033,7 +1101,7 @@ class Agent:
         finally:
             self.reading = task_reads
         task_reads.extend(reads)
-        sf.reads, sf.marks = reads, marks
+        sf.reads, sf.marks, sf.readset = reads, marks, None
         return result
 
     def _choose_from(

@@ -18,6 +18,7 @@ import math
 import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from operator import indexOf
 
 from trlang import reads as read_names
 from trlang.compiler import (
@@ -1019,9 +1020,13 @@ class Agent:
             if sf.marks is None or prev is None or prev.rule.while_kind == "commit_while":
                 break
             readset = sf.readset
-            if readset is None:
-                readset = sf.readset = frozenset(sf.reads)
-            if not changed.isdisjoint(readset) or stack[depth + 1].proc.atomic:
+            if readset is None:  # (a set made for a frame kept, as it is likely to be again)
+                if not changed.isdisjoint(sf.reads):
+                    break
+                sf.readset = frozenset(sf.reads)
+            elif not changed.isdisjoint(readset):
+                break
+            if stack[depth + 1].proc.atomic:
                 break
             depth += 1
         return depth
@@ -1082,13 +1087,9 @@ class Agent:
             reads = sf.reads
             changed = self._changed
             readset = sf.readset
-            if readset is None:
-                readset = sf.readset = frozenset(reads)
-            if changed.isdisjoint(readset):  # (what it read is listed already)
-                return prev, CONTINUED
-            for first, read in enumerate(reads):  # noqa: B007 - the first changed read
-                if read in changed:
-                    break
+            if changed.isdisjoint(reads if readset is None else readset):
+                return prev, CONTINUED  # (and what it read is listed already)
+            first = indexOf(map(changed.__contains__, reads), True)  # the first changed read
             start = max(0, bisect.bisect_right(marks, first) - 1)
             reads = reads[: marks[start]]
             marks = marks[:start]

@@ -484,3 +484,42 @@ def test_a_read_a_task_no_longer_makes_costs_it_one_evaluation_at_most() -> None
     assert agent.actions == (("act", 8),)
     for read in agent.tasks[0].indexed:  # (and what it lists, it reads)
         assert any(read in sf.reads for sf in agent.tasks[0].stack)
+
+
+@pytest.mark.parametrize(
+    ("source", "started"),
+    [
+        (
+            # t2 holds a resource, so it is evaluated first; it ends when b(1) is believed
+            "type res = {r1}\nresource res\npercept p(int), q\nbelief b(int)\naction act(int)\n"
+            "atomic proc hold(R: res) {\n  q ~> ()\n  true ~> act(9)\n}\n"
+            "proc needs { not b(_) ~> hold(r1) }\n"
+            "proc watch {\n  task(t2, _) ~> act(1) ++ remember(b(1))\n  p(X) ~> act(1)\n}\n"
+            "task t1 = watch\ntask t2 = needs\n",
+            ["act(1)", "act(9)"],
+        ),
+        (
+            # no resource: t1 ends once b(1) is believed, and t2 comes after it
+            "belief b(int)\naction act(int)\n"
+            "proc watch { task(t1, _) ~> act(1) ++ remember(b(1)) }\n"
+            "proc needs { not b(_) ~> act(9) }\n"
+            "task t1 = needs\ntask t2 = watch\n",
+            ["act(9)", "act(1)"],
+        ),
+    ],
+)
+def test_a_task_that_ends_is_listed_by_task_till_the_cycle_is_over(
+    source: str, started: list
+) -> None:
+    # (found by test_random_programs_agree: full re-evaluation let a task
+    # evaluated after one that ended see it gone in the same cycle)
+    program = compile_source(source, "ends.tr")
+    for incremental in (True, False):
+        agent = Agent(program, incremental=incremental, report=lambda m: None)
+        outputs = [(o.cycle, o.start, o.stop) for o in agent.sense(0.0, percepts=[])]
+        assert outputs == [
+            (1, started, []),
+            (2, [], ["act(9)"]),
+            (3, [], ["act(1)"]),
+        ], incremental
+        assert agent.running_tasks() == []

@@ -301,6 +301,8 @@ class Agent:
         self._stopped: list[object] = []
         self._updating: list[Task] = []  # tasks with updates to run this cycle
         self.evaluations = 0  # task evaluations so far (what incremental evaluation saves)
+        self._evaluating = False  # in a cycle's evaluation of its tasks
+        self._cycle_tasks: list | None = None  # the tasks that were running when it began
 
     # ------------------------------------------------------------ driving
 
@@ -437,9 +439,17 @@ class Agent:
         return False
 
     def running_tasks(self) -> list[tuple[str, object]]:
+        """The running tasks (``task(Name, Call)``), as a cycle's guards see
+        them: those running when it began. One that ends in the cycle is
+        still listed there; it is gone from the next one, as ``now`` moves on
+        only between cycles (and as incremental evaluation sees the change)."""
+        if self._cycle_tasks is not None:
+            return self._cycle_tasks
         return [(t.name, t.call) for t in self.tasks if not t.ended]
 
     def _end_task(self, task: Task, reason: str, error: str | None = None) -> None:
+        if self._evaluating and self._cycle_tasks is None:
+            self._cycle_tasks = self.running_tasks()
         self._discard(task, 0)
         self.resources.leave(task.name)
         task.ended = True
@@ -500,6 +510,7 @@ class Agent:
             dirty = self._dirty(changed)
         else:
             dirty = set(self.tasks)
+        self._evaluating = True
         if not resources.holder and not resources.queue:
             # no resource in play: the tasks in their start order
             for task in sorted(dirty, key=_start_order) if len(dirty) > 1 else dirty:
@@ -517,6 +528,7 @@ class Agent:
             for task in sorted(dirty - holding - waiting, key=_start_order):
                 if not task.ended:
                     self._evaluate(task)
+        self._evaluating, self._cycle_tasks = False, None
         output = self._diff_actions() if self._started or self._stopped else None
         if self._updating:
             self._run_updates()
@@ -558,6 +570,7 @@ class Agent:
         # a lone task, and no change of actions noted yet (see ``_swap``)
         alone = len(self.tasks) == 1 and not self._started and not self._stopped
         swap = None
+        self._evaluating = True
         for task in self.tasks:  # (in their start order; one that ends leaves a new list)
             if task.ended:
                 continue
@@ -583,6 +596,7 @@ class Agent:
                 if task.quiet >= EAGER_QUIET:  # incrementally again from the next cycle
                     task.eager_until = self.cycle_no
                     self._eager_through = 0
+        self._evaluating, self._cycle_tasks = False, None
         if swap is not None:
             return self._swap(*swap)
         return self._diff_actions() if self._started or self._stopped else None

@@ -169,6 +169,9 @@ def _has_number(t: object) -> bool:
         t = t[-1]
 
 
+_ABSENT = object()
+
+
 class Tables(dict):
     """A store's fact tables by predicate, a table made when first asked
     for (generated code looks one up by subscript: ``tables[key]``)."""
@@ -185,7 +188,9 @@ class BeliefStore:
 
     def __init__(self, static_facts: Iterable[object] = ()) -> None:
         self.tables: dict[tuple[str, int], FactTable] = Tables()
-        self.percepts: dict[object, None] = {}  # in the order of the last sensing update
+        # in the order of the last sensing update, each to its table (or None:
+        # not known yet), so that a percept's removal need not look it up
+        self.percepts: dict[object, FactTable | None] = {}
         self.beliefs: dict[object, None] = {}  # in the order remembered
         # what changed since the last cycle, as the reads it changes (see
         # ``take_changes``): facts added or removed, and a new order; ``None``
@@ -273,16 +278,17 @@ class BeliefStore:
         changed = False
         percepts, tables, changes = self.percepts, self.tables, self.changes
         for fact in remove:
-            if fact in percepts:
-                del percepts[fact]
-                key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-                tables[key].remove(fact, changes)
+            table = percepts.pop(fact, _ABSENT)
+            if table is not _ABSENT:
+                if table is None:
+                    table = tables[(fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)]
+                table.remove(fact, changes)
                 changed = True
         for fact in add:
             if fact not in percepts:
-                percepts[fact] = None
                 key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-                tables[key].add(fact, changes)
+                table = percepts[fact] = tables[key]
+                table.add(fact, changes)
                 changed = True
         return changed
 

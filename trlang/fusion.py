@@ -592,7 +592,7 @@ def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str
     if which is None:
         src.line(f"if {r} is not None: {r}.append({t}.whole)")
     else:
-        read = f"{t}.{which}_names.get({value}) or {t}.{which}_read({value})"
+        read = f"{t}.{which}_names[{value}]"
         src.line(f"if {r} is not None: {r}.append({read})")
     return t
 

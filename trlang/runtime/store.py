@@ -45,16 +45,17 @@ class FactTable:
         # the names of its reads (trlang.reads): the whole table, and the
         # bucket of each first and second argument value read or changed
         self.whole = new_name()
-        self.first_names: dict[object, int] = {}
-        self.second_names: dict[object, int] = {}
+        # (a bucket's name is ``first_names[value]``: made when first asked for)
+        self.first_names: dict[object, int] = Names()
+        self.second_names: dict[object, int] = Names()
 
     def first_read(self, value: object) -> int:
         """The name of the bucket of facts whose first argument is ``value``."""
-        return self.first_names.get(value) or _bucket_name(self.first_names, value)
+        return self.first_names[value]
 
     def second_read(self, value: object) -> int:
         """The name of the bucket of facts whose second argument is ``value``."""
-        return self.second_names.get(value) or _bucket_name(self.second_names, value)
+        return self.second_names[value]
 
     def add(self, fact: object, changes: set | None = None) -> bool:
         """Add ``fact``; if it is new and ``changes`` is given, note there the
@@ -71,7 +72,7 @@ class FactTable:
             return True
         first = fact[1]
         if changes is not None:
-            changes.add(self.first_names.get(first) or self.first_read(first))
+            changes.add(self.first_names[first])
         if len(fact) > 2:
             second = fact[2]
             if self.numeric:
@@ -95,7 +96,7 @@ class FactTable:
             else:
                 bucket[fact] = None
             if changes is not None:
-                changes.add(self.second_names.get(second) or self.second_read(second))
+                changes.add(self.second_names[second])
         elif not self.numeric and first.__class__ is not str:
             self.numeric = _has_number(fact)
         return True
@@ -116,7 +117,7 @@ class FactTable:
             return True
         first = fact[1]
         if changes is not None:
-            changes.add(self.first_names.get(first) or self.first_read(first))
+            changes.add(self.first_names[first])
         if len(fact) > 2:
             bucket = self.by_first[first]
             del bucket[fact]
@@ -128,7 +129,7 @@ class FactTable:
             if not bucket and len(self.by_second) > 2 * len(facts) + SWEEP_SLACK:
                 _sweep(self.by_second)
             if changes is not None:
-                changes.add(self.second_names.get(second) or self.second_read(second))
+                changes.add(self.second_names[second])
         return True
 
     def clear(self) -> None:
@@ -144,13 +145,18 @@ def _sweep(index: dict[object, dict[object, None]]) -> None:
         del index[value]
 
 
-def _bucket_name(names: dict[object, int], value: object) -> int:
-    """A new name for a bucket; all of them given up first if there are too many."""
-    if len(names) >= MAX_NAMES:
-        names.clear()
-        renamed()
-    name = names[value] = new_name()
-    return name
+class Names(dict):
+    """The names of an index's buckets by value, a name made when first
+    asked for (all of them given up first if there are too many)."""
+
+    __slots__ = ()
+
+    def __missing__(self, value: object) -> int:
+        if len(self) >= MAX_NAMES:
+            self.clear()
+            renamed()
+        name = self[value] = new_name()
+        return name
 
 
 def _has_number(t: object) -> bool:

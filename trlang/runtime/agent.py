@@ -790,11 +790,11 @@ class Agent:
         before, which is listed already. A read no longer made stays listed
         (the task may be evaluated in vain, not left out) until it is, or its
         new reads since the last sweep outnumber half its listed ones: then
-        the listing is made exact again (``_sweep_reads``). (Listing every
-        read of every evaluation anew, with ``_choose`` and ``_kept_prefix``
-        as they were, made the first 50 cycles of bench/'s tower builder of
-        20 blocks, which build the tower, about 7% slower, and 12% more
-        Python opcodes.)"""
+        the listing is made exact again (``_sweep_reads``). (This, with
+        ``_kept_prefix``, took the first 50 cycles of bench/'s tower builder
+        of 20 blocks, which build the tower, from 4,208 to 3,797 Python
+        opcodes each, and about 4% of their time, against listing every
+        read of every evaluation anew.)"""
         self._note_timers(task)
         indexed = task.indexed
         if self._rechosen == 0:  # (evaluated for a read it no longer makes)

@@ -12,7 +12,7 @@ from trlang.errors import TRRuntimeError
 from trlang.program import compile_source
 from trlang.query import query
 from trlang.runtime.agent import Agent
-from trlang.terms import format_term, make_list, parse_term
+from trlang.terms import String, format_term, make_list, parse_term
 
 BLOCKS = """
 type block = {a, b, c, d}
@@ -444,6 +444,80 @@ def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
     proc = program.procs[("make_tower", 1)]
     for g in goals:
         assert proc.choose_direct(agent, (g,)) == proc.choose(agent, (g,), 0, None)
+
+
+LOOP = """
+type block = {b1, b2, b3, b4}
+type place = block | {table}
+percept on(block, place)
+rel     ordered(list(block))
+ordered([B])           <= on(B, table)
+ordered([B1, B2 | Bs]) <= on(B1, B2) & ordered([B2 | Bs])
+rel     top_ok(list(block))
+top_ok([B])           <= on(B, table)
+top_ok([B | _])       <= on(B, b4)
+top_ok([B1, B2 | Bs]) <= on(B1, B2) & top_ok([B2 | Bs])
+"""
+TAILS = ["[]", "table", ".", 3, 2.5, String("s"), ("f", "x"), ("g", "[]")]
+TAILS += [("f", b, "[]") for b in BLOCKS4]  # (no list cell, though shaped as one)
+
+
+def is_cell(term: object) -> bool:
+    return type(term) is tuple and len(term) == 3 and term[0] == "."
+
+
+def top_ok_as_meant(term: object, ons: set) -> bool:
+    """``top_ok/1`` of LOOP, in Python."""
+    while is_cell(term):
+        head, tail = term[1], term[2]
+        if tail == "[]" and type(tail) is str and ("on", head, "table") in ons:
+            return True
+        if ("on", head, "b4") in ons:
+            return True
+        if not (is_cell(tail) and ("on", head, tail[1]) in ons):
+            return False
+        term = tail
+    return False
+
+
+def ordered_as_meant(term: object, ons: set) -> bool:
+    """``ordered/1`` of LOOP, in Python: a proper list, each item on the next, the last on the table."""
+    items = []
+    while type(term) is tuple and len(term) == 3 and term[0] == ".":
+        items.append(term[1])
+        term = term[2]
+    if term != "[]" or type(term) is not str or not items:
+        return False
+    below = [*items[1:], "table"]
+    return all(("on", a, b) in ons for a, b in zip(items, below, strict=True))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.tuples(st.sampled_from(BLOCKS4), st.sampled_from([*BLOCKS4, "table"]))),
+    st.lists(st.sampled_from(BLOCKS4), max_size=5),
+    st.sampled_from(TAILS),
+)
+def test_a_relation_that_loops_down_a_list_gives_what_its_clauses_mean(
+    ons: list[tuple[str, str]], items: list[str], tail: object
+) -> None:
+    # (fusion._split_part: each level tests whether the tail is a tuple, and
+    # tries the base clause only where it is not)
+    program = compile_source(LOOP, "loop.tr")
+    agent = Agent(program, tasks=[])
+    facts = {("on", b, p) for b, p in ons}
+    agent.sense(0.0, percepts=list(facts))
+    term = make_list(items, tail)
+    for name, as_meant in (("ordered", ordered_as_meant), ("top_ok", top_ok_as_meant)):
+        rel = program.relations[(name, 1)]
+        assert rel.direct
+        meant = as_meant(term, facts)
+        assert rel.prove_direct(agent, [], term) is meant, name
+        agent.reading = []
+        try:
+            assert rel.prove_ground(agent, ((name, 1), term), []) is meant, name
+        finally:
+            agent.reading = None
 
 
 def test_only_relations_that_are_chains_of_lookups_are_proved_without_the_cache() -> None:

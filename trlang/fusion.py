@@ -78,6 +78,8 @@ class Source:
         # in a relation's clause: the locals its top level checked to be a
         # compound, with its functor and arity (a loop needs not check again)
         self.compounds: dict[str, tuple[str, int]] | None = None
+        # locals known to hold a tuple, whose compound test needs no type test
+        self.tuples: set[str] = set()
         # in a clause or rule (``begin``): the slots that are other locals
         # (``give``), and its top level's indentation
         self.aliases: dict[int, str] = {}
@@ -214,9 +216,18 @@ def _write_relation(
     src.lines += [  # (unpacked: the check said it is a compound of this arity)
         f"    c{k}_0, {', '.join(names)}, = {arg(k)}" for k, names in parts.items()
     ]
+    split = _split_part(clauses, common, parts) if loop else None
+    first = len(src.lines)
     for number, (heads, slots, n_head, n_slots, body) in enumerate(clauses, 1):
         last = loop and number == len(clauses)
         if last:  # (the loop's last part: its failure is the relation's)
+            if split is not None:  # the clauses before it, only where it cannot hold
+                src.lines[first:] = [
+                    f"    if {split}.__class__ is not tuple:",
+                    *("    " + x for x in src.lines[first:]),
+                    "        return False",
+                ]
+                src.tuples = {split}
             src.fail = "return False"
         else:
             src.fail = "break"
@@ -292,6 +303,40 @@ def _write_relation(
         src.line("return False")
     src.closures = closures
     return src
+
+
+def _split_part(clauses: list[tuple], common: dict, parts: dict) -> str | None:
+    """In a relation whose last clause loops, the local of a part of a
+    common compound that is a constant (no tuple) in every clause before the
+    last, and a compound in the last: the loop goes round where it is a
+    tuple, which the clauses before cannot match (``ordered``: the base
+    clause ``[B]`` has ``[]`` where the loop has ``[B2 | Bs]``; so a level
+    tests whether it is a tuple, not whether it is ``[]`` and then a tuple)."""
+    for k in common:
+        for j, local in enumerate(parts[k]):
+            kinds = [_part_kind(heads[k], j) for heads, *_ in clauses]
+            if kinds[-1] == "compound" and all(kind == "constant" for kind in kinds[:-1]):
+                return local
+    return None
+
+
+def _part_kind(head: ast.TermNode, j: int) -> str | None:
+    """Whether argument ``j`` of a compound (or list) pattern is a constant
+    that no tuple matches, a compound pattern, or something else (None)."""
+    if isinstance(head, ast.ListTerm):
+        if j == 0:
+            arg = head.items[0]
+        elif len(head.items) > 1:
+            arg = ast.ListTerm(head.items[1:], head.tail)
+        else:
+            arg = head.tail if head.tail is not None else ast.Atom(NIL)
+    else:
+        arg = head.args[j]
+    if isinstance(arg, (ast.Atom, ast.Num, ast.Str)):
+        return "constant"
+    if isinstance(arg, ast.Compound) or (isinstance(arg, ast.ListTerm) and arg.items):
+        return "compound"
+    return None
 
 
 def relation_profile(clauses: list[tuple], rel) -> list[tuple[bool, list]]:
@@ -804,7 +849,8 @@ def _match(
         return
     if isinstance(node, ast.Compound):
         if parts is None:
-            src.line(f"if not {_is_compound(v, node.functor, len(node.args))}: {src.fail}")
+            test = _is_compound(v, node.functor, len(node.args), v in src.tuples)
+            src.line(f"if not {test}: {src.fail}")
         if src.compounds is not None and src.indent == src.top:  # (a clause's top level)
             src.compounds[v] = (node.functor, len(node.args))
         given = set(assign or ()) | (src.assigned or set())
@@ -827,12 +873,14 @@ def _match(
     raise AssertionError(f"not a term: {node!r}")
 
 
-def _is_compound(v: str, functor: str, arity: int) -> str:
-    """The test that the value in ``v`` is a compound ``functor/arity``."""
+def _is_compound(v: str, functor: str, arity: int, a_tuple: bool = False) -> str:
+    """The test that the value in ``v`` (``a_tuple``: known to be a tuple)
+    is a compound ``functor/arity``."""
     # (``__class__`` is a little quicker than calling ``type``; no term overrides it)
+    is_tuple = "" if a_tuple else f"{v}.__class__ is tuple and "
     if functor == CONS and arity == 2:  # (no other term's tuple starts with '.': see trlang.terms)
-        return f"({v}.__class__ is tuple and {v}[0] == {CONS!r})"
-    return f"({v}.__class__ is tuple and len({v}) == {arity + 1} and {v}[0] == {functor!r})"
+        return f"({is_tuple}{v}[0] == {CONS!r})"
+    return f"({is_tuple}len({v}) == {arity + 1} and {v}[0] == {functor!r})"
 
 
 def _principal(node: ast.TermNode) -> tuple[str, int] | None:

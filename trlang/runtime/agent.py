@@ -266,6 +266,7 @@ class Agent:
         self._fresh: list[Task] = []  # started, not yet evaluated
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[Task] = set()  # this cycle's tasks whose every frame is re-chosen
+        self._read_dirty: set[Task] = set()  # this cycle's tasks to evaluate for what they read
         self._force = True  # the task being evaluated is one of them
         self._rechosen = 0  # frames of the task being evaluated that had to choose again
         self._moved = False  # a frame of the task being evaluated changed its choice
@@ -508,6 +509,7 @@ class Agent:
                 self._invalidate(changed)
             self._changed = changed
             dirty = self._dirty(changed)
+            self._read_dirty = dirty
         else:
             dirty = set(self.tasks)
         self._evaluating = True
@@ -797,8 +799,8 @@ class Agent:
         read of every evaluation anew.)"""
         self._note_timers(task)
         indexed = task.indexed
-        if self._rechosen == 0:  # (evaluated for a read it no longer makes)
-            self._sweep_reads(task, reads)
+        if self._rechosen == 0 and task in self._read_dirty:
+            self._sweep_reads(task, reads)  # (evaluated for a read it no longer makes)
             return
         if indexed.issuperset(reads):
             return

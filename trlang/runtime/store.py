@@ -227,7 +227,7 @@ class BeliefStore:
 
         (An agent that will not ask before it evaluates every task afresh
         sets ``changes`` to ``None``: then nothing is noted till this is
-        called again, which costs a percept edit about a quarter less.)"""
+        called again, and a fact added or removed looks up no read names.)"""
         changes = self.changes
         self.changes = set() if self.tracking else None
         return set() if changes is None else changes

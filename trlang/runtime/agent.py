@@ -659,13 +659,7 @@ class Agent:
         use the answer read."""
         token = new_name()
         self.relation_cache[call] = (found, token)
-        readers = self._cache_readers
-        for read in reads:
-            calls = readers.get(read)
-            if calls is None:
-                readers[read] = {call}
-            else:
-                calls.add(call)
+        _list_under(self._cache_readers, reads, call)
         return token
 
     def _invalidate(self, changed: set) -> None:
@@ -805,13 +799,7 @@ class Agent:
         if indexed.issuperset(reads):
             return
         unlisted = set(reads) - indexed
-        readers = self._readers
-        for key in unlisted:
-            tasks = readers.get(key)
-            if tasks is None:
-                readers[key] = {task}
-            else:
-                tasks.add(task)
+        _list_under(self._readers, unlisted, task)
         indexed |= unlisted
         task.grown += len(unlisted)
         if task.grown > SWEEP_READS + len(indexed) // 2:
@@ -830,8 +818,7 @@ class Agent:
             tasks.discard(task)
             if not tasks:
                 del readers[key]
-        for key in current - task.indexed:
-            readers.setdefault(key, set()).add(task)
+        _list_under(readers, current - task.indexed, task)
         task.indexed = current
         task.grown = 0
 
@@ -1307,6 +1294,17 @@ def _start_order(task: Task) -> int:
 
 def _by_task(started: tuple[int, int, object]) -> tuple[int, int]:
     return started[0], started[1]
+
+
+def _list_under(index: dict, keys: Iterable, item: object) -> None:
+    """Add ``item`` to the set ``index[key]`` of each of ``keys`` (an index
+    of reads: the tasks, or the cached relation calls, that made each one)."""
+    for key in keys:
+        items = index.get(key)
+        if items is None:
+            index[key] = {item}
+        else:
+            items.add(item)
 
 
 def _frame(proc: CompiledProc, call: object) -> StackFrame:

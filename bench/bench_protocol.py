@@ -1,6 +1,6 @@
 """TR against py_trees end to end, through the agent protocol (issue 9).
 
-    python -m bench.bench_protocol          # about 40 s
+    python -m bench.bench_protocol          # about a minute
 
 Whole processes: ``trc run PROGRAM --percepts FILE`` against
 ``python -m bench.pytrees_agent KIND N --percepts FILE`` (bench/pytrees_agent.py),
@@ -38,7 +38,10 @@ from trlang.terms import format_term
 ROOT = Path(__file__).resolve().parent.parent
 
 #: (behaviour, size, L): the scripts have L and 2L lines after the snapshot
-CASES = [("seeker", 20, 8000), ("tower", 10, 1500)]
+#: (kind, size, L): long enough that a line's cost is not lost in the noise of
+#: a process's startup (at L = 1,500 a tower run was 30 ms of work against a
+#: startup of 250 ms, and two runs gave 2.8x and 17x)
+CASES = [("seeker", 20, 16000), ("tower", 10, 6000)]
 
 
 def trc_command() -> list[str]:

@@ -19,11 +19,12 @@ edits = st.lists(
 
 
 @settings(max_examples=300, deadline=None)
-@given(edits)
-def test_the_indexes_hold_exactly_the_facts_of_their_table(script) -> None:
+@given(st.lists(facts, max_size=6), edits)
+def test_the_indexes_hold_exactly_the_facts_of_their_table(snapshot, script) -> None:
     store = BeliefStore()
-    model: dict = {}
-    ever_numeric: set = set()
+    store.set_percepts(snapshot)  # (then edits, as the agent protocol sends them)
+    model: dict = dict.fromkeys(snapshot)
+    ever_numeric: set = {f[0] for f in snapshot if _has_number(f)}
     for add, remove in script:
         store.edit_percepts(add, remove)
         for fact in remove:

@@ -75,16 +75,15 @@ class FactTable:
             changes.add(self.first_names[first])
         if len(fact) > 2:
             second = fact[2]
-            if self.numeric:
-                pass
-            elif len(fact) == 3:  # (most facts hold only atoms: then no more is looked at)
-                if first.__class__ is not str or second.__class__ is not str:
-                    self.numeric = _has_number(fact)
-            else:
-                for x in fact[1:]:
-                    if x.__class__ is not str:
+            if not self.numeric:
+                if len(fact) == 3:  # (most facts hold only atoms: then no more is looked at)
+                    if first.__class__ is not str or second.__class__ is not str:
                         self.numeric = _has_number(fact)
-                        break
+                else:
+                    for x in fact[1:]:
+                        if x.__class__ is not str:
+                            self.numeric = _has_number(fact)
+                            break
             bucket = self.by_first.get(first)
             if bucket is None:
                 self.by_first[first] = {fact: None}
@@ -176,9 +175,6 @@ def _has_number(t: object) -> bool:
         t = t[-1]
 
 
-_ABSENT = object()
-
-
 class Tables(dict):
     """A store's fact tables by predicate, a table made when first asked
     for (generated code looks one up by subscript: ``tables[key]``)."""
@@ -195,9 +191,9 @@ class BeliefStore:
 
     def __init__(self, static_facts: Iterable[object] = ()) -> None:
         self.tables: dict[tuple[str, int], FactTable] = Tables()
-        # in the order of the last sensing update, each to its table (or None:
-        # not known yet), so that a percept's removal need not look it up
-        self.percepts: dict[object, FactTable | None] = {}
+        # in the order of the last sensing update, each to its table, so that
+        # a percept's removal need not look it up
+        self.percepts: dict[object, FactTable] = {}
         self.beliefs: dict[object, None] = {}  # in the order remembered
         # what changed since the last cycle, as the reads it changes (see
         # ``take_changes``): facts added or removed, and a new order; ``None``
@@ -253,6 +249,8 @@ class BeliefStore:
             groups.setdefault(functor_of(fact), []).append(fact)
         for key, ordered in groups.items():
             table = self.tables[key]
+            for fact in ordered:
+                new[fact] = table
             if list(table.facts) != ordered:
                 self._reorder(table, ordered)
         return True
@@ -285,10 +283,8 @@ class BeliefStore:
         changed = False
         percepts, tables, changes = self.percepts, self.tables, self.changes
         for fact in remove:
-            table = percepts.pop(fact, _ABSENT)
-            if table is not _ABSENT:
-                if table is None:
-                    table = tables[(fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)]
+            table = percepts.pop(fact, None)
+            if table is not None:
                 table.remove(fact, changes)
                 changed = True
         for fact in add:

@@ -36,7 +36,7 @@ from robot.world import World
 from trlang.program import Program
 from trlang.runtime.agent import Agent
 from trlang.runtime.hierarchy import Connection
-from trlang.runtime.tr_node import TRNode
+from trlang.runtime.tr_node import TRNode, as_text
 from trlang.runtime.trace import Trace
 from trlang.terms import format_term
 
@@ -107,6 +107,7 @@ class Demo:
         person_scale: float = PERSON_SCALE,
         trace: Trace | None = None,
         report: Callable[[str], None] | None = None,
+        engine: str = "fast",
     ) -> None:
         from robot.run import name_tasks
 
@@ -117,7 +118,12 @@ class Demo:
         self.world.actors.append(self.person)
         self.spatial = SpatialNode(self.world.spec)
         self.tr = TRNode(
-            program, clock=lambda: self.world.time, tasks=self.tasks, trace=trace, report=report
+            program,
+            clock=lambda: self.world.time,
+            tasks=self.tasks,
+            trace=trace,
+            on_report=as_text(report),
+            engine=engine,
         )
         connections = [
             Connection(f"{arm}_controller", self.spatial.name, report_sensing(arm), arm_goals(arm))
@@ -293,6 +299,7 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
             person_scale=scale,
             trace=trace,
             report=lambda m: print(f"[{progress.time:7.2f}] {m}", file=err),
+            engine=getattr(args, "engine", "fast"),
         )
     except ScenarioError as e:
         print(f"trc run: {e}", file=err)

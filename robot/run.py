@@ -36,7 +36,7 @@ from robot.blocks import BlocksWorld, BlocksWorldNode, GoalTower, WorldEvent, go
 from trlang.program import Program
 from trlang.runtime.agent import Agent
 from trlang.runtime.hierarchy import Connection, Hierarchy
-from trlang.runtime.tr_node import TRNode
+from trlang.runtime.tr_node import TRNode, as_text
 from trlang.runtime.trace import Trace, json_writer
 from trlang.terms import format_term, list_items
 
@@ -215,7 +215,7 @@ def simulate(
     trace: Trace | None = None,
     report: Callable[[str], None] | None = None,
     on_update: Callable[[BlocksWorld, Agent], None] | None = None,
-    incremental: bool = True,
+    engine: str = "fast",
 ) -> RunResult:
     """Run ``program`` with ``tasks`` on ``world`` (mutated in place) until the
     ``goals`` hold and all is quiet, or ``time_limit`` simulated seconds.
@@ -234,8 +234,8 @@ def simulate(
         clock=lambda: world.time,
         tasks=tasks,
         trace=trace,
-        report=report,
-        incremental=incremental,
+        on_report=as_text(report),
+        engine=engine,
     )
     hierarchy = Hierarchy(
         [_EventWorldNode(world, wake, time_limit), tr],
@@ -430,7 +430,14 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
 
     try:
         result = simulate(
-            program, world, tasks, goals, trace=trace, report=report, on_update=on_update
+            program,
+            world,
+            tasks,
+            goals,
+            trace=trace,
+            report=report,
+            on_update=on_update,
+            engine=getattr(args, "engine", "fast"),
         )
     finally:
         if trace_file is not None:

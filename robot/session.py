@@ -42,7 +42,7 @@ from robot.scenario import Scenario, load_scenario
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput
 from trlang.runtime.hierarchy import ActiveHierarchy, Connection, Hierarchy
-from trlang.runtime.tr_node import TRNode
+from trlang.runtime.tr_node import TRNode, as_text
 from trlang.runtime.trace import Trace
 from trlang.terms import format_term
 
@@ -125,6 +125,7 @@ class WorldSession:
         report: Callable[[str], None] | None = None,
         person: bool = True,
         seed: int = 0,
+        engine: str = "fast",
     ) -> WorldSession:
         """The session of ``program`` on world ``kind`` (``symbolic`` or ``pybullet``)
         in ``scenario`` (a ``Scenario``, a file or a shipped scenario's name;
@@ -134,9 +135,9 @@ class WorldSession:
         if not isinstance(scenario, Scenario):
             scenario = load_scenario(scenario or DEFAULT_SCENARIO)
         if kind == "symbolic":
-            return SymbolicSession(program, scenario, tasks, trace, report, person)
+            return SymbolicSession(program, scenario, tasks, trace, report, person, engine)
         if kind == "pybullet":
-            return PyBulletSession(program, scenario, tasks, trace, report, person, seed)
+            return PyBulletSession(program, scenario, tasks, trace, report, person, seed, engine)
         raise ValueError(f"no world {kind!r} (the worlds are {', '.join(KINDS)})")
 
     # ------------------------------------------------------------ what every world has
@@ -272,6 +273,7 @@ class SymbolicSession(WorldSession):
         trace: Trace | None,
         report: Callable[[str], None] | None,
         person: bool,
+        engine: str = "fast",
     ) -> None:
         super().__init__()
         self.program = program
@@ -284,7 +286,12 @@ class SymbolicSession(WorldSession):
         self.sensing = _PerceptFilter(program, report)
         self._agent: Agent | None = None
         self.tr = TRNode(
-            program, clock=lambda: self.world.time, tasks=self.tasks, trace=trace, report=report
+            program,
+            clock=lambda: self.world.time,
+            tasks=self.tasks,
+            trace=trace,
+            on_report=as_text(report),
+            engine=engine,
         )
         self.world_node = _EventWorldNode(self.world, self._wake, math.inf)
         hierarchy = Hierarchy(
@@ -408,6 +415,7 @@ class PyBulletSession(WorldSession):
         report: Callable[[str], None] | None,
         person: bool,
         seed: int,
+        engine: str = "fast",
     ) -> None:
         from robot.pybullet_run import Demo  # loads PyBullet only when asked for
 
@@ -415,7 +423,14 @@ class PyBulletSession(WorldSession):
         self.program = program
         self.scenario = scenario
         self.demo = Demo(
-            program, scenario, tasks, seed=seed, person=person, trace=trace, report=report
+            program,
+            scenario,
+            tasks,
+            seed=seed,
+            person=person,
+            trace=trace,
+            report=report,
+            engine=engine,
         )
         self.tasks = self.demo.tasks
         self.goals = scenario.goals

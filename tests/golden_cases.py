@@ -36,7 +36,7 @@ def run_case(name: str) -> tuple[str, str, str]:
     program = load_program(_program_of(name))
     trace = Trace(keep=True)
     errors: list[str] = []
-    agent = Agent(program, trace=trace, report=errors.append)
+    agent = Agent(program, trace=trace, on_report=lambda r: errors.append(str(r)))
     out = io.StringIO()
     script = PROGRAMS / f"{name}.jsonl"
     with script.open(encoding="utf-8") as lines:

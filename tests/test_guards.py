@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from bench.bench_pytrees import tower_source
 from trlang.errors import TRRuntimeError
+from trlang.fast import accelerate
 from trlang.program import compile_source
 from trlang.query import query
 from trlang.runtime.agent import Agent
@@ -213,7 +214,7 @@ def test_deep_recursion_on_a_tall_tower_called_ground() -> None:
     assert query(agent, f"tower({format_term(broken)})") == []
 
 
-# Answer tables (compiler._answers) must give what the clauses give, lazily asked.
+# Answer tables (fast.guards._answers) must give what the clauses give, lazily asked.
 TABLED = """
 percept p(int)
 action  act(int)
@@ -231,12 +232,10 @@ task main = main
 """
 
 
-@pytest.mark.parametrize("incremental", [True, False])
-def test_tables_fall_back_to_the_clauses_where_they_would_differ(incremental: bool) -> None:
-    errors: list[str] = []
-    agent = Agent(
-        compile_source(TABLED, "tabled.tr"), incremental=incremental, report=errors.append
-    )
+@pytest.mark.parametrize("options", [{}, {"incremental": False}, {"engine": "reference"}])
+def test_tables_fall_back_to_the_clauses_where_they_would_differ(options: dict) -> None:
+    errors: list = []
+    agent = Agent(compile_source(TABLED, "tabled.tr"), on_report=errors.append, **options)
     out = agent.sense(0.0, percepts=[("p", 5)])
     assert [o.actions for o in out] == [["act(1)"]]
     assert errors == []
@@ -277,7 +276,7 @@ proc idle { true ~> () }
 
 
 def test_negations_and_type_tests_written_as_code_agree_with_their_meaning() -> None:
-    # (fusion.negation_emit, exists_emit, type_emit, in a procedure's choice)
+    # (fast.codegen.negation_emit, exists_emit, type_emit, in a procedure's choice)
     program = compile_source(
         """
 type block = {a, b, c}
@@ -315,7 +314,7 @@ task t = p
 
 
 def test_a_list_cell_is_known_by_its_functor_from_every_other_term() -> None:
-    # (fusion._is_compound: '.' is the list cell's functor alone, see trlang.terms)
+    # (fast.codegen._is_compound: '.' is the list cell's functor alone, see trlang.terms)
     program = compile_source(
         """
 percept v(term)
@@ -354,7 +353,7 @@ task t = p
 
 
 # A variable met first in a match is assigned, not bound through the trail
-# (compiler.fresh_slots): only where nothing can run the match again with the
+# (fast.guards.fresh_slots): only where nothing can run the match again with the
 # slot still holding the old value, and never inside `not` / `forall`.
 
 
@@ -378,7 +377,7 @@ def test_a_match_gives_the_values_of_the_variables_met_first_there() -> None:
 
 
 def test_a_rule_whose_match_meets_its_variables_first_acts_on_their_values() -> None:
-    # a rule's own frame (fusion.fuse_choose / fuse_attempt) is made with
+    # a rule's own frame (fast.codegen.fuse_choose / fuse_attempt) is made with
     # nothing in the slots a match assigns: the guard's later goals, the
     # action and the bindings see the values
     program = compile_source(
@@ -407,9 +406,9 @@ task t = build([a, b, c])
 
 
 # Each ground relation call and each procedure's choice is written twice
-# (trlang.fusion.Source.direct): the form that records reads and asks the
-# cache, for incremental evaluation, and the direct form, for an evaluation
-# that records nothing. They must give the same answers.
+# (trlang.fast.codegen.Source.untracked): the tracked form, that records reads
+# and asks the cache, for incremental evaluation, and the untracked form, for
+# an evaluation that records nothing. They must give the same answers.
 
 #: Nilsson's tower builder over b1 .. b4 (as bench/bench_pytrees.py has it)
 TOWER = tower_source(4)
@@ -421,7 +420,7 @@ BLOCKS4 = ["b1", "b2", "b3", "b4"]
     st.lists(st.tuples(st.sampled_from(BLOCKS4), st.sampled_from([*BLOCKS4, "table"]))),
     st.permutations(BLOCKS4),
 )
-def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
+def test_the_untracked_form_of_proofs_and_choices_agrees_with_the_tracked_one(
     ons: list[tuple[str, str]], blocks: list[str]
 ) -> None:
     program = compile_source(TOWER, "tower.tr")
@@ -434,16 +433,16 @@ def test_the_direct_form_of_proofs_and_choices_agrees_with_the_recorded_one(
         *[(rels[(name, 1)], (g,)) for name in ("ordered", "tower") for g in goals],
     ]:
         call = ((rel.name, rel.arity), *args)
-        proved = rel.prove_ground(agent, call, [])
+        proved = rel.accel.prove_ground(agent, call, [])
         agent.reading = []  # as an incremental evaluation does: reads recorded
         try:
-            assert rel.prove_ground(agent, call, []) is proved
+            assert rel.accel.prove_ground(agent, call, []) is proved
         finally:
             agent.reading = None
-        assert rel.prove_direct(agent, [], *args) is proved, call
+        assert rel.accel.prove_untracked(agent, [], *args) is proved, call
     proc = program.procs[("make_tower", 1)]
     for g in goals:
-        assert proc.choose_direct(agent, (g,)) == proc.choose(agent, (g,), 0, None)
+        assert proc.accel.choose_untracked(agent, (g,)) == proc.accel.choose(agent, (g,), 0, None)
 
 
 LOOP = """
@@ -501,7 +500,7 @@ def ordered_as_meant(term: object, ons: set) -> bool:
 def test_a_relation_that_loops_down_a_list_gives_what_its_clauses_mean(
     ons: list[tuple[str, str]], items: list[str], tail: object
 ) -> None:
-    # (fusion._split_part: each level tests whether the tail is a tuple, and
+    # (fast.codegen._split_part: each level tests whether the tail is a tuple, and
     # tries the base clause only where it is not)
     program = compile_source(LOOP, "loop.tr")
     agent = Agent(program, tasks=[])
@@ -510,18 +509,18 @@ def test_a_relation_that_loops_down_a_list_gives_what_its_clauses_mean(
     term = make_list(items, tail)
     for name, as_meant in (("ordered", ordered_as_meant), ("top_ok", top_ok_as_meant)):
         rel = program.relations[(name, 1)]
-        assert rel.direct
+        assert rel.accel.inline
         meant = as_meant(term, facts)
-        assert rel.prove_direct(agent, [], term) is meant, name
+        assert rel.accel.prove_untracked(agent, [], term) is meant, name
         agent.reading = []
         try:
-            assert rel.prove_ground(agent, ((name, 1), term), []) is meant, name
+            assert rel.accel.prove_ground(agent, ((name, 1), term), []) is meant, name
         finally:
             agent.reading = None
 
 
 def test_only_relations_that_are_chains_of_lookups_are_proved_without_the_cache() -> None:
-    # (compiler.settle_direct) the direct form proves these at once; the
+    # (fast.guards.settle_inline) these are inline, proved at once; the
     # others may search or branch their recursion, and keep their answers
     program = compile_source(
         TOWER
@@ -534,10 +533,11 @@ above(X, Y)         <= on(X, Y)
 above(X, Y)         <= on(X, Z) & above(Z, Y)
 high(B)             <= above(B, b1)
 """,
-        "direct.tr",
+        "inline.tr",
     )
-    direct = {name for (name, _), rel in program.relations.items() if rel.direct}
-    assert direct == {"clear", "ordered", "tower", "via"}
+    accelerate(program)
+    inline = {name for (name, _), rel in program.relations.items() if rel.accel.inline}
+    assert inline == {"clear", "ordered", "tower", "via"}
     agent = Agent(program, tasks=[])
     facts = ["on(b2, b1)", "on(b3, b2)", "on(b1, table)", "on(b4, table)"]
     agent.sense(0.0, percepts=[parse_term(p) for p in facts])
@@ -551,13 +551,14 @@ def test_a_relation_whose_clause_asks_for_some_fact_keeps_its_answers() -> None:
     # their answers in programs/towers.tr (bench/bench_scaling.py)
     towers = Path(__file__).resolve().parents[1] / "programs" / "towers.tr"
     program = compile_source(towers.read_text(encoding="utf-8"), "towers.tr")
-    direct = {name for (name, _), rel in program.relations.items() if rel.direct}
-    assert {"rests_on", "standing", "next"}.isdisjoint(direct)
-    assert {"arm_for", "reaches"} <= direct
+    accelerate(program)
+    inline = {name for (name, _), rel in program.relations.items() if rel.accel.inline}
+    assert {"rests_on", "standing", "next"}.isdisjoint(inline)
+    assert {"arm_for", "reaches"} <= inline
 
 
 def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -> None:
-    # (fusion._write_relation) the direct form loops where the last clause
+    # (fast.codegen._write_relation) the untracked form loops where the last clause
     # ends in such a call; one that is not the last must still fail over,
     # and a call that is not the clause's last part is a call
     program = compile_source(
@@ -576,16 +577,17 @@ flagged([_ | T]) <= flagged(T) & flag
 """,
         "loop.tr",
     )
+    accelerate(program)
     names = ("ok", "tail_ok", "all_x", "flagged")
-    assert all(program.relations[(name, 1)].direct for name in names)
+    assert all(program.relations[(name, 1)].accel.inline for name in names)
     agent = Agent(program, tasks=[])  # (no flag)
     cases = [("xy", True, False, False), ("yx", True, True, False), ("zy", False, False, False)]
     cases += [("xx", True, True, True), ("", False, False, True), ("x", True, True, True)]
     for items, *answers in cases:
         args = (make_list(list(items)),)
         for name, expected in zip(names, [*answers, items == "x"], strict=True):
-            assert program.relations[(name, 1)].prove_direct(agent, [], *args) is expected
+            assert program.relations[(name, 1)].accel.prove_untracked(agent, [], *args) is expected
             assert query(agent, f"{name}([{', '.join(items)}])") == ([{}] if expected else [])
             assert (
-                program.relations[(name, 1)].prove_ground(agent, ((name, 1), *args), []) is expected
+                program.relations[(name, 1)].accel.prove_ground(agent, ((name, 1), *args), []) is expected
             )

@@ -4,10 +4,13 @@ on, and when cycles happen."""
 
 import json
 import math
+import sys
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from trlang.errors import Report
 from trlang.program import compile_source
 from trlang.runtime.agent import Agent, CycleOutput
 from trlang.runtime.protocol import json_line
@@ -15,10 +18,21 @@ from trlang.runtime.trace import Trace
 from trlang.terms import format_term, parse_term
 
 
-def make(source: str, tasks=None) -> tuple[Agent, Trace, list[str]]:
+ENGINE = "fast"
+
+
+@pytest.fixture(autouse=True, params=["fast", "reference"])
+def engine(request, monkeypatch) -> str:
+    """Every test here runs on both engines."""
+    monkeypatch.setattr(sys.modules[__name__], "ENGINE", request.param)
+    return request.param
+
+
+def make(source: str, tasks=None) -> tuple[Agent, Trace, list[Report]]:
     trace = Trace(keep=True, continued=True)
-    errors: list[str] = []
-    agent = Agent(compile_source(source, "t.tr"), tasks=tasks, trace=trace, report=errors.append)
+    errors: list[Report] = []
+    program = compile_source(source, "t.tr")
+    agent = Agent(program, tasks=tasks, trace=trace, on_report=errors.append, engine=ENGINE)
     return agent, trace, errors
 
 
@@ -255,7 +269,10 @@ task two = steady
     sense(agent, 0)
     assert actions(agent) == ["b"]
     assert [t.name for t in agent.tasks] == ["two"]
-    assert errors == ["error: task one ended: no rule of fragile applies to fragile(3)"]
+    # reported where it arose: the procedure with no rule, called at the root
+    assert [(r.kind, r.task, r.call, r.message, str(r.span)) for r in errors] == [
+        ("task_error", "one", "fragile(3)", "no rule of fragile applies to fragile(3)", "t.tr:4:1")
+    ]
     ends = [e for e in trace.events if e["event"] == "task_end"]
     assert ends[0]["task"] == "one" and "fragile(3)" in ends[0]["error"]
 
@@ -274,7 +291,8 @@ task two = good
     )
     sense(agent, 0, "val(x)")
     assert actions(agent) == ["b"]
-    assert "not a number" in errors[0]
+    assert "not a number" in errors[0].message
+    assert str(errors[0].span) == "t.tr:4:12"  # the rule whose guard it arose in
 
 
 def test_procedure_calls_descend_in_the_same_cycle_and_discard_below() -> None:

@@ -2,6 +2,10 @@
 golden traces and property tests cover): goal-first, release as the call
 leaves the stack, nested atomic calls, and the readable scheduler state."""
 
+import sys
+
+import pytest
+
 from trlang.program import compile_source
 from trlang.runtime.agent import Agent
 from trlang.runtime.trace import Trace
@@ -27,15 +31,26 @@ proc worker(T: atom) {
 """
 
 
+ENGINE = "fast"
+
+
+@pytest.fixture(autouse=True, params=["fast", "reference"])
+def engine(request, monkeypatch) -> str:
+    """Every test here runs on both engines."""
+    monkeypatch.setattr(sys.modules[__name__], "ENGINE", request.param)
+    return request.param
+
+
 def make(*tasks: str):
     trace = Trace(keep=True)
-    errors: list[str] = []
+    errors: list = []
     program = compile_source(SOURCE, "tasks.tr")
     agent = Agent(
         program,
         tasks=[(t, ("worker", t)) for t in tasks],
         trace=trace,
-        report=errors.append,
+        on_report=errors.append,
+        engine=ENGINE,
     )
     return agent, trace, errors
 
@@ -72,7 +87,7 @@ def test_nested_atomic_call_uses_only_held_resources() -> None:
     assert len(events(trace, "acquire")) == 2  # the nested call acquired nothing
     sense(agent, 1, "job(a, left, left_table)", "inner(a, right)", "job(b, right, right_table)")
     assert [t.name for t in agent.tasks] == ["b"]
-    assert "assist(right) uses right" in errors[0]
+    assert "assist(right) uses right" in errors[0].message
     assert agent.resources.holder == {"right": "b", "right_table": "b"}
 
 

@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from trlang.errors import CompileError, TermSyntaxError
+from trlang.errors import CompileError, Report, TermSyntaxError
 from trlang.program import Program, load_program
 
 
@@ -77,7 +77,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.trace:
         trace_file = open(args.trace, "w", encoding="utf-8")  # noqa: SIM115
         trace.listeners.append(json_writer(trace_file))
-    agent = Agent(program, tasks=tasks, trace=trace, report=_err, incremental=not args.full_eval)
+    agent = Agent(
+        program,
+        tasks=tasks,
+        trace=trace,
+        on_report=report_printer(program),
+        engine=args.engine,
+    )
     try:
         if args.realtime:
             from trlang.runtime.protocol import run_realtime
@@ -100,7 +106,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             trace_file.close()
     if args.state:
         _err(agent.describe_tasks())
-    return 0
+    return 3 if agent.task_errors else 0
+
+
+def report_printer(program: Program):
+    """An ``on_report`` that prints a running program's reports on standard
+    error, an error with its place in the program shown."""
+
+    def say(report: Report) -> None:
+        _err(report.format(program.source) if report.is_error else str(report))
+
+    return say
 
 
 def cmd_repl(args: argparse.Namespace) -> int:
@@ -140,9 +156,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--state", action="store_true", help="print the tasks and resource queue at the end"
     )
     run.add_argument(
+        "--engine",
+        choices=["fast", "reference"],
+        default="fast",
+        help="the evaluator: the fast one (the default), or the reference evaluator, "
+        "which follows LANGUAGE.md with no optimisation (the same output and trace, slower)",
+    )
+    run.add_argument(
         "--full-eval",
-        action="store_true",
-        help="re-evaluate every task every cycle (the same traces, slower: for checking)",
+        dest="engine",
+        action="store_const",
+        const="reference",
+        help="the same as --engine reference",
     )
     run.add_argument("--world", choices=["symbolic", "pybullet"])
     run.add_argument("--scenario", metavar="FILE")
@@ -157,6 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     repl.add_argument("--world", choices=["symbolic", "pybullet"])
     repl.add_argument("--scenario", metavar="FILE")
     repl.add_argument("--task", action="append", default=[], metavar="NAME=CALL")
+    repl.add_argument("--engine", choices=["fast", "reference"], default="fast")
     repl.set_defaults(func=cmd_repl)
     return parser
 

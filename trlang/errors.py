@@ -79,4 +79,56 @@ class TermSyntaxError(TRError):
 
 
 class TRRuntimeError(TRError):
-    """An error while a program runs (bad arithmetic, a task with no rule)."""
+    """An error while a program runs (bad arithmetic, a task with no rule);
+    ``span`` is the rule or call where it arose, once the runtime knows it."""
+
+    def __init__(self, message: str, span: Span | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.span = span
+
+
+class PerceptError(TRError, ValueError):
+    """Facts given to ``Agent.sense`` that the agent protocol would reject:
+    each problem, as the protocol reports it."""
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__("; ".join(problems))
+        self.problems = problems
+
+
+@dataclass(frozen=True)
+class Report:
+    """Something a running program tells its user, as a typed record: a task
+    that ended with an error, an update that failed, a ``log``, a program
+    that does not settle. ``span`` is where in the program it arose."""
+
+    kind: str  # "task_error", "update_error", "task_refused", "unsettled", "log"
+    message: str
+    time: float
+    task: str | None = None
+    call: str | None = None  # the procedure and its arguments, as text
+    span: Span | None = None
+
+    @property
+    def is_error(self) -> bool:
+        return self.kind != "log"
+
+    def __str__(self) -> str:
+        if self.kind == "log":
+            return f"log: {self.task}: {self.message}"
+        where = f"{self.span}: " if self.span is not None else ""
+        if self.task is None:
+            return f"{where}error: {self.message}"
+        context = [f"task {self.task}"]
+        if self.call is not None:
+            context.append(f"in {self.call}")
+        context.append(f"at time {self.time:g}")
+        return f"{where}error: {self.message} ({', '.join(context)})"
+
+    def format(self, source: str | None = None) -> str:
+        """``str(self)``, then the source line and a caret under the place."""
+        if self.span is None or self.kind == "log":
+            return str(self)
+        shown = Diagnostic("error", self.message, self.span).format(source)
+        return str(self) + shown[len(f"{self.span}: error: {self.message}") :]

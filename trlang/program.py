@@ -13,15 +13,14 @@ from pathlib import Path
 from trlang import ast
 from trlang.checker import check, show_type
 from trlang.compiler import (
-    CompiledProc,
-    CompiledRelation,
     GuardCompiler,
+    Proc,
+    Relation,
     compile_procedure,
     compile_relation,
-    settle_direct,
+    constant_value,
 )
 from trlang.errors import CheckError, Diagnostic, TermSyntaxError
-from trlang.fusion import constant_value
 from trlang.grammar.parser import parse_program
 from trlang.symbols import BELIEF, PERCEPT, PROC, REL, Signature, Symbols
 from trlang.terms import format_term, functor_of, is_ground, parse_term
@@ -34,12 +33,17 @@ class Program:
     file: str
     source: str
     symbols: Symbols
-    procs: dict[tuple[str, int], CompiledProc]
-    relations: dict[tuple[str, int], CompiledRelation]
+    procs: dict[tuple[str, int], Proc]
+    relations: dict[tuple[str, int], Relation]
     static_facts: list[object]
     tasks: list[tuple[str, object]]  # (name, ground call) from `task` declarations
     warnings: list[Diagnostic] = field(default_factory=list)
     initial_beliefs: list[object] = field(default_factory=list)  # beliefs stated at top level
+    tree: ast.Program | None = None  # what it was compiled from (the fast engine compiles it again)
+    # whether no float can ever be part of a term it handles (then Python's
+    # ``==`` on its terms is identity of terms: see ``terms.identical``)
+    float_free: bool = False
+    accelerated: object = None  # the fast engine's compiled forms, when made (trlang.fast)
 
     # ------------------------------------------------------------ run-time checks of input
 
@@ -95,47 +99,84 @@ def compile_source(source: str, file: str = "<string>") -> Program:
     warnings = [d for d in diagnostics if d.severity != "error"]
     if errors:
         raise CheckError(diagnostics=sorted(diagnostics, key=_position), source=source)
-    relations: dict[tuple[str, int], CompiledRelation] = {}
+    relations: dict[tuple[str, int], Relation] = {}
     gc = GuardCompiler(symbols, relations)
-    grouped: dict[tuple[str, int], list] = {}
     static: list[object] = []
     initial_beliefs: list[object] = []
     tasks: list[tuple[str, object]] = []
-    procs: dict[tuple[str, int], CompiledProc] = {}
+    procs: dict[tuple[str, int], Proc] = {}
     for item in tree.items:
         if isinstance(item, ast.Fact):
-            key = _key(item.term)
-            sig = symbols.lookup(*key)
-            if sig is not None and sig.kind == REL:
-                grouped.setdefault(key, []).append(item)
-            elif sig is not None and sig.kind == BELIEF:
+            sig = symbols.lookup(*_key(item.term))
+            if sig is not None and sig.kind == BELIEF:
                 initial_beliefs.append(_ground(item.term))
-            else:
+            elif sig is None or sig.kind != REL:
                 static.append(_ground(item.term))
-        elif isinstance(item, ast.Clause):
-            grouped.setdefault(_key(item.head), []).append(item)
-    for key, sig in symbols.sigs.items():
-        if sig.kind == REL:
-            grouped.setdefault(key, [])
-    for key, items in grouped.items():
+    for key, items in relation_items(tree, symbols).items():
         relations[key] = compile_relation(key, items, gc)
-    settle_direct(relations)
     for item in tree.items:
         if isinstance(item, ast.Proc):
-            cp = compile_procedure(item, gc, symbols)
+            cp = compile_procedure(item, gc)
             procs[(cp.name, cp.arity)] = cp
         elif isinstance(item, ast.TaskDecl):
             tasks.append((item.name, _ground(item.call)))
     assert all(s.kind != PROC or (s.name, s.arity) in procs for s in symbols.sigs.values())
     return Program(
-        file, source, symbols, procs, relations, static, tasks, warnings, initial_beliefs
+        file,
+        source,
+        symbols,
+        procs,
+        relations,
+        static,
+        tasks,
+        warnings,
+        initial_beliefs,
+        tree=tree,
+        float_free=_float_free(tree, symbols),
     )
+
+
+def relation_items(tree: ast.Program, symbols: Symbols) -> dict[tuple[str, int], list]:
+    """Each declared relation's clauses and facts, in source order."""
+    grouped: dict[tuple[str, int], list] = {
+        key: [] for key, sig in symbols.sigs.items() if sig.kind == REL
+    }
+    for item in tree.items:
+        head = item.term if isinstance(item, ast.Fact) else getattr(item, "head", None)
+        if isinstance(item, (ast.Fact, ast.Clause)) and _key(head) in grouped:
+            grouped[_key(head)].append(item)
+    return grouped
 
 
 def load_program(path: str | Path) -> Program:
     path = Path(path)
     source = path.read_text(encoding="utf-8")
     return compile_source(source, str(path))
+
+
+def _float_free(tree: ast.Program, symbols: Symbols) -> bool:
+    """Whether no float can enter the program's terms: none is written in it,
+    no arithmetic can make one (``/``, ``sqrt``), and no percept or belief
+    may hold one, nor a
+    procedure's parameter (floats come in no other way)."""
+    for sig in symbols.sigs.values():  # (a procedure's parameters: a task's call from outside)
+        if sig.kind in (PERCEPT, BELIEF, PROC) and not all(
+            symbols.float_free(t) for t in sig.arg_types
+        ):
+            return False
+    return not _may_make_float(tree)
+
+
+def _may_make_float(node: object) -> bool:
+    if isinstance(node, ast.Num):
+        return type(node.value) is float
+    if isinstance(node, ast.Compound) and node.functor in ("/", "sqrt"):
+        return True
+    if isinstance(node, list):
+        return any(_may_make_float(x) for x in node)
+    if isinstance(node, ast.Node):
+        return any(_may_make_float(getattr(node, f)) for f in node.__dataclass_fields__)
+    return False
 
 
 def _position(d: Diagnostic) -> tuple[int, int]:

@@ -1,9 +1,10 @@
 """Ad-hoc queries in the guard language against a running agent's beliefs
-(the REPL's ``?-``, and the tests of the guard engine)."""
+(the REPL's ``?-``, and the tests of the guard engine), answered by the
+meaning's closures (``trlang.compiler``)."""
 
 from __future__ import annotations
 
-from trlang.compiler import GuardCompiler, Slots, guard_vars, new_frame
+from trlang.compiler import GuardCompiler, Scope, guard_vars, new_env
 from trlang.grammar.parser import parse_guard
 from trlang.terms import Var, resolve, undo
 
@@ -13,15 +14,17 @@ def query(agent, text: str, limit: int | None = None) -> list[dict[str, object]]
     the bindings of its named variables."""
     node = parse_guard(text, "<query>")
     program = agent.program
-    slots = Slots()
-    goal = GuardCompiler(program.symbols, program.relations).compile(node, slots)
-    names = [n for n in guard_vars(node, []) if n in slots.index]
-    frame = new_frame(len(slots))
+    scope = Scope()
+    solve = GuardCompiler(program.symbols, program.relations).compile(node, scope)
+    names = guard_vars(node, [])
+    env = new_env(len(scope))
     trail: list[Var] = []
     solutions: list[dict[str, object]] = []
-    for _ in goal.solutions(agent, frame, trail):
-        solutions.append({n: resolve(frame[slots.index[n]]) for n in names})
-        if limit is not None and len(solutions) >= limit:
-            break
-    undo(trail, 0)
+    try:
+        for _ in solve(agent, env, trail):
+            solutions.append({n: resolve(env[scope.index[n]]) for n in names})
+            if limit is not None and len(solutions) >= limit:
+                break
+    finally:
+        undo(trail, 0)
     return solutions

@@ -123,6 +123,7 @@ class Repl:
         scenario: str | None = None,
         person: bool = True,
         live: Callable[[str], None] | None = None,
+        engine: str = "fast",
     ):
         self.program = program
         self.trace = Trace()
@@ -135,7 +136,13 @@ class Repl:
         self._interrupted = False
         self.session = None
         if world is None:
-            self.agent = Agent(program, tasks=tasks, trace=self.trace, report=self._say)
+            self.agent = Agent(
+                program,
+                tasks=tasks,
+                trace=self.trace,
+                on_report=lambda report: self._say(str(report)),
+                engine=engine,
+            )
             self.help = HELP
             self.startup = self._format_outputs(self.agent.sense(0.0), quiet=True)
         else:
@@ -149,6 +156,7 @@ class Repl:
                 trace=self.trace,
                 report=self._say,
                 person=person,
+                engine=engine,
             )
             self.agent = self.session.agent
             self.help = WORLD_HELP
@@ -590,7 +598,8 @@ def run_repl(program: Program, args: argparse.Namespace) -> int:
         print(f"trc: {e}")
         return 2
     try:
-        repl = Repl(program, tasks, world=world, scenario=scenario)
+        engine = getattr(args, "engine", "fast")
+        repl = Repl(program, tasks, world=world, scenario=scenario, engine=engine)
     except (TRError, ValueError, ImportError) as e:  # a bad scenario, world, or no PyBullet
         print(f"trc repl: {_first_line(str(e))}")
         return 2

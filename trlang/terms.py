@@ -197,6 +197,48 @@ def is_ground(t: object) -> bool:
     return True
 
 
+def has_float(t: object) -> bool:
+    """Whether a term (or a tuple of terms) holds a float anywhere (a list's
+    tail iteratively)."""
+    while True:
+        tt = type(t)
+        if tt is float:
+            return True
+        if tt is not tuple:
+            return tt is Var and t.ref is not _UNBOUND and has_float(t.ref)
+        if not t:
+            return False
+        for x in t[:-1]:
+            tx = type(x)
+            if tx is float or ((tx is tuple or tx is Var) and has_float(x)):
+                return True
+        t = t[-1]
+
+
+_FLOAT = ("float",)  # (in a key, marks a float: no term is this tuple's value paired with it)
+
+
+def term_key(t: object) -> object:
+    """A dictionary key for a ground term: equal keys exactly for identical
+    terms. (Python's ``==`` takes ``1`` for ``1.0``; terms do not.) A term
+    without a float is its own key."""
+    if not has_float(t):
+        return t
+    if type(t) is float:
+        return (_FLOAT, t)
+    return tuple([term_key(x) for x in t])
+
+
+def identical(a: object, b: object) -> bool:
+    """Whether two ground terms (or tuples of them) are the same (``1`` and
+    ``1.0`` are not)."""
+    if a != b:
+        return False
+    if not has_float(a) and not has_float(b):
+        return True
+    return term_key(a) == term_key(b)
+
+
 def make_list(items: Iterable[object], tail: object = NIL) -> object:
     result = tail
     for item in reversed(list(items)):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from trlang.reads import new_name, renamed
+from trlang.fast.reads import new_name, renamed
 from trlang.terms import Var, functor_of, undo, unify
 
 #: bucket names a table keeps for each argument before it renames them all
@@ -42,7 +42,7 @@ class FactTable:
         self.numeric = False
         self.by_first: dict[object, dict[object, None]] = {}
         self.by_second: dict[object, dict[object, None]] = {}
-        # the names of its reads (trlang.reads): the whole table, and the
+        # the names of its reads (trlang.fast.reads): the whole table, and the
         # bucket of each first and second argument value read or changed
         self.whole = new_name()
         # (a bucket's name is ``first_names[value]``: made when first asked for)

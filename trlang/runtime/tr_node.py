@@ -11,10 +11,18 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
+from trlang.errors import Report
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput
 from trlang.runtime.hierarchy import Node, Policy
 from trlang.runtime.trace import Trace
+
+
+def as_text(say: Callable[[str], None] | None) -> Callable[[Report], None] | None:
+    """An ``on_report`` that hands each report's text to ``say``."""
+    if say is None:
+        return None
+    return lambda report: say(str(report))
 
 
 def _current_actions(agent: Agent) -> frozenset:
@@ -31,16 +39,16 @@ class TRNode(Node[Agent, object, object, object]):
         tasks: Iterable[tuple[str, object]] | None = None,
         name: str = "tr",
         trace: Trace | None = None,
-        report: Callable[[str], None] | None = None,
-        incremental: bool = True,
+        on_report: Callable[[Report], None] | None = None,
+        engine: str = "fast",
     ) -> None:
         super().__init__(name)
-        self.incremental = incremental
+        self.engine = engine
         self.program = program
         self.clock = clock
         self.tasks = None if tasks is None else list(tasks)
         self.trace = trace
-        self.report = report
+        self.on_report = on_report
         self.outputs: list[CycleOutput] = []  # every action change, for progress output
 
     def initial_belief(self) -> Agent:
@@ -48,8 +56,8 @@ class TRNode(Node[Agent, object, object, object]):
             self.program,
             tasks=self.tasks,
             trace=self.trace,
-            report=self.report,
-            incremental=self.incremental,
+            on_report=self.on_report,
+            engine=self.engine,
         )
 
     def initial_policy(self) -> Policy:

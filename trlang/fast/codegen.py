@@ -10,12 +10,12 @@ their arguments as plain Python expressions; and a conjunction of such goals
 is one function, so that a guard such as ``Bs = [B1, B2 | R] & tower([B2 |
 R])`` costs one call, not a dozen. Other parts are called as their closures.
 A relation called with ground arguments is one function too, its clauses
-inline (``fuse_relation``), and so is trying a rule: its frame, its guard and
+inline (``fuse_relation``), and so is trying a rule: its env, its guard and
 its values (``fuse_attempt``), or all of a procedure's rules in turn
 (``fuse_choose``). Provers and choices are written twice: the form that
-records what it reads, for incremental evaluation, and the direct form, for
-an evaluation that records nothing (``Source.direct``). Where no part is
-called as a closure, a frame's slots are Python locals.
+records what it reads, for incremental evaluation, and the untracked form, for
+an evaluation that records nothing (``Source.untracked``). Where no part is
+called as a closure, a env's slots are Python locals.
 
 Matching walks the value along the pattern, compares its constants and binds
 the pattern's variables to the parts they meet, through the trail, as
@@ -38,7 +38,7 @@ Emit = Callable[["Source"], None]
 class Source:
     """A function being written: its lines and the names its code uses."""
 
-    def __init__(self, direct: bool = False) -> None:
+    def __init__(self, untracked: bool = False) -> None:
         self.lines: list[str] = []
         self.names: dict[str, object] = {"deref": deref, "unify": unify, "Var": Var, "undo": undo}
         self._count = 0
@@ -50,13 +50,13 @@ class Source:
         self._tables: dict[tuple[str, int], str] = {}
         self._table_lines: list[str] = []
         self._facts: set[str] = set()
-        # in a function that makes the frame itself (``_write_attempt``): the
+        # in a function that makes the env itself (``_write_attempt``): the
         # slots a match gave their first value, which need no variable
         self.assigned: set[int] | None = None
-        # the direct form of the code: for an evaluation that records no reads
+        # the untracked form of the code: for an evaluation that records no reads
         # (eager, or full re-evaluation), so it keeps none, and passes a
         # relation call's arguments as they are (``relation_emit``)
-        self.direct = direct
+        self.untracked = untracked
         # whether the code written may leave a binding on the trail (a
         # relation's prover that never does needs not put it back)
         self.touched = False
@@ -65,12 +65,12 @@ class Source:
         self.closures = False
         self.callees: list = []
         # in a relation's prover: the relation, and a clause's ground calls
-        # of it (when it is direct: each one line), with their arguments
+        # of it (when it is inline: each one line), with their arguments
         self.proving = None
         self.self_calls: list[tuple[str, list[str]]] = []
-        # slot ``i`` of the frame is the local ``s<i>``, not ``f[i]``: where no
-        # part is called as a closure (which takes the frame as a list)
-        self.frame_locals = False
+        # slot ``i`` of the env is the local ``s<i>``, not ``f[i]``: where no
+        # part is called as a closure (which takes the env as a list)
+        self.env_locals = False
         # values a match took apart into slots given their first value there:
         # (functor, slots) -> the local holding it, which building that term
         # again can take as it is (see ``_shape``)
@@ -142,8 +142,8 @@ class Source:
         self.top = self.indent
 
     def slot(self, i: int) -> str:
-        """The expression of the frame's slot ``i``."""
-        if self.frame_locals:
+        """The expression of the env's slot ``i``."""
+        if self.env_locals:
             return self.aliases.get(i) or f"s{i}"
         return f"f[{i}]"
 
@@ -152,7 +152,7 @@ class Source:
         expression ``value``: where the slot is a local and ``value`` a local
         that keeps it (the clause's or rule's top level), the slot is that
         local, with no copy."""
-        if self.frame_locals and self.indent == self.top and _kept(value):
+        if self.env_locals and self.indent == self.top and _kept(value):
             self.aliases[i] = value
         else:
             self.line(f"{self.slot(i)} = {value}")
@@ -184,9 +184,9 @@ def fuse(parts: list[Emit], what: str) -> Callable:
 def _write_relation(
     clauses: list[tuple],
     rel,
-    direct: bool,
+    untracked: bool,
     profile: list | None,
-    frame_locals: bool,
+    env_locals: bool,
     loop: bool = False,
 ) -> Source:
     """The body of ``fuse_relation``'s function; ``src.closures`` set if a
@@ -194,8 +194,8 @@ def _write_relation(
     of the relation itself that can be a loop: written again with ``loop``,
     that clause is the loop's last part, left by ``return False`` where it
     fails."""
-    src = Source(direct)
-    src.frame_locals = frame_locals
+    src = Source(untracked)
+    src.env_locals = env_locals
     src.proving = rel
     src.line("mark = len(trail)")
     touched = closures = False
@@ -206,7 +206,7 @@ def _write_relation(
         principals = {_principal(heads[k]) for heads, *_ in clauses}
         if len(principals) == 1 and None not in principals:
             common[k] = principals.pop()
-    arg = (lambda k: f"a{k}") if direct else (lambda k: f"call[{k + 1}]")
+    arg = (lambda k: f"a{k}") if untracked else (lambda k: f"call[{k + 1}]")
     checks = [
         f"if not {_is_compound(arg(k), functor, arity)}: return False"
         for k, (functor, arity) in common.items()
@@ -234,7 +234,7 @@ def _write_relation(
             src.line("while True:")
             src.indent = "        "
         at = len(src.lines)
-        src.line("")  # (the frame, written below: which slots need a variable)
+        src.line("")  # (the env, written below: which slots need a variable)
         assigned: set[int] = set()
         src.begin()
         src.closures, src.callees, src.self_calls = False, [], []
@@ -242,12 +242,12 @@ def _write_relation(
         for k, head in enumerate(heads):
             if isinstance(head, ast.Var) and head.name == "_":
                 continue
-            if direct:  # (an argument is a local already)
+            if untracked:  # (an argument is a local already)
                 v = arg(k)
             else:
                 v = src.local()
                 src.line(f"{v} = {arg(k)}")
-            _match(v, head, slots.slot, slots.plain, src, assigned, parts=parts.get(k))
+            _match(v, head, slots.slot, slots.valued, src, assigned, parts=parts.get(k))
         body(src)
         calls = src.self_calls
         if number == len(clauses) and calls and calls[-1][0] is src.lines[-1] and not src.touched:
@@ -259,7 +259,7 @@ def _write_relation(
                 exprs = calls[-1][1]
                 again = (
                     f"{', '.join(f'a{k}' for k in range(len(heads)))} = {', '.join(exprs)}"
-                    if direct
+                    if untracked
                     else f"call = ({src.name((rel.name, rel.arity))}, {', '.join(exprs)})"
                 )
                 src.lines[-1:] = [src.indent + again]
@@ -271,7 +271,7 @@ def _write_relation(
         given = src.assigned
         src.assigned = None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
-        if frame_locals:
+        if env_locals:
             src.lines[at] = f"{src.indent}" + "; ".join(f"s{i} = Var()" for i in own)
             if not own:
                 del src.lines[at]
@@ -342,39 +342,39 @@ def _part_kind(head: ast.TermNode, j: int) -> str | None:
 def relation_profile(clauses: list[tuple], rel) -> list[tuple[bool, list]]:
     """For each clause of a relation's ground prover: whether it calls a
     closure, and the relations it calls on ground arguments (what
-    ``compiler.settle_direct`` decides by, before the provers are written)."""
+    ``compiler.settle_inline`` decides by, before the provers are written)."""
     profile: list[tuple[bool, list]] = []
-    _write_relation(clauses, rel, False, profile, frame_locals=False)
+    _write_relation(clauses, rel, False, profile, env_locals=False)
     return profile
 
 
-def fuse_relation(clauses: list[tuple], rel, what: str, direct: bool = False) -> Callable:
+def fuse_relation(clauses: list[tuple], rel, what: str, untracked: bool = False) -> Callable:
     """``prove(ctx, call, trail) -> bool`` for a relation called with ground
     arguments (``call`` is ``(key, *args)``): its clauses in order, in one
     function, each a loop left where it fails. A clause is ``(heads, slots,
     n_head, n_slots, body)``: the head matched, its variables assigned straight
-    into a fresh frame (slots ``0 .. n_head - 1``; locals where no part is a
+    into a fresh env (slots ``0 .. n_head - 1``; locals where no part is a
     closure), then the body, whose own variables a match meets first are
     assigned too (as in ``_write_attempt``). Where the last clause ends in a
-    call of a direct relation's own (``ordered([B2 | Bs])``), the function
+    call of an inline relation's own (``ordered([B2 | Bs])``), the function
     loops with that call's arguments instead. The trail is left as it was.
 
-    With ``direct``, ``prove_direct(ctx, trail, *args)``: the same proof in
-    the direct form (see ``Source.direct``)."""
-    src = _write_relation(clauses, rel, direct, None, frame_locals=False)
-    if not src.closures:  # (then no part takes the frame as a list)
-        src = _write_relation(clauses, rel, direct, None, frame_locals=True)
+    With ``untracked``, ``prove_untracked(ctx, trail, *args)``: the same proof in
+    the untracked form (see ``Source.untracked``)."""
+    src = _write_relation(clauses, rel, untracked, None, env_locals=False)
+    if not src.closures:  # (then no part takes the env as a list)
+        src = _write_relation(clauses, rel, untracked, None, env_locals=True)
         if src.loops:
-            src = _write_relation(clauses, rel, direct, None, frame_locals=True, loop=True)
-    if direct:
+            src = _write_relation(clauses, rel, untracked, None, env_locals=True, loop=True)
+    if untracked:
         params = "".join(f", a{k}" for k in range(rel.arity))
-        return _define(src, f"prove_direct(ctx, trail{params})", what)
+        return _define(src, f"prove_untracked(ctx, trail{params})", what)
     return _define(src, "prove(ctx, call, trail)", what)
 
 
 @dataclass(frozen=True)
 class RuleCode:
-    """What a rule's generated code is written from: its frame's size (the
+    """What a rule's generated code is written from: its env's size (the
     procedure's parameters, then the rule's own variables), its guard's code,
     the slots sure to be ground once the guard holds, and the guard's bindings."""
 
@@ -386,27 +386,27 @@ class RuleCode:
 
 
 def _write_attempt(rule: RuleCode, src: Source, found: str, undo_first: bool = False) -> None:
-    """A fresh frame, the guard (``src.fail`` where it fails), then ``return``
+    """A fresh env, the guard (``src.fail`` where it fails), then ``return``
     ``found`` followed by the values and bindings (see ``fuse_attempt``), the
     trail undone first if ``undo_first`` (and the guard may bind through
-    it: ``src.touched`` says so afterwards). The frame's slots are locals
-    (``Source.frame_locals``) unless the guard calls a closure."""
+    it: ``src.touched`` says so afterwards). The env's slots are locals
+    (``Source.env_locals``) unless the guard calls a closure."""
     start, closures = len(src.lines), src.closures
     src.closures = src.touched = False
-    _write_attempt_as(rule, src, found, undo_first, frame_locals=False)
+    _write_attempt_as(rule, src, found, undo_first, env_locals=False)
     if not src.closures:
         del src.lines[start:]
         src.touched = False
-        _write_attempt_as(rule, src, found, undo_first, frame_locals=True)
+        _write_attempt_as(rule, src, found, undo_first, env_locals=True)
     src.closures = closures or src.closures
 
 
 def _write_attempt_as(
-    rule: RuleCode, src: Source, found: str, undo_first: bool, frame_locals: bool
+    rule: RuleCode, src: Source, found: str, undo_first: bool, env_locals: bool
 ) -> None:
     own = range(rule.n_params, rule.n_slots)
-    src.frame_locals = frame_locals
-    if frame_locals and rule.n_params and not src.unpacked:
+    src.env_locals = env_locals
+    if env_locals and rule.n_params and not src.unpacked:
         src.line(f"{', '.join(f's{i}' for i in range(rule.n_params))}, = args")
     src.line("f = args")
     at = len(src.lines) - 1
@@ -415,7 +415,7 @@ def _write_attempt_as(
     src.touched = touched
     rule.guard(src)
     assigned, src.assigned = src.assigned, None
-    if frame_locals:
+    if env_locals:
         fresh = [f"s{i} = Var()" for i in own if i not in assigned]
         if fresh:
             src.lines[at] = src.indent + "; ".join(fresh)
@@ -432,7 +432,7 @@ def _write_attempt_as(
             parts.append(f"deref({src.slot(i)})")
         else:
             parts.append(f"resolve({src.slot(i)})")
-    src.frame_locals = False
+    src.env_locals = False
     src.line(f"v = [{', '.join(parts)}]")
     if undo_first and src.touched:
         src.line("if trail: undo(trail, 0)")
@@ -441,7 +441,7 @@ def _write_attempt_as(
 
 def fuse_attempt(rule: RuleCode) -> Callable:
     """``attempt(ctx, args, trail) -> (values, bindings) | None``: a rule
-    tried on its procedure's arguments, in one function: a fresh frame (the
+    tried on its procedure's arguments, in one function: a fresh env (the
     arguments, then a variable for each of the rule's own), the guard, and,
     if it holds, each slot's value (a parameter as it is, a slot sure to be
     ground dereferenced, any other resolved) and the guard's bindings among
@@ -453,16 +453,16 @@ def fuse_attempt(rule: RuleCode) -> Callable:
     return _define(src, "attempt(ctx, args, trail)", "rule")
 
 
-def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Callable:
+def fuse_choose(rules: list[RuleCode], what: str, untracked: bool = False) -> Callable:
     """``choose(ctx, args, start, marks) -> (index, values, bindings) | None``:
     a procedure's rules from ``start`` on (0-based), each tried as
     ``fuse_attempt`` does, in one function; the first whose guard holds is
     the answer, its bindings undone. With ``marks``, where the reads of each
     rule tried begin in ``ctx.reading`` is appended to it. (For procedures
     none of whose rules can go on without its guard holding.) With
-    ``direct``, ``choose_direct(ctx, args)``: from the first rule on, in the
-    direct form (see ``Source.direct``)."""
-    src = Source(direct)
+    ``untracked``, ``choose_untracked(ctx, args)``: from the first rule on, in the
+    untracked form (see ``Source.untracked``)."""
+    src = Source(untracked)
     src.names["resolve"] = resolve
     src.line("trail = []")
     n_params = rules[0].n_params if rules else 0
@@ -471,7 +471,7 @@ def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Calla
         src.unpacked = True
     for k, rule in enumerate(rules):
         src.indent = "    "
-        if not direct:
+        if not untracked:
             src.line(f"if start <= {k}:")
             src.indent = "        "
             src.line(f"if marks is not None: marks.append(len({src.ctx('reading')}))")
@@ -485,8 +485,8 @@ def fuse_choose(rules: list[RuleCode], what: str, direct: bool = False) -> Calla
             src.line("if trail: undo(trail, 0)")
     src.indent = "    "
     src.line("return None")
-    if direct:
-        return _define(src, "choose_direct(ctx, args)", what)
+    if untracked:
+        return _define(src, "choose_untracked(ctx, args)", what)
     return _define(src, "choose(ctx, args, start, marks)", what)
 
 
@@ -500,9 +500,9 @@ def _define(src: Source, signature: str, what: str) -> Callable:
 
 def fuse_build(nodes: list[ast.TermNode], slots, as_tuple: bool) -> Callable:
     """``build(f)``: the term of the one node, or (``as_tuple``) the tuple
-    of the nodes' terms, from the frame ``f``, as ``compiler.compile_term``
+    of the nodes' terms, from the env ``f``, as ``compiler.compile_term``
     builds them, in one function (a rule's actions are built each time it
-    fires). Its frame is a rule's values (``_write_attempt_as``), each slot
+    fires). Its env is a rule's values (``_write_attempt_as``), each slot
     dereferenced already."""
     src = Source()
     src.assigned = set(range(len(slots)))  # (a slot's value needs no deref)
@@ -557,10 +557,10 @@ def _constant_values(nodes: list[ast.TermNode]) -> list | None:
 
 
 def term_expr(node: ast.TermNode, slots, src: Source) -> str:
-    """A Python expression building the term ``node`` from the frame ``f``
+    """A Python expression building the term ``node`` from the env ``f``
     (as ``compiler.compile_term`` does). ``slots``: the ``compiler.Slots``
     of the rule or clause, whose variables all have their slots by now."""
-    slot, plain = slots.slot, slots.plain
+    slot, valued = slots.slot, slots.valued
     if isinstance(node, (ast.Compound, ast.ListTerm)):
         ok, value = constant_value(node)
         if ok:  # built once, here
@@ -572,7 +572,7 @@ def term_expr(node: ast.TermNode, slots, src: Source) -> str:
         if node.name == "_":
             return "Var('_')"
         i = slot(node.name)
-        if i in plain or (src.assigned is not None and i in src.assigned):
+        if i in valued or (src.assigned is not None and i in src.assigned):
             return src.slot(i)
         return f"deref({src.slot(i)})"
     if isinstance(node, ast.Atom):
@@ -631,7 +631,7 @@ def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str
     index ``which`` (``"first"`` or ``"second"``), or with no index the whole
     table. The table's local."""
     t = src.table(key)
-    if src.direct:
+    if src.untracked:
         return t
     r = src.ctx("reading")
     if which is None:
@@ -722,18 +722,18 @@ def relation_emit(
     call is a cache key as it is): the cache's answer inline, else
     ``miss(ctx, rel, call, trail)`` (``compiler.prove_cached``), or with no
     cache the relation's prover. A relation whose proof is a chain of lookups
-    (``rel.direct``, see ``compiler.settle_direct``) is proved straight away,
+    (``rel.inline``, see ``compiler.settle_inline``) is proved straight away,
     what it reads recorded as any guard's reads are: asking the cache would
-    cost more than the proof. In the direct form no read is recorded."""
+    cost more than the proof. In the untracked form no read is recorded."""
 
     def emit(src: Source) -> None:
         parts = [term_expr(a, slots, src) for a in args]
         exprs = ", ".join(parts)
         k = src.name(rel)
         src.callees.append(rel)
-        if rel.direct:  # proved at once (its reads, if any, recorded as they are made)
-            if src.direct:
-                src.line(f"if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
+        if rel.inline:  # proved at once (its reads, if any, recorded as they are made)
+            if src.untracked:
+                src.line(f"if not {k}.prove_untracked(ctx, trail, {exprs}): {src.fail}")
             else:
                 call = f"({src.name(key)}, {exprs})"
                 src.line(f"if not {k}.prove_ground(ctx, {call}, trail): {src.fail}")
@@ -742,9 +742,9 @@ def relation_emit(
             return
         q, h, c = src.local(), src.local(), src.ctx("relation_cache")
         call = f"({src.name(key)}, {exprs})"
-        if src.direct:
+        if src.untracked:
             src.line(f"if {c} is None:")
-            src.line(f"    if not {k}.prove_direct(ctx, trail, {exprs}): {src.fail}")
+            src.line(f"    if not {k}.prove_untracked(ctx, trail, {exprs}): {src.fail}")
             src.line("else:")
             src.line(f"    {q} = {call}")
         else:
@@ -755,7 +755,7 @@ def relation_emit(
         src.line(f"    {h} = {c}.get({q})")
         src.line(f"    if {h} is None:")
         src.line(f"        if not {src.name(miss)}(ctx, {k}, {q}, trail): {src.fail}")
-        if src.direct:
+        if src.untracked:
             src.line(f"    elif not {h}[0]: {src.fail}")
         else:
             r = src.ctx("reading")
@@ -775,7 +775,7 @@ def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots, fresh: set[int
         if not v.isidentifier():  # (a local already is matched as it is)
             expr, v = v, src.local()
             src.line(f"{v} = {expr}")
-        _match(v, pattern, slots.slot, slots.plain, src, fresh=set(fresh))
+        _match(v, pattern, slots.slot, slots.valued, src, fresh=set(fresh))
 
     return emit
 
@@ -784,7 +784,7 @@ def _match(
     v: str,
     node: ast.TermNode,
     slot,
-    plain: set[int],
+    valued: set[int],
     src: Source,
     assign: set[int] | None = None,
     fresh: set[int] | None = None,
@@ -794,9 +794,9 @@ def _match(
     compound whose functor and arity the caller has checked, and the locals
     holding its arguments). With ``assign``
     (the slots given a value so far), a variable's first occurrence is
-    assigned into the frame, which holds nothing there yet. The first
+    assigned into the env, which holds nothing there yet. The first
     occurrence of a slot in ``fresh`` is assigned too, over the slot's own
-    fresh variable (or checked against the value a frame was given for it)."""
+    fresh variable (or checked against the value a env was given for it)."""
     if isinstance(node, ast.Var):
         if node.name == "_":
             return
@@ -807,7 +807,7 @@ def _match(
             return
         if fresh and i in fresh:
             fresh.discard(i)
-            if src.assigned is not None:  # the frame's own slot: nothing there yet
+            if src.assigned is not None:  # the env's own slot: nothing there yet
                 src.assigned.add(i)
                 src.give(i, v)
                 return
@@ -820,7 +820,7 @@ def _match(
             return
         at = src.slot(i)
         src.touched = True
-        if i in plain:
+        if i in valued:
             src.line(f"if not unify({at}, {v}, trail): {src.fail}")
             return
         x = src.local()
@@ -845,7 +845,7 @@ def _match(
         tail = node.tail if node.tail is not None else ast.Atom(NIL)
         for item in reversed(node.items):
             tail = ast.Compound(CONS, [item, tail])
-        _match(v, tail, slot, plain, src, assign, fresh, parts)
+        _match(v, tail, slot, valued, src, assign, fresh, parts)
         return
     if isinstance(node, ast.Compound):
         if parts is None:
@@ -864,7 +864,7 @@ def _match(
             else:
                 part = src.local()
                 src.line(f"{part} = {v}[{k}]")
-            _match(part, arg, slot, plain, src, assign, fresh)
+            _match(part, arg, slot, valued, src, assign, fresh)
         shape = _shape(node, slot)
         new = set(assign or ()) | (src.assigned or set())
         if shape is not None and all(i in new and i not in given for i in shape[1]):

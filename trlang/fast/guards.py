@@ -1,0 +1,1366 @@
+"""The compiler: AST guards, relations and procedures into Python closures.
+
+A guard is compiled once into a tree of closures over an *env*, the list of a
+rule's variable slots (procedure parameters first, holding their values; the
+other slots hold fresh ``Var`` objects). Each compiled goal is either
+*deterministic*, ``test(ctx, env, trail) -> bool``, or a generator function
+``solve(ctx, env, trail)`` that yields once per proof and undoes its own
+bindings between proofs. ``ctx`` is the running agent's evaluation context
+(its belief store, clock and tasks), so one compiled program serves any
+number of agents.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+from trlang import ast
+from trlang.errors import Span, TRRuntimeError
+from trlang.fast.codegen import (
+    Emit,
+    RuleCode,
+    call_emit,
+    constant_value,
+    exists_emit,
+    fact_emit,
+    fuse,
+    fuse_attempt,
+    fuse_build,
+    fuse_choose,
+    fuse_relation,
+    match_emit,
+    negation_emit,
+    relation_emit,
+    relation_profile,
+    type_emit,
+)
+from trlang.fast.reads import NOW_READ, TASKS_READ
+from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
+from trlang.terms import (
+    CONS,
+    NIL,
+    String,
+    Var,
+    deref,
+    format_term,
+    ground_or_none,
+    is_ground,
+    list_items,
+    make_list,
+    resolve,
+    undo,
+    unify,
+)
+
+Env = list
+Builder = Callable[[Env], object]
+Solve = Callable[..., Iterator[None]]
+Test = Callable[..., bool]
+
+
+ARITH_OPS = frozenset({"+", "-", "*", "/", "//", "mod", "abs", "min", "max", "sqrt"})
+COMPARE_OPS = frozenset({"<", ">", "=<", ">=", "=:=", "=\\="})
+
+
+# ---------------------------------------------------------------- slots
+
+
+class Slots:
+    """Assigns each named variable of a rule or clause a env index, and
+    follows, through a guard's conjunction, which slots are sure to hold a
+    ground value there (a procedure's parameters, and whatever a fact, a type
+    or a unification with a ground term has bound): calls on those need no
+    groundness check at run time, and a fact call on them is a plain lookup."""
+
+    def __init__(self, params: list[str] | None = None) -> None:
+        self.index: dict[str, int] = {}
+        for name in params or []:
+            self.slot(name)
+        self.n_params = len(self.index)
+        self.ground: set[int] = set(range(self.n_params))  # procedure calls are ground
+        # the slots that hold a value as it is, never a ``Var`` (no deref needed)
+        self.valued: set[int] = set(range(self.n_params))
+        # for matching a variable's first occurrence by assignment (see
+        # ``fresh_slots``): the variables met so far, whether a goal with more
+        # than one solution came before (a retry of what follows it), and how
+        # deep inside ``not`` / ``forall`` the compiler is
+        self.seen: set[str] = set(params or [])
+        self.retry = False
+        self.nested = 0
+        # a rule's guard (a procedure's parameters given), not a relation's clause
+        self.in_rule = params is not None
+
+    def slot(self, name: str) -> int:
+        if name not in self.index:
+            self.index[name] = len(self.index)
+        return self.index[name]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+def known_ground(node: ast.TermNode, slots: Slots) -> bool:
+    """Whether the term ``node`` builds is sure to be ground (and variable-free)."""
+    if isinstance(node, ast.Var):
+        i = slots.index.get(node.name)
+        return i is not None and i in slots.ground
+    if isinstance(node, ast.Compound):
+        return all(known_ground(a, slots) for a in node.args)
+    if isinstance(node, ast.ListTerm):
+        return all(known_ground(a, slots) for a in node.items) and (
+            node.tail is None or known_ground(node.tail, slots)
+        )
+    return True  # atoms, numbers, strings
+
+
+def fresh_slots(node: ast.TermNode, slots: Slots) -> set[int]:
+    """The slots of the variables of ``node`` that occur here first, where
+    matching may assign them (a env's slot holds its own fresh variable
+    there, which nothing else has seen, so binding it through the trail is
+    not needed): outside ``not`` and ``forall``, and before any goal that
+    could make what follows run again."""
+    if slots.retry or slots.nested:
+        return set()
+    return {slots.slot(n) for n in term_vars(node, []) if n not in slots.seen}
+
+
+def mark_ground(node: ast.TermNode, slots: Slots) -> None:
+    """Once the goal succeeded, every variable of ``node`` holds a ground value."""
+    for name in term_vars(node, []):
+        slots.ground.add(slots.slot(name))
+
+
+def new_env(n_slots: int, params: tuple = ()) -> Env:
+    env: Env = list(params)
+    if n_slots > len(env):
+        env += [Var() for _ in range(n_slots - len(env))]
+    return env
+
+
+def guard_vars(node: ast.GuardNode, out: list[str], inside_negation: bool = False) -> list[str]:
+    """Named variables of a guard outside ``not`` and ``forall``, in order of
+    first occurrence: the rule's *bindings*."""
+    if isinstance(node, ast.AndGuard):
+        for part in node.parts:
+            guard_vars(part, out, inside_negation)
+    elif isinstance(node, ast.CallGuard):
+        if not inside_negation:
+            term_vars(node.term, out)
+    elif isinstance(node, ast.CompareGuard):
+        if not inside_negation:
+            term_vars(node.left, out)
+            term_vars(node.right, out)
+    return out
+
+
+def term_vars(node: ast.TermNode, out: list[str]) -> list[str]:
+    if isinstance(node, ast.Var):
+        if node.name != "_" and node.name not in out:
+            out.append(node.name)
+    elif isinstance(node, ast.Compound):
+        for a in node.args:
+            term_vars(a, out)
+    elif isinstance(node, ast.ListTerm):
+        for a in node.items:
+            term_vars(a, out)
+        if node.tail is not None:
+            term_vars(node.tail, out)
+    return out
+
+
+# ---------------------------------------------------------------- terms
+
+
+def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
+    """A closure building the run-time term for ``node`` from a env."""
+    ok, value = constant_value(node)
+    if ok:
+        return lambda f: value
+    if isinstance(node, ast.Var):
+        if node.name == "_":
+            return lambda f: Var("_")
+        i = slots.slot(node.name)
+        if i in slots.valued:
+            return lambda f: f[i]
+        return lambda f: deref(f[i])  # so that built terms hold no bound variables
+    if isinstance(node, ast.Compound):
+        name = node.functor
+        parts = [compile_term(a, slots) for a in node.args]
+        if len(parts) == 1:
+            (p0,) = parts
+            return lambda f: (name, p0(f))
+        if len(parts) == 2:
+            p0, p1 = parts
+            return lambda f: (name, p0(f), p1(f))
+        return lambda f: (name, *[p(f) for p in parts])
+    if isinstance(node, ast.ListTerm):
+        items = [compile_term(a, slots) for a in node.items]
+        tail = compile_term(node.tail, slots) if node.tail is not None else (lambda f: NIL)
+
+        def build_list(f: Env) -> object:
+            result = tail(f)
+            for item in reversed(items):
+                result = (CONS, item(f), result)
+            return result
+
+        return build_list
+    raise AssertionError(f"not a term: {node!r}")
+
+
+# ---------------------------------------------------------------- arithmetic
+
+
+def evaluate(t: object) -> int | float:
+    """Evaluate a run-time arithmetic term."""
+    t = deref(t)
+    tt = type(t)
+    if tt is int or tt is float:
+        return t
+    if tt is tuple and t[0] in ARITH_OPS:
+        args = [evaluate(a) for a in t[1:]]
+        return apply_op(t[0], args)
+    if tt is Var:
+        raise TRRuntimeError("arithmetic on an unbound variable")
+    raise TRRuntimeError(f"arithmetic on {format_term(t)}, which is not a number")
+
+
+def apply_op(op: str, args: list) -> int | float:
+    try:
+        if len(args) == 2:
+            a, b = args
+            if op == "+":
+                return a + b
+            if op == "-":
+                return a - b
+            if op == "*":
+                return a * b
+            if op == "/":
+                if type(a) is int and type(b) is int and b != 0 and a % b == 0:
+                    return a // b
+                return a / b
+            if op == "//":
+                if type(a) is not int or type(b) is not int:
+                    raise TRRuntimeError("'//' needs integers")
+                q = abs(a) // abs(b)
+                return q if (a >= 0) == (b >= 0) else -q
+            if op == "mod":
+                if type(a) is not int or type(b) is not int:
+                    raise TRRuntimeError("'mod' needs integers")
+                return a % b
+            if op == "min":
+                return min(a, b)
+            if op == "max":
+                return max(a, b)
+        elif len(args) == 1:
+            (a,) = args
+            if op == "-":
+                return -a
+            if op == "abs":
+                return abs(a)
+            if op == "sqrt":
+                return math.sqrt(a)
+    except ZeroDivisionError:
+        raise TRRuntimeError("division by zero") from None
+    except ValueError as e:
+        raise TRRuntimeError(f"bad arithmetic: {e}") from None
+    raise TRRuntimeError(f"unknown arithmetic function {op}/{len(args)}")
+
+
+def compile_expr(node: ast.TermNode, slots: Slots) -> Callable[[Env], int | float]:
+    """A closure evaluating an arithmetic expression from a env."""
+    if isinstance(node, ast.Num):
+        value = node.value
+        return lambda f: value
+    if isinstance(node, ast.Var) and node.name != "_":
+        i = slots.slot(node.name)
+        return lambda f: evaluate(f[i])
+    if isinstance(node, ast.Compound) and node.functor in ARITH_OPS:
+        op = node.functor
+        parts = [compile_expr(a, slots) for a in node.args]
+        if len(parts) == 2:
+            p0, p1 = parts
+            if op == "+":
+                return lambda f: p0(f) + p1(f)
+            if op == "-":
+                return lambda f: p0(f) - p1(f)
+            if op == "*":
+                return lambda f: p0(f) * p1(f)
+            return lambda f: apply_op(op, [p0(f), p1(f)])
+        return lambda f: apply_op(op, [p(f) for p in parts])
+    build = compile_term(node, slots)
+    return lambda f: evaluate(build(f))
+
+
+# ---------------------------------------------------------------- goals
+
+
+@dataclass
+class Goal:
+    """A compiled guard: ``det`` goals have ``test``, the others ``solve``."""
+
+    det: bool
+    test: Test | None = None
+    solve: Solve | None = None
+    emit: Emit | None = None  # its code, for a fused conjunction (see trlang.fast.codegen)
+
+    def solutions(self, ctx, env: Env, trail: list) -> Iterator[None]:
+        if self.det:
+            if self.test(ctx, env, trail):
+                yield
+        else:
+            yield from self.solve(ctx, env, trail)
+
+    def holds(self, ctx, env: Env, trail: list) -> bool:
+        """Whether the goal has a proof; its bindings are left on the trail."""
+        if self.det:
+            return self.test(ctx, env, trail)
+        for _ in self.solve(ctx, env, trail):
+            return True
+        return False
+
+    def once(self) -> Test:
+        """``holds`` as a plain function (one call fewer where it is hot)."""
+        if self.det:
+            return self.test
+        solve = self.solve
+
+        def holds_once(ctx, f, trail):
+            for _ in solve(ctx, f, trail):
+                return True
+            return False
+
+        return holds_once
+
+
+TRUE_GOAL = Goal(True, test=lambda ctx, f, t: True)
+
+
+@dataclass
+class Clause:
+    """A compiled relation clause: head argument builders, body, slot count."""
+
+    head: list[Builder]
+    body: Goal
+    n_slots: int
+
+
+def _no_proof(ctx, call: tuple, trail: list) -> bool:
+    return False
+
+
+def _no_untracked_proof(ctx, trail: list, *args: object) -> bool:
+    return False
+
+
+@dataclass(eq=False)
+class CompiledRelation:
+    name: str
+    arity: int
+    clauses: list[Clause] = field(default_factory=list)
+    # ``prove(ctx, call, trail)``: whether a ground call ``(key, *args)`` has
+    # a proof, by the clauses compiled for ground calls, in one function
+    # (``trlang.fast.codegen.fuse_relation``); written by ``settle_inline``
+    prove_ground: Callable[..., bool] = _no_proof
+    # ``prove_untracked(ctx, trail, *args)``: the same, for an evaluation that
+    # records no reads (``trlang.fast.codegen.Source.untracked``)
+    prove_untracked: Callable[..., bool] = _no_untracked_proof
+    # whether a ground call is proved at once, its answer never kept in the
+    # cache: its proof is a chain of lookups (see ``settle_inline``)
+    inline: bool = False
+    # for each clause: whether it calls a closure, and the relations it calls
+    # on ground arguments
+    profile: list[tuple[bool, list]] = field(default_factory=list)
+    ground: list[tuple] = field(default_factory=list)  # its clauses, for ground calls
+
+
+class GuardCompiler:
+    """Compiles guards against a symbol table and the relations' registry."""
+
+    def __init__(self, symbols: Symbols, relations: dict[tuple[str, int], CompiledRelation]):
+        self.symbols = symbols
+        self.relations = relations
+
+    def relation(self, key: tuple[str, int]) -> CompiledRelation:
+        """The registry's entry for ``key``, made empty on first reference (a
+        guard or clause may call a relation compiled after it, or itself)."""
+        rel = self.relations.get(key)
+        if rel is None:
+            rel = self.relations[key] = CompiledRelation(*key)
+        return rel
+
+    def compile(self, node: ast.GuardNode, slots: Slots) -> Goal:
+        if isinstance(node, ast.TrueGuard):
+            return TRUE_GOAL
+        if isinstance(node, ast.AndGuard):
+            return self._conj([self.compile(p, slots) for p in node.parts])
+        if isinstance(node, ast.NotGuard):
+            outside = set(slots.ground)  # no binding leaves a negation
+            none = self._exists(node.guard, slots, negated=True)
+            slots.nested += 1
+            inner = self.compile(node.guard, slots)
+            slots.nested -= 1
+            slots.ground = outside
+            if none is not None:  # (no such fact: one test, with no loop)
+                return Goal(True, test=fuse([none], "negation"), emit=none)
+            code = inner.emit
+            if code is not None:
+                emit = negation_emit(code)
+                return Goal(True, test=fuse([emit], "negation"), emit=emit)
+            return Goal(True, test=_negation(inner))
+        if isinstance(node, ast.ForallGuard):
+            outside = set(slots.ground)
+            slots.nested += 1
+            cond = self.compile(node.cond, slots)
+            then = self.compile(node.then, slots)
+            slots.nested -= 1
+            slots.ground = outside
+            return Goal(True, test=_forall(cond, then))
+        if isinstance(node, ast.CompareGuard):
+            goal = self._compare(node, slots)
+            terms = [node.left, node.right]
+        elif isinstance(node, ast.CallGuard):
+            goal = self._call(node, slots)
+            terms = [node.term]
+        else:
+            raise AssertionError(f"not a guard: {node!r}")
+        for t in terms:
+            slots.seen.update(term_vars(t, []))
+        if not goal.det:
+            slots.retry = True
+        return goal
+
+    def _exists(self, node: ast.GuardNode, slots: Slots, negated: bool = False) -> Emit | None:
+        """Code for whether a fact call whose arguments are ``_`` but for at
+        most one ground first or second (``on(_, B)``) has a solution."""
+        if not isinstance(node, ast.CallGuard) or not isinstance(node.term, ast.Compound):
+            return None
+        args = node.term.args
+        sig = self.symbols.lookup(node.term.functor, len(args))
+        if sig is None or sig.kind not in (PERCEPT, BELIEF, FACT):
+            return None
+        named = [k for k, a in enumerate(args) if not (isinstance(a, ast.Var) and a.name == "_")]
+        if len(named) > 1 or (named and (named[0] > 1 or not known_ground(args[named[0]], slots))):
+            return None
+        if named and len(args) == 1:  # a ground fact call, which needs no index
+            return None
+        at = named[0] if named else None
+        return exists_emit((sig.name, sig.arity), args, at, slots, _same_ground, negated)
+
+    # ------------------------------------------------------------ conjunction
+
+    def _conj(self, goals: list[Goal]) -> Goal:
+        goals = [g for g in goals if g is not TRUE_GOAL]
+        if not goals:
+            return TRUE_GOAL
+        if len(goals) == 1:
+            return goals[0]
+        if all(g.det for g in goals):
+            if any(g.emit for g in goals):
+                parts = [g.emit or call_emit(g.test) for g in goals]
+                return Goal(True, test=fuse(parts, "guard"), emit=_emit_all(parts))
+            tests = [g.test for g in goals]
+            if len(tests) == 2:
+                t0, t1 = tests
+                return Goal(
+                    True, test=lambda ctx, f, trail: t0(ctx, f, trail) and t1(ctx, f, trail)
+                )
+            if len(tests) == 3:
+                t0, t1, t2 = tests
+                return Goal(
+                    True,
+                    test=lambda ctx, f, trail: (
+                        t0(ctx, f, trail) and t1(ctx, f, trail) and t2(ctx, f, trail)
+                    ),
+                )
+
+            def test_all(ctx, f, trail):
+                for t in tests:
+                    if not t(ctx, f, trail):
+                        return False
+                return True
+
+            return Goal(True, test=test_all)
+        first = goals[0]
+        rest = self._conj(goals[1:])
+        if first.det:
+            ftest = first.test
+            if rest.det:
+                raise AssertionError("unreachable: all-det handled above")
+            rsolve = rest.solve
+
+            def solve_dn(ctx, f, trail):
+                if ftest(ctx, f, trail):
+                    yield from rsolve(ctx, f, trail)
+
+            return Goal(False, solve=solve_dn)
+        fsolve = first.solve
+        if rest.det:
+            rtest = rest.test
+
+            def solve_nd(ctx, f, trail):
+                for _ in fsolve(ctx, f, trail):
+                    mark = len(trail)
+                    if rtest(ctx, f, trail):
+                        yield
+                    undo(trail, mark)
+
+            return Goal(False, solve=solve_nd)
+        rsolve = rest.solve
+
+        def solve_nn(ctx, f, trail):
+            for _ in fsolve(ctx, f, trail):
+                yield from rsolve(ctx, f, trail)
+
+        return Goal(False, solve=solve_nn)
+
+    # ------------------------------------------------------------ comparisons
+
+    def _compare(self, node: ast.CompareGuard, slots: Slots) -> Goal:
+        op = node.op
+        if op == "=":
+            left_ground = known_ground(node.left, slots)
+            right_ground = known_ground(node.right, slots)
+            if left_ground != right_ground:  # a ground value against a pattern: match
+                value, pattern = (node.left, node.right) if left_ground else (node.right, node.left)
+                emit = match_emit(value, pattern, slots, fresh_slots(pattern, slots))
+                mark_ground(pattern, slots)
+                return Goal(True, test=fuse([emit], "match"), emit=emit)
+            left = compile_term(node.left, slots)
+            right = compile_term(node.right, slots)
+            return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
+        if op == "\\=":
+            left = compile_term(node.left, slots)
+            right = compile_term(node.right, slots)
+
+            def not_unifiable(ctx, f, trail):
+                mark = len(trail)
+                ok = unify(left(f), right(f), trail)
+                undo(trail, mark)
+                return not ok
+
+            return Goal(True, test=not_unifiable)
+        if op == "is":
+            left = compile_term(node.left, slots)
+            expr = compile_expr(node.right, slots)
+            mark_ground(node.left, slots)
+            return Goal(True, test=lambda ctx, f, trail: unify(left(f), expr(f), trail))
+        lhs = compile_expr(node.left, slots)
+        rhs = compile_expr(node.right, slots)
+        tests = {
+            "<": lambda ctx, f, t: lhs(f) < rhs(f),
+            ">": lambda ctx, f, t: lhs(f) > rhs(f),
+            "=<": lambda ctx, f, t: lhs(f) <= rhs(f),
+            ">=": lambda ctx, f, t: lhs(f) >= rhs(f),
+            "=:=": lambda ctx, f, t: lhs(f) == rhs(f),
+            "=\\=": lambda ctx, f, t: lhs(f) != rhs(f),
+        }
+        return Goal(True, test=tests[op])
+
+    # ------------------------------------------------------------ calls
+
+    def _call(self, node: ast.CallGuard, slots: Slots) -> Goal:
+        term = node.term
+        name = term.name if isinstance(term, ast.Atom) else term.functor
+        args = [] if isinstance(term, ast.Atom) else term.args
+        ground = all(known_ground(a, slots) for a in args)
+        # (in a rule's guard only: in a relation's clause it stays a call, and
+        # keeps the relation in the cache, as ``rests_on/2`` of programs/towers.tr
+        # needs to be: an inline ``standing/2`` over a whole tower cost 60% more
+        # a relevant update at 100 blocks, bench/bench_scaling.py)
+        exists = None if ground or not slots.in_rule else self._exists(node, slots)
+        if exists is not None:  # (``holding(_)``: ``_`` binds nothing, one solution is all)
+            goal = Goal(True, test=fuse([exists], "fact"), emit=exists)
+        else:
+            goal = self._call_goal(name, args, ground, slots)
+        key = (name, len(args))
+        # what a successful call is sure to have bound to ground values
+        sig = self.symbols.lookup(name, len(args))
+        if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
+            bound = args  # facts are ground
+        elif (
+            (sig is None or sig.kind != REL)
+            and len(args) == 1
+            and (
+                name in self.symbols.types
+                or name in ("int", "float", "num", "atom", "string", "term")
+            )
+        ):
+            bound = args
+        elif key in (("task", 2), ("now", 1)):
+            bound = args
+        elif key == ("member", 2) and known_ground(args[1], slots):
+            bound = args[:1]
+        elif key == ("length", 2) and known_ground(args[0], slots):
+            bound = args[1:]
+        elif key == ("append", 3) and known_ground(args[2], slots):
+            bound = args[:2]
+        elif key == ("append", 3) and known_ground(args[0], slots) and known_ground(args[1], slots):
+            bound = args[2:]
+        else:
+            bound = []
+        for a in bound:
+            mark_ground(a, slots)
+        return goal
+
+    def _call_goal(self, name: str, args: list, ground: bool, slots: Slots) -> Goal:
+        arity = len(args)
+        builders = [compile_term(a, slots) for a in args]
+        key = (name, arity)
+        sig = self.symbols.lookup(name, arity)
+        if sig is not None and sig.kind == REL:
+            rel = self.relation(key)
+            if ground:
+                if all(self.symbols.float_free(t) for t in sig.arg_types):
+                    # the call is a cache key as it is
+                    emit = relation_emit(key, args, slots, rel, prove_cached)
+                    return Goal(True, test=fuse([emit], "relation"), emit=emit)
+                return Goal(True, test=_ground_relation_test(rel, builders))
+            return Goal(False, solve=_relation_call(rel, builders))
+        if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
+            if ground:
+                emit = fact_emit(key, args, slots, _same_ground)
+                return Goal(True, test=fuse([emit], "fact"), emit=emit)
+            return Goal(False, solve=_fact_call(key, builders))
+        texpr = None
+        if arity == 1 and name in self.symbols.types:
+            texpr = self.symbols.types[name]
+        elif arity == 1 and name in ("int", "float", "num", "atom", "string", "term"):
+            texpr = ast.TypeRef(name)
+        if texpr is not None:
+            if ground:
+                size = self.symbols.size(texpr)
+                members = self.symbols.members(texpr) if size is not None and size <= 4096 else None
+                kinds = {type(m) for m in members} if members is not None else set()
+                if len(kinds) == 1 and kinds <= {str, int}:
+                    emit = type_emit(args[0], slots, frozenset(members), kinds.pop())
+                    return Goal(True, test=fuse([emit], "type"), emit=emit)
+                symbols, (b0,) = self.symbols, builders
+                return Goal(True, test=lambda ctx, f, trail: symbols.has_type(b0(f), texpr))
+            return Goal(False, solve=_type_call(self.symbols, texpr, builders[0]))
+        builtin = _BUILTINS.get(key)
+        if builtin is not None:
+            return Goal(False, solve=builtin(*builders))
+        raise TRRuntimeError(f"cannot compile a call of {name}/{arity}")
+
+
+def _emit_all(parts: list[Emit]) -> Emit:
+    def emit(src) -> None:
+        for part in parts:
+            part(src)
+
+    return emit
+
+
+def _negation(inner: Goal) -> Test:
+    def test_not(ctx, f, trail):
+        mark = len(trail)
+        found = inner.holds(ctx, f, trail)
+        undo(trail, mark)
+        return not found
+
+    return test_not
+
+
+def _forall(cond: Goal, then: Goal) -> Test:
+    def test_forall(ctx, f, trail):
+        mark = len(trail)
+        try:
+            for _ in cond.solutions(ctx, f, trail):
+                inner = len(trail)
+                ok = then.holds(ctx, f, trail)
+                undo(trail, inner)
+                if not ok:
+                    return False
+            return True
+        finally:
+            undo(trail, mark)
+
+    return test_forall
+
+
+def _indexable(t: object) -> bool:
+    tt = type(t)
+    if tt is str or tt is int or tt is float or tt is String:
+        return True
+    return tt is tuple and is_ground(t)
+
+
+def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
+    """Match against the belief store's facts for ``key``, through the index on
+    the first argument, or else the second, when it is bound.
+
+    While the agent evaluates a task, ``ctx.reading`` collects what each call
+    looked at (the whole predicate, or one index bucket), so that the task need
+    not be evaluated again until one of those changes."""
+    name, arity = key
+    if arity == 0:
+
+        def solve0(ctx, f, trail):
+            table = ctx.store.table(key)
+            if ctx.reading is not None:
+                ctx.reading.append(table.whole)
+            if name in table.facts:
+                yield
+
+        return solve0
+
+    def solve_facts(ctx, f, trail):
+        table = ctx.store.table(key)
+        args = [deref(b(f)) for b in builders]
+        first = args[0]
+        reading = ctx.reading
+        if _indexable(first):
+            if reading is not None:
+                reading.append(table.first_read(first))
+            if arity == 1:
+                fact = (name, first)
+                stored = table.facts.get(fact)
+                if stored is not None and (not table.numeric or _same_ground(stored, fact)):
+                    yield
+                return
+            candidates = table.by_first.get(first)
+            if not candidates:
+                return
+            # (where facts hold numbers, the bucket of 1 holds 1.0's facts too)
+            rest = range(1 if table.numeric else 2, arity + 1)
+        elif arity >= 2 and _indexable(args[1]):
+            if reading is not None:
+                reading.append(table.second_read(args[1]))
+            candidates = table.by_second.get(args[1])
+            if not candidates:
+                return
+            rest = range(1, arity + 1) if table.numeric else (1, *range(3, arity + 1))
+        else:
+            if reading is not None:
+                reading.append(table.whole)
+            candidates = table.facts
+            rest = range(1, arity + 1)
+        mark = len(trail)
+        for fact in candidates:
+            for i in rest:
+                if not unify(args[i - 1], fact[i], trail):
+                    break
+            else:
+                yield
+            undo(trail, mark)
+
+    return solve_facts
+
+
+def _same_ground(a: object, b: object) -> bool:
+    """Two ground terms equal as terms (``==`` takes 1 for 1.0, which unification does not)."""
+    return unify(a, b, [])
+
+
+def _ground_relation_test(rel: CompiledRelation, builders: list[Builder]) -> Test:
+    """A relation call whose arguments are sure to be ground, but may hold a
+    float (the generated code of ``trlang.fast.codegen.relation_emit`` does the
+    others): a test, answered from the cache where the call is a key."""
+    key = (rel.name, rel.arity)
+
+    def test_rel(ctx, f, trail):
+        args = [b(f) for b in builders]
+        if rel.inline:  # no cache to ask (see settle_inline)
+            if ctx.reading is None:
+                return rel.prove_untracked(ctx, trail, *args)
+            return rel.prove_ground(ctx, (key, *args), trail)
+        found = _call_key(key, args)  # None: a float in the arguments
+        if ctx.relation_cache is None or found is None:
+            return rel.prove_ground(ctx, (key, *args), trail)
+        return ask_cached(ctx, rel, found[0], trail)
+
+    return test_rel
+
+
+def ask_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
+    """A ground call answered from the cache (its token read), or else proved
+    and kept (``prove_cached``). The generated code of
+    ``trlang.fast.codegen.relation_emit`` does the same inline."""
+    hit = ctx.relation_cache.get(call)
+    if hit is None:
+        return prove_cached(ctx, rel, call, trail)
+    if ctx.reading is not None:
+        ctx.reading.append(hit[1])
+    return hit[0]
+
+
+def prove_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
+    """A ground call not in the cache: a test (it binds nothing, and one proof
+    is as good as any). Its answer is kept in ``ctx.relation_cache`` with
+    what it read, until one of those reads changes; so a recursive relation
+    over a tower re-proves only the part that changed."""
+    outer = ctx.reading
+    ctx.reading = reads = []
+    try:
+        found = rel.prove_ground(ctx, call, trail)
+    finally:
+        ctx.reading = outer
+    token = ctx.remember_relation(call, found, reads)
+    if outer is not None:
+        outer.append(token)  # what reads the answer reads its token, not all it read
+    return found
+
+
+def _relation_call(rel: CompiledRelation, builders: list[Builder]) -> Solve:
+    """Clauses in source order, one generator frame per level of recursion
+    (as deep relations need). When the agent keeps a cache, a call whose
+    arguments turn out to be ground is a test (``ask_cached``), and one
+    with variables is answered from its table (``_answers``)."""
+    key = (rel.name, rel.arity)
+
+    def solve_rel(ctx, f, trail):
+        args = [b(f) for b in builders]
+        cache = ctx.relation_cache
+        if cache is not None:
+            keyed = _call_key(key, args)
+            if keyed is not None:
+                call, ground = keyed
+                if ground:
+                    if ask_cached(ctx, rel, call, trail):
+                        yield
+                    return
+                answers = _answers(ctx, rel, call, args, trail)
+                if answers is not None:
+                    mark = len(trail)
+                    for answer in answers:
+                        for a, v in zip(args, answer, strict=True):
+                            if not unify(a, v, trail):
+                                break
+                        else:
+                            yield
+                        undo(trail, mark)
+                    return
+        yield from _clause_solutions(ctx, rel, args, trail)
+
+    return solve_rel
+
+
+def _clause_solutions(ctx, rel: CompiledRelation, args: list, trail: list) -> Iterator[None]:
+    """The solutions of a call by its clauses, in order. (Each generator level
+    counts against Python's recursion limit, so a clause's body is entered
+    without the ``Goal.solutions`` wrapper.)"""
+    mark = len(trail)
+    for clause in rel.clauses:
+        cf = new_env(clause.n_slots)
+        for arg, head in zip(args, clause.head, strict=True):
+            if not unify(arg, head(cf), trail):
+                break
+        else:
+            body = clause.body
+            if body.det:
+                if body.test(ctx, cf, trail):
+                    yield
+            else:
+                yield from body.solve(ctx, cf, trail)
+        undo(trail, mark)
+
+
+#: answers a table keeps at most (more, and the call is answered by its clauses)
+MAX_ANSWERS = 256
+#: tables being filled inside one another at most (deeper calls use the clauses)
+MAX_TABLE_DEPTH = 16
+
+_HOLE = object()  # marks a variable of the call in a table's key
+
+
+def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -> tuple | None:
+    """Every answer of a call with variables, each as its arguments resolved,
+    in the clauses' order: its *table*, kept in ``ctx.relation_cache`` with
+    what it read until one of those reads changes, so that many tasks asking
+    the same question (``goal_on(X, S)`` over every task's tower) have it
+    worked out once. ``None`` where a table would not give exactly what the
+    clauses give: an answer that is not ground, too many answers, a call
+    already being tabled (a left recursion), or an error on the way (which the
+    clauses, asked lazily, might never reach)."""
+    cache = ctx.relation_cache
+    hit = cache.get(call)
+    if hit is not None:
+        answers = hit[0]
+        if ctx.reading is not None and answers is not None:
+            ctx.reading.append(hit[1])
+        return answers
+    filling = ctx.tables_filling
+    if len(filling) >= MAX_TABLE_DEPTH or call in filling:
+        return None
+    filling.add(call)
+    outer, ctx.reading = ctx.reading, []
+    mark = len(trail)
+    answers: list | None = []
+    try:
+        for _ in _clause_solutions(ctx, rel, args, trail):
+            answer = tuple([ground_or_none(a) for a in args])
+            if None in answer or len(answers) >= MAX_ANSWERS:
+                answers = None
+                break
+            answers.append(answer)
+    except (TRRuntimeError, RecursionError):
+        answers = None
+    finally:
+        undo(trail, mark)
+        reads, ctx.reading = ctx.reading, outer
+        filling.discard(call)
+    if answers is None:
+        ctx.remember_relation(call, None, ())  # (until the cache is emptied)
+        return None
+    table = tuple(answers)
+    token = ctx.remember_relation(call, table, reads)
+    if outer is not None:
+        outer.append(token)
+    return table
+
+
+def _call_key(key: tuple[str, int], args: list) -> tuple[tuple, bool] | None:
+    """``((key, *args), ground)``: the arguments resolved, each unbound
+    variable replaced by a hole numbered by first occurrence; ``None`` if a
+    float is in them (``1 == 1.0`` would make two different calls one key)."""
+    holes: dict[Var, tuple] = {}
+    out = [key]
+    for a in args:
+        a = _key_term(a, holes)
+        if a is None:
+            return None
+        out.append(a)
+    return tuple(out), not holes
+
+
+def _key_term(t: object, holes: dict) -> object:
+    t = deref(t)
+    tt = type(t)
+    if tt is Var:
+        hole = holes.get(t)
+        if hole is None:
+            hole = holes[t] = (_HOLE, len(holes))
+        return hole
+    if tt is float:
+        return None
+    if tt is not tuple:
+        return t
+    if t[0] == CONS and len(t) == 3:  # a list: its tail iteratively
+        items = []
+        while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+            item = _key_term(t[1], holes)
+            if item is None:
+                return None
+            items.append(item)
+            t = deref(t[2])
+        tail = _key_term(t, holes)
+        return None if tail is None else make_list(items, tail)
+    out = [t[0]]
+    for x in t[1:]:
+        x = _key_term(x, holes)
+        if x is None:
+            return None
+        out.append(x)
+    return tuple(out)
+
+
+def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solve:
+    members = symbols.members(texpr)
+
+    def solve_type(ctx, f, trail):
+        value = deref(builder(f))
+        if type(value) is not Var:
+            if is_ground(value) and symbols.has_type(value, texpr):
+                yield
+            return
+        if members is None:
+            raise TRRuntimeError("cannot enumerate the members of an infinite type")
+        mark = len(trail)
+        for m in members:
+            value.ref = m
+            trail.append(value)
+            yield
+            undo(trail, mark)
+
+    return solve_type
+
+
+# ---------------------------------------------------------------- built-in relations
+
+
+def _member(x: Builder, lst: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        item = x(f)
+        cur = deref(lst(f))
+        mark = len(trail)
+        while type(cur) is tuple and len(cur) == 3 and cur[0] == CONS:
+            if unify(item, cur[1], trail):
+                yield
+            undo(trail, mark)
+            cur = deref(cur[2])
+
+    return solve
+
+
+def _append(a: Builder, b: Builder, c: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        av, bv, cv = a(f), b(f), c(f)
+        mark = len(trail)
+        items = list_items(av)
+        if items is not None:
+            if unify(make_list(items, bv), cv, trail):
+                yield
+            undo(trail, mark)
+            return
+        whole = list_items(cv)
+        if whole is None:
+            raise TRRuntimeError("append/3 needs its first or third argument to be a list")
+        for i in range(len(whole) + 1):
+            if unify(av, make_list(whole[:i]), trail) and unify(bv, make_list(whole[i:]), trail):
+                yield
+            undo(trail, mark)
+
+    return solve
+
+
+def _length(lst: Builder, n: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        lv, nv = lst(f), n(f)
+        mark = len(trail)
+        items = list_items(lv)
+        if items is not None:
+            if unify(nv, len(items), trail):
+                yield
+            undo(trail, mark)
+            return
+        count = deref(nv)
+        if type(count) is not int:
+            raise TRRuntimeError("length/2 needs a list or an integer length")
+        if count >= 0 and unify(lv, make_list([Var() for _ in range(count)]), trail):
+            yield
+        undo(trail, mark)
+
+    return solve
+
+
+def _task(name: Builder, call: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        if ctx.reading is not None:
+            ctx.reading.append(TASKS_READ)
+        nv, cv = name(f), call(f)
+        mark = len(trail)
+        for task_name, task_call in ctx.running_tasks():
+            if unify(nv, task_name, trail) and unify(cv, task_call, trail):
+                yield
+            undo(trail, mark)
+
+    return solve
+
+
+def _now(t: Builder) -> Solve:
+    def solve(ctx, f, trail):
+        if ctx.reading is not None:
+            ctx.reading.append(NOW_READ)
+        mark = len(trail)
+        if unify(t(f), ctx.now, trail):
+            yield
+        undo(trail, mark)
+
+    return solve
+
+
+_BUILTINS: dict[tuple[str, int], Callable[..., Solve]] = {
+    ("member", 2): _member,
+    ("append", 3): _append,
+    ("length", 2): _length,
+    ("task", 2): _task,
+    ("now", 1): _now,
+}
+
+
+# ---------------------------------------------------------------- procedures
+
+
+@dataclass
+class TimedStepC:
+    actions: Callable[[Env], tuple]  # the step's tuple of ground actions
+    duration: Callable[[Env], int | float] | None
+
+
+@dataclass
+class UpdateC:
+    kind: str
+    args: list[Builder]
+    span: Span
+
+
+@dataclass
+class CompiledRule:
+    """One ``Guard ~> Action`` rule, ready to run."""
+
+    index: int  # from 1, as traces print it
+    span: Span
+    guard: Goal
+    continues: bool  # or_while or min_time: the rule may go on without its guard holding
+    binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
+    n_slots: int
+    n_params: int
+    # ``attempt(ctx, args, trail)``: the rule tried on its procedure's
+    # arguments: ``(values, bindings)`` if the guard holds, else ``None``
+    attempt: Callable[..., tuple[list, tuple] | None]
+    code: RuleCode  # what ``attempt`` is written from
+    while_kind: str | None
+    while_cond: Goal | None
+    min_time: Callable[[Env], int | float] | None
+    action_kind: str  # "none", "prims", "call", "timed"
+    # the tuple of ground primitive actions (checked, where that is not sure)
+    prims: Callable[[Env], tuple] | None
+    call: Builder | None  # likewise
+    steps: list[TimedStepC]
+    updates: list[UpdateC]
+
+    @property
+    def line(self) -> int:
+        return self.span.line
+
+    def env(self, params: tuple, bindings: tuple | None = None) -> Env:
+        """A fresh env; with ``bindings``, the guard's variables preset to them."""
+        env = new_env(self.n_slots, params)
+        if bindings is not None:
+            for slot, value in zip(self.binding_slots, bindings, strict=True):
+                env[slot] = value
+        return env
+
+
+@dataclass
+class CompiledProc:
+    name: str
+    params: list[str]
+    atomic: bool
+    rules: list[CompiledRule]
+    span: Span
+    # ``choose(ctx, args, start, marks)``: its rules from ``start`` on in one
+    # function (``trlang.fast.codegen.fuse_choose``); ``None`` where a rule can go
+    # on without its guard holding (``or_while``, ``min_time``, ``commit_while``)
+    choose: Callable[..., tuple | None] | None = None
+    # ``choose_untracked(ctx, args)``: the same from the first rule, for an
+    # evaluation that records no reads (``trlang.fast.codegen.Source.untracked``)
+    choose_untracked: Callable[..., tuple | None] | None = None
+
+    @property
+    def arity(self) -> int:
+        return len(self.params)
+
+
+def compile_procedure(
+    proc: ast.Proc, gc: GuardCompiler, symbols: Symbols, slot_names: list[tuple[str, ...]]
+) -> CompiledProc:
+    """The fast forms of a procedure; ``slot_names``: each rule's variables in
+    the order of the meaning's slots (``compiler.Rule.slot_names``), which
+    this compiler's slots follow, so that a rule's values are laid out alike."""
+    params = [p.name for p in proc.params]
+    rules = [
+        compile_rule(i + 1, r, params, gc, symbols, names)
+        for i, (r, names) in enumerate(zip(proc.rules, slot_names, strict=True))
+    ]
+    choose = choose_untracked = None
+    if all(r.while_kind is None and r.min_time is None for r in rules):
+        what = f"procedure {proc.name}"
+        choose = fuse_choose([r.code for r in rules], what)
+        choose_untracked = fuse_choose([r.code for r in rules], what, untracked=True)
+    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span, choose, choose_untracked)
+
+
+def compile_rule(
+    index: int,
+    rule: ast.Rule,
+    params: list[str],
+    gc: GuardCompiler,
+    symbols: Symbols,
+    slot_names: tuple[str, ...],
+) -> CompiledRule:
+    slots = Slots(params)
+    for name in slot_names:
+        slots.slot(name)
+    guard = gc.compile(rule.guard, slots)
+    sure = set(slots.ground)  # the slots sure to be ground once the guard holds
+
+    def sure_ground(node: ast.TermNode) -> bool:
+        inside, slots.ground = slots.ground, sure
+        try:
+            return known_ground(node, slots)
+        finally:
+            slots.ground = inside
+
+    def action_term(node: ast.TermNode, what: str) -> Builder:
+        """The builder of an action term (over the resolved env), checking
+        that it is ground unless that is sure."""
+        build = (
+            compile_term(node, slots)
+            if constant_value(node)[0]
+            else fuse_build([node], slots, False)
+        )
+        if sure_ground(node):
+            return build
+        return lambda values: ground_value(build(values), what)
+
+    def actions_builder(calls: list[ast.TermNode]) -> Callable:
+        """The tuple of a rule's actions: built once if they are constants,
+        in one function if they are sure to be ground."""
+        if not all(constant_value(c)[0] for c in calls) and all(sure_ground(c) for c in calls):
+            return fuse_build(calls, slots, True)
+        return _actions_builder(calls, [action_term(c, "the action") for c in calls])
+
+    bound = [n for n in guard_vars(rule.guard, []) if slots.index[n] >= slots.n_params]
+    binding_slots = tuple(slots.index[n] for n in bound)
+    while_cond = gc.compile(rule.while_cond, slots) if rule.while_cond is not None else None
+    min_time = compile_expr(rule.min_time, slots) if rule.min_time is not None else None
+    prims: Callable[[Env], tuple] | None = None
+    call: Builder | None = None
+    steps: list[TimedStepC] = []
+    action = rule.action
+    if isinstance(action, ast.NoAction):
+        kind = "none"
+    elif isinstance(action, ast.ActionList):
+        calls = action.calls
+        first = calls[0]
+        fname = first.name if isinstance(first, ast.Atom) else first.functor
+        farity = 0 if isinstance(first, ast.Atom) else len(first.args)
+        sig = symbols.lookup(fname, farity)
+        if sig is not None and sig.kind == PROC:
+            kind = "call"
+            call = action_term(first, "the procedure call")
+        else:
+            kind = "prims"
+            prims = actions_builder(calls)
+    else:
+        kind = "timed"
+        for step in action.steps:
+            duration = compile_expr(step.duration, slots) if step.duration is not None else None
+            steps.append(TimedStepC(actions_builder(step.actions), duration))
+    updates = [
+        UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
+    ]
+    assert tuple(slots.index) == slot_names, "a rule's slots laid out unlike its meaning's"
+    code = RuleCode(slots.n_params, len(slots), _code_of(guard), frozenset(sure), binding_slots)
+    return CompiledRule(
+        index=index,
+        attempt=fuse_attempt(code),
+        code=code,
+        span=rule.span,
+        guard=guard,
+        continues=rule.while_kind == "or_while"
+        or (rule.while_kind != "commit_while" and rule.min_time is not None),
+        binding_slots=binding_slots,
+        n_slots=len(slots),
+        n_params=slots.n_params,
+        while_kind=rule.while_kind,
+        while_cond=while_cond,
+        min_time=min_time,
+        action_kind=kind,
+        prims=prims,
+        call=call,
+        steps=steps,
+        updates=updates,
+    )
+
+
+def _actions_builder(calls: list[ast.TermNode], builders: list[Builder]) -> Callable:
+    """The tuple of a rule's actions: built once if they are constants."""
+    consts = [constant_value(c) for c in calls]
+    if all(ok for ok, _ in consts):
+        actions = tuple(value for _, value in consts)
+        return lambda f: actions
+    if len(builders) == 1:
+        (build,) = builders
+        return lambda f: (build(f),)
+    return lambda f: tuple([b(f) for b in builders])
+
+
+def compile_relation(
+    key: tuple[str, int], clauses: list[ast.Clause | ast.Fact], gc: GuardCompiler
+) -> CompiledRelation:
+    rel = gc.relation(key)
+    rel.clauses = [_compile_clause(item, gc) for item in clauses]
+    rel.ground = [_ground_clause(item, gc) for item in clauses]
+    rel.profile = relation_profile(rel.ground, rel)  # (its provers: see settle_inline)
+    return rel
+
+
+def _what(rel: CompiledRelation) -> str:
+    return f"relation {rel.name}/{rel.arity}"
+
+
+def settle_inline(relations: dict[tuple[str, int], CompiledRelation]) -> None:
+    """Which relations are *inline*, proved at once and never kept in the
+    relation cache (see ``fusion.relation_emit``): those whose
+    clauses are lookups and tests in generated code (no part that searches,
+    as a call with unbound arguments does), calling only such relations, and
+    each clause at most one relation that can call it back. Such a proof
+    costs at most a few steps per part of its arguments (``ordered`` over a
+    list: one lookup a block), less than the cache's keys, which are built and
+    hashed whole at every level. Any other relation may search, or branch
+    its recursion, and its answers are kept."""
+    calls = {rel: {c for _, callees in rel.profile for c in callees} for rel in relations.values()}
+    reach: dict[CompiledRelation, set] = {}
+    for rel in calls:  # the relations each one can call, at any depth
+        seen, work = set(), list(calls[rel])
+        while work:
+            r = work.pop()
+            if r not in seen:
+                seen.add(r)
+                work.extend(calls.get(r, ()))
+        reach[rel] = seen
+    inline = {
+        rel
+        for rel in calls
+        if not any(closures for closures, _ in rel.profile)
+        and all(sum(rel in reach[c] for c in callees) <= 1 for _, callees in rel.profile)
+    }
+    changed = True
+    while changed:  # and all they call is inline too
+        changed = False
+        for rel in list(inline):
+            if not calls[rel] <= inline:
+                inline.discard(rel)
+                changed = True
+    for rel in calls:
+        rel.inline = rel in inline
+    for rel in calls:  # (written now: each knows which of the relations it calls are inline)
+        rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel))
+        rel.prove_untracked = fuse_relation(rel.ground, rel, _what(rel), untracked=True)
+
+
+def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:
+    slots = Slots()
+    head = item.head if isinstance(item, ast.Clause) else item.term
+    args = [] if isinstance(head, ast.Atom) else head.args
+    builders = [compile_term(a, slots) for a in args]
+    slots.seen.update(term_vars(ast.Compound("head", args), []))
+    body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
+    return Clause(builders, body, len(slots))
+
+
+def _ground_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> tuple:
+    """A clause compiled for a ground call (every head variable ground), as
+    ``trlang.fast.codegen.fuse_relation`` takes it."""
+    slots = Slots()
+    head = item.head if isinstance(item, ast.Clause) else item.term
+    args = [] if isinstance(head, ast.Atom) else head.args
+    for name in term_vars(ast.Compound("head", args), []):  # slots 0 .. n_head - 1
+        slots.slot(name)
+    n_head = len(slots)
+    slots.ground = set(range(n_head))  # matched against ground arguments
+    slots.valued = set(range(n_head))  # and given their values straight
+    slots.seen = set(slots.index)
+    body = gc.compile(item.body, slots) if isinstance(item, ast.Clause) else TRUE_GOAL
+    return args, slots, n_head, len(slots), _code_of(body)
+
+
+def _code_of(goal: Goal) -> Emit:
+    """A goal as generated code: its own, or a call of its closure."""
+    if goal is TRUE_GOAL:
+        return _emit_all([])
+    if goal.emit is not None:
+        return goal.emit
+    return call_emit(goal.once())
+
+
+def ground_value(t: object, what: str) -> object:
+    """``resolve(t)``, insisting that the result is ground."""
+    value = resolve(t)
+    if not is_ground(value):
+        raise TRRuntimeError(f"{what} {format_term(value)} is not ground")
+    return value

@@ -1,0 +1,132 @@
+"""The plain lane: a shorter cycle for plain programs whose tasks are all
+evaluated in full.
+
+A program is *plain* when every procedure's rules are a guard and primitive
+actions, none or one call: no atomic procedure, no timer, no ``while`` and
+no update. When each of its tasks is evaluated in full in a cycle (all are
+eager, or incremental evaluation is off), that cycle needs none of the
+general one's steps for what cannot happen there (resources, timers,
+updates, reads to record): each frame's choice comes from its procedure's
+untracked code, is made anew in place, and a lone task's change of one
+action for another is diffed at once. Trace events are written as the
+general cycle writes them. (A decision of bench/bench_pytrees.py's tower
+builder costs about a quarter less this way, one of its seeker about a
+sixth.)
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from trlang.fast.reads import NOW_READ, TASKS_READ
+from trlang.runtime.agent import CycleOutput
+from trlang.runtime.reference import CONTINUED, FIRED, REFIRED, Choice, no_rule
+from trlang.terms import functor_of
+
+if TYPE_CHECKING:
+    from trlang.fast.engine import FastAgent
+    from trlang.program import Program
+
+
+def is_plain(program: Program) -> bool:
+    return all(
+        not proc.atomic
+        and proc.accel.choose_untracked is not None
+        and all(
+            r.action_kind != "timed" and not r.updates and r.min_time is None for r in proc.rules
+        )
+        for proc in program.procs.values()
+    )
+
+
+def cycle_plain(agent: FastAgent) -> CycleOutput | None:
+    """``FastAgent.cycle`` for a plain program, every task evaluated in full."""
+    agent.cycle_no += 1
+    store, cache = agent.store, agent.cache
+    if cache is not None and cache.answers:  # (what changed matters to the cache alone)
+        changed = store.take_changes()
+        if agent._last_time != agent.now:
+            changed.add(NOW_READ)
+        if agent._tasks_changed:
+            changed.add(TASKS_READ)
+        cache.invalidate(changed)
+    agent._last_time = agent.now
+    agent._tasks_changed = False
+    tally = agent.tally
+    # a lone task in a float-free program, no change of actions noted yet: a
+    # change of one action for another is its output (``ActionTally.swap``)
+    alone = (
+        len(agent.tasks) == 1
+        and not tally.moved
+        and not tally.keyed
+        and not agent.trace.active
+    )
+    swap = None
+    eager = agent.eager if agent.incremental else None
+    agent._evaluating = True
+    for task in list(agent.tasks):  # (in their start order)
+        if task.ended:
+            continue
+        before = task.actions
+        agent._moved = False
+        agent._evaluate_plain(task)
+        if task.ended:
+            continue
+        after = task.actions
+        if after is not before and not agent._identical(after, before):
+            if alone and len(before) < 2 and len(after) < 2:
+                swap = before, after
+            else:
+                tally.retally(task, before, after)
+        if eager is not None:  # (no task of a plain program waits: no queue to see)
+            eager.after_eager(task, agent._moved, agent.cycle_no)
+    agent._evaluating, agent._cycle_tasks = False, None
+    # (changes are noted from now on only if the cache holds answers to drop)
+    store.changes = set() if cache is not None and cache.answers else None
+    if swap is not None:
+        output = tally.swap(*swap, agent.now, agent.cycle_no)
+        agent.actions = output.action_terms
+        return output
+    return agent._diff_actions() if tally.moved else None
+
+
+def walk_plain(agent: FastAgent, task) -> None:
+    """``ReferenceAgent._walk`` for a plain program: each frame's choice
+    from its first rule, by its procedure's untracked code, down to
+    primitive actions."""
+    stack = task.stack
+    trace = agent.trace
+    depth = 0
+    while True:
+        frame = agent._walking = stack[depth]
+        proc = frame.proc
+        found = proc.accel.choose_untracked(agent, frame.args)
+        if found is None:
+            raise no_rule(stack, depth)
+        index, values, bindings = found
+        rule = proc.rules[index]
+        choice = frame.choice
+        if choice is None or rule is not choice.rule or not agent._identical(bindings, choice.bindings):
+            status = FIRED if choice is None or rule is not choice.rule else REFIRED
+            accel = rule.accel
+            prims = accel.prims(values) if accel.prims is not None else ()
+            call = accel.call(values) if accel.call is not None else None
+            if choice is None:
+                choice = frame.choice = Choice(rule, bindings, agent.now, values, prims, call)
+            else:  # (made anew in place, a third of making a Choice: nothing else holds it)
+                choice.rule, choice.bindings, choice.fired_at = rule, bindings, agent.now
+                choice.values, choice.prims, choice.call = values, prims, call
+            agent._moved = True
+            if trace.active:
+                agent._emit_rule(status, task, frame, choice)
+            if len(stack) > depth + 1:
+                del stack[depth + 1 :]  # (no frame of a plain program holds a resource)
+        elif trace.continued:
+            agent._emit_rule(CONTINUED, task, frame, choice)
+        call = choice.call
+        if call is None:
+            task.actions = choice.prims
+            return
+        depth += 1
+        if depth == len(stack):
+            stack.append(agent._frame(agent.program.procs[functor_of(call)], call))

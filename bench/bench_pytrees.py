@@ -302,7 +302,7 @@ def replay_tr(program: Program, initial, updates, incremental: bool = True):
     agent.sense(0.0, percepts=initial)
     decided = []
     note = decided.append
-    sense = agent.sense
+    sense = agent.sense_facts  # (the facts are checked: the protocol's path is bench_protocol's)
     gc.collect()
     gc.disable()
     try:

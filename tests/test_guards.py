@@ -589,5 +589,6 @@ flagged([_ | T]) <= flagged(T) & flag
             assert program.relations[(name, 1)].accel.prove_untracked(agent, [], *args) is expected
             assert query(agent, f"{name}([{', '.join(items)}])") == ([{}] if expected else [])
             assert (
-                program.relations[(name, 1)].accel.prove_ground(agent, ((name, 1), *args), []) is expected
+                program.relations[(name, 1)].accel.prove_ground(agent, ((name, 1), *args), [])
+                is expected
             )

@@ -17,7 +17,6 @@ from trlang.runtime.protocol import json_line
 from trlang.runtime.trace import Trace
 from trlang.terms import format_term, parse_term
 
-
 ENGINE = "fast"
 
 

@@ -39,7 +39,17 @@ def load_or_report(path: str) -> Program | None:
 
 def cmd_check(args: argparse.Namespace) -> int:
     program = load_or_report(args.program)
-    return 0 if program is not None else 1
+    if program is None:
+        return 1
+    if args.show_code:
+        from trlang.fast import accelerate
+        from trlang.fast.codegen import collect_code
+
+        with collect_code() as written:
+            accelerate(program)
+        for where, code in written:
+            print(f"# {where}\n{code}")
+    return 0
 
 
 def parse_tasks(program: Program, specs: list[str]) -> list[tuple[str, object]]:
@@ -134,6 +144,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     check = sub.add_parser("check", help="parse and check a program")
     check.add_argument("program")
+    check.add_argument(
+        "--show-code",
+        action="store_true",
+        help="print the Python functions the fast engine generates for the program",
+    )
     check.set_defaults(func=cmd_check)
 
     run = sub.add_parser("run", help="run a program as an agent or on a simulated world")

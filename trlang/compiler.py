@@ -31,6 +31,7 @@ from trlang.terms import (
     CONS,
     NIL,
     String,
+    Term,
     Var,
     deref,
     format_term,
@@ -189,7 +190,7 @@ def constant_value(node: ast.TermNode) -> tuple[bool, object]:
     return False, None
 
 
-def ground_value(t: object, what: str) -> object:
+def ground_value(t: Term, what: str) -> Term:
     """``resolve(t)``, insisting that the result is ground."""
     value = resolve(t)
     if not is_ground(value):
@@ -200,7 +201,7 @@ def ground_value(t: object, what: str) -> object:
 # ---------------------------------------------------------------- arithmetic
 
 
-def evaluate(t: object) -> int | float:
+def evaluate(t: Term) -> int | float:
     """The value of a run-time arithmetic term."""
     t = deref(t)
     tt = type(t)
@@ -597,9 +598,7 @@ def _length(lst: Builder, n: Builder) -> Solver:
 
 
 def _task(name: Builder, call: Builder) -> Solver:
-    return lambda ctx, env, trail: task_solutions(
-        ctx.running_tasks(), name(env), call(env), trail
-    )
+    return lambda ctx, env, trail: task_solutions(ctx.running_tasks(), name(env), call(env), trail)
 
 
 def _clock(t: Builder) -> Solver:
@@ -742,7 +741,9 @@ def compile_rule(
         for step in action.steps:
             duration = compile_expr(step.duration, scope) if step.duration is not None else None
             steps.append(([compile_term(c, scope) for c in step.actions], duration))
-    updates = [Update(u.kind, [compile_term(a, scope) for a in u.args], u.span) for u in rule.updates]
+    updates = [
+        Update(u.kind, [compile_term(a, scope) for a in u.args], u.span) for u in rule.updates
+    ]
     return Rule(
         proc=proc,
         index=index,

@@ -142,9 +142,10 @@ def relation_items(tree: ast.Program, symbols: Symbols) -> dict[tuple[str, int],
         key: [] for key, sig in symbols.sigs.items() if sig.kind == REL
     }
     for item in tree.items:
-        head = item.term if isinstance(item, ast.Fact) else getattr(item, "head", None)
-        if isinstance(item, (ast.Fact, ast.Clause)) and _key(head) in grouped:
-            grouped[_key(head)].append(item)
+        if isinstance(item, (ast.Fact, ast.Clause)):
+            key = _key(item.term if isinstance(item, ast.Fact) else item.head)
+            if key in grouped:
+                grouped[key].append(item)
     return grouped
 
 

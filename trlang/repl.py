@@ -21,6 +21,7 @@ import signal
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TypeVar
 
 from trlang import ast
 from trlang.compiler import guard_vars
@@ -98,6 +99,9 @@ def format_event(event: dict) -> str:
     if task is not None:
         parts.append(f"[task {task}]")
     return " ".join([head, *parts])
+
+
+N = TypeVar("N", int, float)
 
 
 def _t(time: float) -> str:
@@ -303,7 +307,8 @@ class Repl:
                 return f"{format_term(fact)} is already a percept"
             return self._format_outputs(agent.sense(agent.now, add=[fact]))
         if sig is None or sig.kind != PERCEPT:
-            return f"error: {key[0]}/{key[1]} is not a declared percept or belief"
+            what = f"{key[0]}/{key[1]}" if key else format_term(fact)
+            return f"error: {what} is not a declared percept or belief"
         gone = [p for p in agent.store.percepts if _matches(fact, p)]
         if not gone:
             return f"no percept matches {format_term(fact)}"
@@ -396,6 +401,7 @@ class Repl:
 
     def _world_step(self, n: int) -> str:
         session = self.session
+        assert session is not None
         with self._ctrl_c_stops():
             taken = session.step(n, should_stop=self._stop_requested)
         lines = []
@@ -414,6 +420,7 @@ class Repl:
         from robot.session import RUN_LIMIT
 
         session = self.session
+        assert session is not None
         start = session.time
         with self._ctrl_c_stops():
             whole = session.run(seconds, should_stop=self._stop_requested)
@@ -516,7 +523,7 @@ class Repl:
     cmd_exit = cmd_quit
 
 
-def _number(text: str, command: str, kind: type) -> int | float:
+def _number(text: str, command: str, kind: Callable[[str], N]) -> N:
     try:
         return kind(text)
     except ValueError:
@@ -612,7 +619,7 @@ def run_repl(program: Program, args: argparse.Namespace) -> int:
             history = FileHistory(history_path())
         except OSError:
             history = None
-        session = PromptSession(history=history, completer=_completer(program))
+        session: PromptSession[str] = PromptSession(history=history, completer=_completer(program))
         while not repl.done:
             try:
                 line = session.prompt(repl.prompt())

@@ -62,7 +62,7 @@ class Symbols:
             return max(0, texpr.high - texpr.low + 1)
         if isinstance(texpr, ast.UnionType):
             sizes = [self.size(m) for m in texpr.members]
-            return None if None in sizes else sum(sizes)
+            return None if None in sizes else sum(n for n in sizes if n is not None)
         if isinstance(texpr, ast.TypeRef) and texpr.name in self.types:
             return self.size(self.types[texpr.name])
         return None

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
+from typing import Any
 
 from trlang.errors import TermSyntaxError
 
@@ -63,14 +64,16 @@ class String:
         return f"String({self.value!r})"
 
 
-Term = object  # str | int | float | String | tuple | Var
+#: a run-time term: ``str | int | float | String | tuple | Var`` (a tuple's
+#: parts are terms too); typed as ``Any``, since a tuple's shape is not a type
+Term = Any
 
 
-def is_unbound(t: object) -> bool:
+def is_unbound(t: Term) -> bool:
     return type(t) is Var and t.ref is _UNBOUND
 
 
-def deref(t: object) -> object:
+def deref(t: Term) -> Term:
     while type(t) is Var:
         r = t.ref
         if r is _UNBOUND:
@@ -79,7 +82,7 @@ def deref(t: object) -> object:
     return t
 
 
-def bind(v: Var, value: object, trail: list[Var]) -> None:
+def bind(v: Var, value: Term, trail: list[Var]) -> None:
     v.ref = value
     trail.append(v)
 
@@ -91,7 +94,7 @@ def undo(trail: list[Var], mark: int) -> None:
         del trail[mark:]
 
 
-def unify(a: object, b: object, trail: list[Var]) -> bool:
+def unify(a: Term, b: Term, trail: list[Var]) -> bool:
     """Unify ``a`` and ``b``, recording bindings on ``trail``; no occurs check
     (as in Prolog). On failure the caller undoes the trail to its mark."""
     a = deref(a)
@@ -123,7 +126,7 @@ def unify(a: object, b: object, trail: list[Var]) -> bool:
     return ta is tb and a == b
 
 
-def resolve(t: object) -> object:
+def resolve(t: Term) -> Term:
     """The term with every bound variable replaced by its value (list tails
     iteratively, so that long lists do not exhaust Python's stack)."""
     t = deref(t)
@@ -155,7 +158,7 @@ def _no_vars(t: tuple) -> bool:
         t = x  # the last argument (a list's tail) iteratively
 
 
-def ground_or_none(t: object) -> object:
+def ground_or_none(t: Term) -> Term:
     """``resolve(t)`` if that is ground, else ``None``."""
     t = deref(t)
     tt = type(t)
@@ -184,7 +187,7 @@ def ground_or_none(t: object) -> object:
     return tuple(out)
 
 
-def is_ground(t: object) -> bool:
+def is_ground(t: Term) -> bool:
     t = deref(t)
     while type(t) is tuple and len(t) == 3 and t[0] == CONS:
         if not is_ground(t[1]):
@@ -197,7 +200,7 @@ def is_ground(t: object) -> bool:
     return True
 
 
-def has_float(t: object) -> bool:
+def has_float(t: Term) -> bool:
     """Whether a term (or a tuple of terms) holds a float anywhere (a list's
     tail iteratively)."""
     while True:
@@ -218,7 +221,7 @@ def has_float(t: object) -> bool:
 _FLOAT = ("float",)  # (in a key, marks a float: no term is this tuple's value paired with it)
 
 
-def term_key(t: object) -> object:
+def term_key(t: Term) -> Term:
     """A dictionary key for a ground term: equal keys exactly for identical
     terms. (Python's ``==`` takes ``1`` for ``1.0``; terms do not.) A term
     without a float is its own key."""
@@ -229,7 +232,7 @@ def term_key(t: object) -> object:
     return tuple([term_key(x) for x in t])
 
 
-def identical(a: object, b: object) -> bool:
+def identical(a: Term, b: Term) -> bool:
     """Whether two ground terms (or tuples of them) are the same (``1`` and
     ``1.0`` are not)."""
     if a != b:
@@ -239,14 +242,14 @@ def identical(a: object, b: object) -> bool:
     return term_key(a) == term_key(b)
 
 
-def make_list(items: Iterable[object], tail: object = NIL) -> object:
+def make_list(items: Iterable[Term], tail: Term = NIL) -> Term:
     result = tail
     for item in reversed(list(items)):
         result = (CONS, item, result)
     return result
 
 
-def list_items(t: object) -> list[object] | None:
+def list_items(t: Term) -> list[Term] | None:
     """The items of a proper list, or ``None`` if ``t`` is not one."""
     items = []
     t = deref(t)
@@ -258,7 +261,12 @@ def list_items(t: object) -> list[object] | None:
     return None
 
 
-def functor_of(t: object) -> tuple[str, int] | None:
+def key_of(fact: Term) -> tuple[str, int]:
+    """``(name, arity)`` of a fact (an atom or a compound), as the belief store keys it."""
+    return (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
+
+
+def functor_of(t: Term) -> tuple[str, int] | None:
     """``(name, arity)`` of an atom or compound, ``None`` otherwise."""
     t = deref(t)
     if type(t) is tuple:
@@ -294,7 +302,7 @@ def format_number(n: int | float) -> str:
     return str(n)
 
 
-def format_term(t: object) -> str:
+def format_term(t: Term) -> str:
     """The canonical form: ``f(a, [b, c])``, a space after each comma, atoms
     quoted only where needed."""
     t = deref(t)
@@ -346,7 +354,7 @@ def cons_arity_problem(arity: int) -> str:
     return f"'.' names the list cell ('.'(H, T) is [H | T]) and takes 2 arguments, not {arity}"
 
 
-def parse_term(text: str, allow_vars: bool = False) -> object:
+def parse_term(text: str, allow_vars: bool = False) -> Term:
     """Read one term (by default ground) without the full grammar: percepts
     arrive many times a second and must not cost a Lark parse each.
 
@@ -385,7 +393,7 @@ def parse_term(text: str, allow_vars: bool = False) -> object:
             raise fail(f"expected '{punct}'")
         index += 1
 
-    def term() -> object:
+    def term() -> Term:
         nonlocal index
         tok = peek()
         if tok is None:
@@ -435,7 +443,7 @@ def parse_term(text: str, allow_vars: bool = False) -> object:
                 index += 1
                 return NIL
             items = [term()]
-            tail: object = NIL
+            tail: Term = NIL
             while True:
                 nxt = peek()
                 if nxt is not None and nxt[1] == ",":

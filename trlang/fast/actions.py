@@ -92,8 +92,8 @@ class ActionTally:
 
     def swap(self, before: tuple, after: tuple, now: float, cycle_no: int) -> CycleOutput:
         """The change of a lone task that did one action or none and now does
-        another one or none, worked out at once (the agent's actions are the
-        task's). For a float-free program only."""
-        self.active = dict(zip(after, after, strict=True))
-        self.counts = dict.fromkeys(after, 1)
+        another one or none (``len(after) < 2``), worked out at once (the
+        agent's actions are the task's). For a float-free program only."""
+        self.active = {after[0]: after[0]} if after else {}
+        self.counts = {after[0]: 1} if after else {}
         return CycleOutput(now, cycle_no, list(after), list(before), after)

@@ -25,11 +25,17 @@ general unifier.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import itertools
+import linecache
+import re
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from trlang import ast
-from trlang.terms import CONS, NIL, String, Var, deref, make_list, resolve, undo, unify
+from trlang.compiler import constant_value
+from trlang.terms import CONS, NIL, String, Var, deref, resolve, undo, unify
 
 #: writes a part's statements, which do ``Source.fail`` where the part fails
 Emit = Callable[["Source"], None]
@@ -178,7 +184,7 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     for emit in parts:
         emit(src)
     src.line("return True")
-    return _define(src, "fused(ctx, f, trail)", what)
+    return _define(src, "test(ctx, f, trail)", what)
 
 
 def _write_relation(
@@ -201,11 +207,13 @@ def _write_relation(
     touched = closures = False
     # an argument that every clause's head takes apart as the same compound
     # is checked once, before the clauses (and where the loop goes round)
-    common = {}
+    common: dict[int, tuple[str, int]] = {}
     for k in range(rel.arity):
         principals = {_principal(heads[k]) for heads, *_ in clauses}
-        if len(principals) == 1 and None not in principals:
-            common[k] = principals.pop()
+        if len(principals) == 1:
+            (principal,) = principals
+            if principal is not None:
+                common[k] = principal
     arg = (lambda k: f"a{k}") if untracked else (lambda k: f"call[{k + 1}]")
     checks = [
         f"if not {_is_compound(arg(k), functor, arity)}: return False"
@@ -264,11 +272,12 @@ def _write_relation(
                 )
                 src.lines[-1:] = [src.indent + again]
                 # (an argument this clause took apart as the common compound needs no check)
-                if any(src.compounds.get(exprs[k]) != common[k] for k in common):
+                compounds = src.compounds or {}
+                if any(compounds.get(exprs[k]) != common[k] for k in common):
                     src.lines += [src.indent + x for x in checks]
         elif last:  # (written the same way as before it was known to loop)
             raise AssertionError(f"the last clause of {rel.name}/{rel.arity} does not loop")
-        given = src.assigned
+        given = src.assigned or set()
         src.assigned = None
         own = [i for i in range(n_head, n_slots) if i not in given]  # need a variable
         if env_locals:
@@ -330,8 +339,10 @@ def _part_kind(head: ast.TermNode, j: int) -> str | None:
             arg = ast.ListTerm(head.items[1:], head.tail)
         else:
             arg = head.tail if head.tail is not None else ast.Atom(NIL)
-    else:
+    elif isinstance(head, ast.Compound):
         arg = head.args[j]
+    else:
+        return None
     if isinstance(arg, (ast.Atom, ast.Num, ast.Str)):
         return "constant"
     if isinstance(arg, ast.Compound) or (isinstance(arg, ast.ListTerm) and arg.items):
@@ -414,7 +425,7 @@ def _write_attempt_as(
     src.begin()
     src.touched = touched
     rule.guard(src)
-    assigned, src.assigned = src.assigned, None
+    assigned, src.assigned = src.assigned or set(), None
     if env_locals:
         fresh = [f"s{i} = Var()" for i in own if i not in assigned]
         if fresh:
@@ -439,7 +450,7 @@ def _write_attempt_as(
     src.line(f"return {found}v, ({''.join(f'v[{i}], ' for i in rule.binding_slots)})")
 
 
-def fuse_attempt(rule: RuleCode) -> Callable:
+def fuse_attempt(rule: RuleCode, what: str = "rule") -> Callable:
     """``attempt(ctx, args, trail) -> (values, bindings) | None``: a rule
     tried on its procedure's arguments, in one function: a fresh env (the
     arguments, then a variable for each of the rule's own), the guard, and,
@@ -450,7 +461,7 @@ def fuse_attempt(rule: RuleCode) -> Callable:
     src.names["resolve"] = resolve
     src.fail = "return None"
     _write_attempt(rule, src, "")
-    return _define(src, "attempt(ctx, args, trail)", "rule")
+    return _define(src, "attempt(ctx, args, trail)", what)
 
 
 def fuse_choose(rules: list[RuleCode], what: str, untracked: bool = False) -> Callable:
@@ -490,15 +501,79 @@ def fuse_choose(rules: list[RuleCode], what: str, untracked: bool = False) -> Ca
     return _define(src, "choose(ctx, args, start, marks)", what)
 
 
+class CodeLimit(Exception):
+    """Python cannot compile the code written for a part (it nests too deeply
+    for its compiler): the part is evaluated by its closures instead."""
+
+
+#: generated functions whose source ``linecache`` keeps, oldest first (a
+#: bound on memory: a process may compile thousands of programs)
+_REGISTERED: deque[str] = deque()
+KEPT_SOURCES = 20_000
+_serial = itertools.count(1)
+#: where ``collect_code`` gathers what is written, while it runs
+_collected: list[tuple[str, str]] | None = None
+
+
+@contextmanager
+def collect_code() -> Iterator[list[tuple[str, str]]]:
+    """Gather ``(where, source)`` of every function written in the block
+    (``trc check --show-code``)."""
+    global _collected
+    outer, _collected = _collected, []
+    try:
+        yield _collected
+    finally:
+        _collected = outer
+
+
 def _define(src: Source, signature: str, what: str) -> Callable:
-    """The function ``signature`` whose body ``src`` holds."""
-    code = f"def {signature}:\n" + "\n".join(src.body()) + "\n"
+    """The function ``signature`` whose body ``src`` holds, for ``what``
+    (``"FILE:LINE name"``: the rule, procedure or relation it is written
+    for), named after it and its source kept in ``linecache``, so that a
+    traceback through it shows where it comes from and what it does."""
+    kind, _, params = signature.partition("(")
+    place, _, part = what.partition(" ")
+    line = place.rpartition(":")[2]
+    name = _identifier(f"{part} {kind}") + (f"_line{line}" if line.isdigit() else "")
+    constants = [
+        f"# {key} = {_shown(value)}"
+        for key, value in src.names.items()
+        if key[0] == "k" and key[1:].isdigit()
+    ]
+    code = "\n".join([*constants, f"def {name}({params}:", *src.body()]) + "\n"
+    filename = f"<trlang {what} #{next(_serial)}>"
+    try:
+        compiled = compile(code, filename, "exec")
+    except (SyntaxError, MemoryError, RecursionError) as e:
+        raise CodeLimit(f"{what}: {e}") from None
     namespace = dict(src.names)
-    exec(compile(code, f"<fused {what}>", "exec"), namespace)  # noqa: S102 - our own code
-    return namespace[signature.split("(")[0]]
+    exec(compiled, namespace)  # noqa: S102 - our own code
+    linecache.cache[filename] = (len(code), None, code.splitlines(True), filename)
+    _REGISTERED.append(filename)
+    if len(_REGISTERED) > KEPT_SOURCES:
+        linecache.cache.pop(_REGISTERED.popleft(), None)
+    if _collected is not None:
+        _collected.append((what, code))
+    function = namespace[name]
+    assert callable(function)
+    return function
 
 
-def fuse_build(nodes: list[ast.TermNode], slots, as_tuple: bool) -> Callable:
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 100 else text[:97] + "..."
+
+
+def _identifier(text: str) -> str:
+    """``text`` as a Python name: each run of other characters one ``_``."""
+    name = re.sub(r"\W+", "_", text).strip("_")
+    return name if name.isidentifier() else f"f_{name}"
+
+
+def fuse_build(
+    nodes: Sequence[ast.TermNode], slots, as_tuple: bool, what: str = "term"
+) -> Callable:
     """``build(f)``: the term of the one node, or (``as_tuple``) the tuple
     of the nodes' terms, from the env ``f``, as ``compiler.compile_term``
     builds them, in one function (a rule's actions are built each time it
@@ -508,7 +583,7 @@ def fuse_build(nodes: list[ast.TermNode], slots, as_tuple: bool) -> Callable:
     src.assigned = set(range(len(slots)))  # (a slot's value needs no deref)
     exprs = [term_expr(n, slots, src) for n in nodes]
     src.line(f"return ({''.join(e + ', ' for e in exprs)})" if as_tuple else f"return {exprs[0]}")
-    return _define(src, "build(f)", "term")
+    return _define(src, "build(f)", what)
 
 
 def call_emit(test: Callable) -> Emit:
@@ -522,38 +597,6 @@ def call_emit(test: Callable) -> Emit:
 
 
 # ---------------------------------------------------------------- terms
-
-
-def constant_value(node: ast.TermNode) -> tuple[bool, object]:
-    """``(True, value)`` for a ground term node, ``(False, None)`` otherwise."""
-    if isinstance(node, ast.Atom):
-        return True, node.name
-    if isinstance(node, ast.Num):
-        return True, node.value
-    if isinstance(node, ast.Str):
-        return True, String(node.value)
-    if isinstance(node, ast.Compound):
-        values = _constant_values(node.args)
-        return (False, None) if values is None else (True, (node.functor, *values))
-    if isinstance(node, ast.ListTerm):
-        values = _constant_values(node.items if node.tail is None else [*node.items, node.tail])
-        if values is None:
-            return False, None
-        if node.tail is None:
-            return True, make_list(values)
-        return True, make_list(values[:-1], values[-1])
-    return False, None
-
-
-def _constant_values(nodes: list[ast.TermNode]) -> list | None:
-    """Each node's constant value; ``None`` if one is not ground."""
-    values = []
-    for node in nodes:
-        ok, value = constant_value(node)
-        if not ok:
-            return None
-        values.append(value)
-    return values
 
 
 def term_expr(node: ast.TermNode, slots, src: Source) -> str:
@@ -901,7 +944,8 @@ def _shape(node: ast.TermNode, slot) -> tuple | None:
         node = ast.Compound(CONS, [node.items[0], node.tail])
     if not isinstance(node, ast.Compound):
         return None
-    if not all(isinstance(a, ast.Var) and a.name != "_" for a in node.args):
+    names = [a.name for a in node.args if isinstance(a, ast.Var) and a.name != "_"]
+    if len(names) != len(node.args):
         return None
-    slots = tuple(slot(a.name) for a in node.args)
+    slots = tuple(slot(name) for name in names)
     return (node.functor, slots) if len(set(slots)) == len(slots) else None

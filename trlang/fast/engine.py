@@ -26,6 +26,7 @@ from __future__ import annotations
 import operator
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 from trlang.errors import Report, TRRuntimeError
 from trlang.fast import accelerate
@@ -33,7 +34,7 @@ from trlang.fast import reads as read_names
 from trlang.fast.actions import ActionTally
 from trlang.fast.eager import EagerPolicy
 from trlang.fast.incremental import ReadIndex, Timers, first_changed_rule, kept
-from trlang.fast.plain import cycle_plain, is_plain, walk_plain
+from trlang.fast.plain import cycle_plain, is_plain
 from trlang.fast.reads import NOW_READ, TASKS_READ
 from trlang.fast.relations import RelationCache
 from trlang.program import Program
@@ -86,6 +87,8 @@ class FastAgent(ReferenceAgent):
     keeps plain programs on the general cycle; ``eager`` tunes when tasks go
     eager. Every setting gives the same outputs and traces."""
 
+    tasks: list[FastTask]  # type: ignore[assignment]  # (its tasks are FastTasks)
+
     def __init__(
         self,
         program: Program,
@@ -112,31 +115,37 @@ class FastAgent(ReferenceAgent):
         self.timers = Timers()
         self.eager = eager if eager is not None else EagerPolicy()
         self.tally = ActionTally(program.float_free)
-        if program.float_free:
-            self._identical = operator.eq
+        if program.float_free:  # (then ``==`` is identity of terms, and in C)
+            self._identical = cast(Callable[[Any, Any], bool], operator.eq)
         self._has_timers = any(
             r.min_time is not None or r.action_kind == "timed"
             for proc in program.procs.values()
             for r in proc.rules
         )
         self._plain = plain_lane and is_plain(program)
+        self._exact = program.float_free  # (``==`` is identity of its terms)
+        self._eager_plain = self.eager if incremental else None  # (the plain lane's)
         self._renames = read_names.renames
-        self._fresh: list[Task] = []  # started, not yet evaluated
+        self._fresh: list[FastTask] = []  # started, not yet evaluated
         self._changed: set = set()  # this cycle's changes (the reads they affect)
-        self._forced: set[Task] = set()  # this cycle's tasks whose every frame is chosen afresh
-        self._read_dirty: set[Task] = set()  # this cycle's tasks evaluated for what they read
+        self._forced: set[FastTask] = set()  # this cycle's tasks whose every frame is chosen afresh
+        self._read_dirty: set[FastTask] = set()  # this cycle's tasks evaluated for what they read
         self._force = True  # the task being evaluated is one of them
         self._rechosen = 0  # frames of the task being evaluated that chose again
         self._moved = False  # a frame of the task being evaluated changed its choice
         self._last_time: float | None = None
         self._tasks_changed = False
-        self._by_name: dict[str, Task] = {}
+        self._by_name: dict[str, FastTask] = {}
         self._updating: list[Task] = []  # tasks with updates to run this cycle
         self._evaluating = False
 
     def remember_relation(self, call: tuple, found: object, reads: list) -> int:
         """(For the relation cache's users in ``guards``: see ``RelationCache.remember``.)"""
-        return self.cache.remember(call, found, reads)
+        cache = self.cache
+        assert cache is not None, "a relation answer kept with no cache"
+        if self.store.changes is None:  # (changes matter again: see plain.cycle_plain)
+            self.store.changes = set()
+        return cache.remember(call, found, reads)
 
     # ------------------------------------------------------------ driving
 
@@ -162,7 +171,7 @@ class FastAgent(ReferenceAgent):
         return FastFrame(proc, call, tuple(call[1:]) if type(call) is tuple else ())
 
     def start_task(self, name: str, call: object) -> Task | None:
-        task = super().start_task(name, call)
+        task = cast(FastTask | None, super().start_task(name, call))
         if task is not None:
             self._by_name[name] = task
             self._fresh.append(task)
@@ -190,7 +199,10 @@ class FastAgent(ReferenceAgent):
         if self._plain and (
             not self.incremental
             or (
-                self.eager.all_eager(self.tasks, self.cycle_no)
+                (
+                    self.eager.through > self.cycle_no
+                    or self.eager.all_eager(self.tasks, self.cycle_no)
+                )
                 and not self._fresh
                 and self._renames == read_names.renames
             )
@@ -208,11 +220,12 @@ class FastAgent(ReferenceAgent):
             self._tasks_changed = False
         resources = self.resources
         version = resources.version
-        if self.incremental:
+        cache = self.cache
+        if cache is not None:  # (incremental evaluation)
             if self._renames != read_names.renames:  # old read names mean nothing now
                 self._renames = read_names.renames
                 self._forget_reads()
-            if self.cache.answers and not self.cache.invalidate(changed):
+            if cache.answers and not cache.invalidate(changed):
                 self._forget_reads()
             self._changed = changed
             dirty = self._dirty(changed)
@@ -220,14 +233,15 @@ class FastAgent(ReferenceAgent):
             dirty = set(self.tasks)
         self._evaluating = True
         if self.trace.continued:
-            for task in self._evaluation_order():
+            for task in cast(list[FastTask], self._evaluation_order()):
                 if task.ended:
                     continue
                 if task in dirty or self._queue_moved(task):
                     self._evaluate(task)
                 else:  # (what walking it would have written)
                     for frame in task.stack:
-                        self._emit_rule(CONTINUED, task, frame, frame.choice)
+                        if frame.choice is not None:
+                            self._emit_rule(CONTINUED, task, frame, frame.choice)
         elif not resources.holder and not resources.queue:  # no resource in play
             for task in sorted(dirty, key=_start_order) if len(dirty) > 1 else dirty:
                 if not task.ended:
@@ -254,16 +268,16 @@ class FastAgent(ReferenceAgent):
             self._due = True
         return output
 
-    def _queue_moved(self, task: Task) -> bool:
+    def _queue_moved(self, task: FastTask) -> bool:
         """Whether a waiting task sees the resource queue changed since it
         last looked (so its admission must be looked at again)."""
         return self.resources.is_waiting(task.name) and task.seen_version != self.resources.version
 
-    def _dirty(self, changed: set) -> set[Task]:
+    def _dirty(self, changed: set) -> set[FastTask]:
         """The tasks to evaluate: those started or with a timer run out
         (*forced*: every frame chosen afresh), the eager ones, and those that
         read something that changed (which choose again only where it did)."""
-        forced: set[Task] = set(self._fresh)
+        forced: set[FastTask] = set(self._fresh)
         self._fresh = []
         if self.timers.timed:
             forced.update(self.timers.due(self.now))
@@ -275,10 +289,11 @@ class FastAgent(ReferenceAgent):
     def _forget_reads(self) -> None:
         """Empty the relation cache and have every task chosen afresh: what was
         recorded of their reads can no longer be trusted."""
-        self.cache.clear()
+        if self.cache is not None:
+            self.cache.clear()
         self._fresh.extend(t for t in self.tasks if t not in self._fresh)
 
-    def _evaluate(self, task: Task, walk=None) -> None:
+    def _evaluate(self, task: FastTask, walk=None) -> None:  # type: ignore[override]
         before = task.actions
         if not self.incremental:
             super()._evaluate(task, walk)
@@ -286,16 +301,17 @@ class FastAgent(ReferenceAgent):
                 self._retally(task, before)
             return
         eager, afresh = self.eager.is_eager(task, self.cycle_no)
+        reads: list[int] = []
         if eager:
             self._moved = False
         else:
-            self.reading = []
+            self.reading = reads
             self._force = afresh or task in self._forced
             self._rechosen = 0
         try:
             super()._evaluate(task, walk)
         finally:
-            reads, self.reading = self.reading, None
+            self.reading = None
         if task.ended:
             return
         if task.actions is not before:
@@ -310,17 +326,16 @@ class FastAgent(ReferenceAgent):
         if self.eager.after_incremental(task, self._rechosen >= len(task.stack), self.cycle_no):
             self.index.unindex(task)
 
-    def _evaluate_plain(self, task: Task) -> None:
-        """A task's evaluation in the plain lane (``plain.cycle_plain``)."""
-        ReferenceAgent._evaluate(self, task, self._walk_plain)
-
-    def _walk_plain(self, task: Task) -> None:
+    def _fail_plain(self, task: Task, error: TRRuntimeError) -> None:
+        """A task's evaluation in the plain lane failed (``plain.walk_plain``):
+        an error of generated code is looked at again by the meaning, which
+        places it at its rule; the task ends."""
         try:
-            walk_plain(self, task)
-        except TRRuntimeError as error:
-            if error.span is None:  # (from generated code: the meaning places it)
+            if self._walking is not None:
                 ReferenceAgent._choose(self, task, self._walking)
-            raise
+        except TRRuntimeError as placed:
+            error = placed
+        self._fail(task, self._walking, error)
 
     def _retally(self, task: Task, before: tuple) -> None:
         if not self._identical(task.actions, before):
@@ -328,16 +343,17 @@ class FastAgent(ReferenceAgent):
 
     # ------------------------------------------------------------ choosing a rule
 
-    def _choose(self, task: Task, frame: Frame) -> tuple[Choice, str] | None:
-        if self.reading is None:  # untracked: an eager task, or full evaluation
+    def _choose(self, task: Task, frame: FastFrame) -> tuple[Choice, str] | None:  # type: ignore[override]
+        reading = self.reading
+        if reading is None:  # untracked: an eager task, or full evaluation
             found = self._choose_untracked(task, frame)
         else:
-            found = self._choose_tracked(task, frame)
+            found = self._choose_tracked(task, frame, reading)
         if found is not None and found[1] is not CONTINUED:
             self._moved = True
         return found
 
-    def _choose_untracked(self, task: Task, frame: Frame) -> tuple[Choice, str] | None:
+    def _choose_untracked(self, task: Task, frame: FastFrame) -> tuple[Choice, str] | None:
         choose = frame.proc.accel.choose_untracked
         if choose is None:  # (a rule may go on without its guard: rule by rule)
             return super()._choose(task, frame)
@@ -350,19 +366,23 @@ class FastAgent(ReferenceAgent):
         index, values, bindings = found
         return self._chosen(frame, frame.proc.rules[index], values, bindings)
 
-    def _choose_tracked(self, task: Task, frame: Frame) -> tuple[Choice, str] | None:
-        """The choice, its reads recorded with the frame: kept if none of
-        them changed, else made again from the first rule whose reads did."""
+    def _choose_tracked(
+        self, task: Task, frame: FastFrame, task_reads: list
+    ) -> tuple[Choice, str] | None:
+        """The choice, its reads recorded with the frame (and added to the
+        task's ``task_reads``): kept if none of them changed, else made again
+        from the first rule whose reads did."""
         start = 0
-        if not self._force and frame.marks is not None:
+        prev, marks = frame.choice, frame.marks
+        if not self._force and prev is not None and marks is not None:
             if kept(frame, self._changed):
-                return frame.choice, CONTINUED  # (and what it read is listed already)
-            if frame.choice.rule.while_kind != "commit_while":
+                return prev, CONTINUED  # (and what it read is listed already)
+            if prev.rule.while_kind != "commit_while":
                 start = first_changed_rule(frame, self._changed)
-        reads = frame.reads[: frame.marks[start]] if start else []
-        marks = frame.marks[:start] if start else []
+        reads = frame.reads[: marks[start]] if marks is not None and start else []
+        marks = marks[:start] if marks is not None and start else []
         self._rechosen += 1
-        task_reads, self.reading = self.reading, reads
+        self.reading = reads
         try:
             found = self._choose_from(task, frame, start, marks)
         finally:
@@ -372,13 +392,17 @@ class FastAgent(ReferenceAgent):
         return found
 
     def _choose_from(
-        self, task: Task, frame: Frame, start: int, marks: list[int]
+        self, task: Task, frame: FastFrame, start: int, marks: list[int]
     ) -> tuple[Choice, str] | None:
         """Section 4's choice from rule ``start`` on (those above are known
         to be false), where the reads of each rule tried begin appended to
         ``marks``."""
         prev = frame.choice
-        if prev is not None and prev.rule.while_kind == "commit_while" and self._commits(frame):
+        if (
+            prev is not None
+            and prev.rule.while_kind == "commit_while"
+            and self._commits(frame, prev)
+        ):
             return prev, CONTINUED
         choose = frame.proc.accel.choose
         if choose is not None:  # no rule goes on without its guard: one call
@@ -392,6 +416,7 @@ class FastAgent(ReferenceAgent):
             return self._chosen(frame, frame.proc.rules[index], values, bindings)
         rules = frame.proc.rules
         reading = self.reading
+        assert reading is not None, "a tracked choice with no reads to record"
         for index in range(start, len(rules)):
             marks.append(len(reading))
             found = self._try_rule(frame, rules[index])

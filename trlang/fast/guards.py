@@ -12,17 +12,26 @@ number of agents.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 from trlang import ast
-from trlang.errors import Span, TRRuntimeError
+from trlang.compiler import (
+    ARITH_OPS,
+    BUILTINS,
+    apply_op,
+    constant_value,
+    evaluate,
+    ground_value,
+    guard_vars,
+    term_vars,
+)
+from trlang.errors import TRRuntimeError
 from trlang.fast.codegen import (
+    CodeLimit,
     Emit,
     RuleCode,
     call_emit,
-    constant_value,
     exists_emit,
     fact_emit,
     fuse,
@@ -42,12 +51,11 @@ from trlang.terms import (
     CONS,
     NIL,
     String,
+    Term,
     Var,
     deref,
-    format_term,
     ground_or_none,
     is_ground,
-    list_items,
     make_list,
     resolve,
     undo,
@@ -58,10 +66,6 @@ Env = list
 Builder = Callable[[Env], object]
 Solve = Callable[..., Iterator[None]]
 Test = Callable[..., bool]
-
-
-ARITH_OPS = frozenset({"+", "-", "*", "/", "//", "mod", "abs", "min", "max", "sqrt"})
-COMPARE_OPS = frozenset({"<", ">", "=<", ">=", "=:=", "=\\="})
 
 
 # ---------------------------------------------------------------- slots
@@ -139,37 +143,6 @@ def new_env(n_slots: int, params: tuple = ()) -> Env:
     return env
 
 
-def guard_vars(node: ast.GuardNode, out: list[str], inside_negation: bool = False) -> list[str]:
-    """Named variables of a guard outside ``not`` and ``forall``, in order of
-    first occurrence: the rule's *bindings*."""
-    if isinstance(node, ast.AndGuard):
-        for part in node.parts:
-            guard_vars(part, out, inside_negation)
-    elif isinstance(node, ast.CallGuard):
-        if not inside_negation:
-            term_vars(node.term, out)
-    elif isinstance(node, ast.CompareGuard):
-        if not inside_negation:
-            term_vars(node.left, out)
-            term_vars(node.right, out)
-    return out
-
-
-def term_vars(node: ast.TermNode, out: list[str]) -> list[str]:
-    if isinstance(node, ast.Var):
-        if node.name != "_" and node.name not in out:
-            out.append(node.name)
-    elif isinstance(node, ast.Compound):
-        for a in node.args:
-            term_vars(a, out)
-    elif isinstance(node, ast.ListTerm):
-        for a in node.items:
-            term_vars(a, out)
-        if node.tail is not None:
-            term_vars(node.tail, out)
-    return out
-
-
 # ---------------------------------------------------------------- terms
 
 
@@ -212,62 +185,6 @@ def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
 # ---------------------------------------------------------------- arithmetic
 
 
-def evaluate(t: object) -> int | float:
-    """Evaluate a run-time arithmetic term."""
-    t = deref(t)
-    tt = type(t)
-    if tt is int or tt is float:
-        return t
-    if tt is tuple and t[0] in ARITH_OPS:
-        args = [evaluate(a) for a in t[1:]]
-        return apply_op(t[0], args)
-    if tt is Var:
-        raise TRRuntimeError("arithmetic on an unbound variable")
-    raise TRRuntimeError(f"arithmetic on {format_term(t)}, which is not a number")
-
-
-def apply_op(op: str, args: list) -> int | float:
-    try:
-        if len(args) == 2:
-            a, b = args
-            if op == "+":
-                return a + b
-            if op == "-":
-                return a - b
-            if op == "*":
-                return a * b
-            if op == "/":
-                if type(a) is int and type(b) is int and b != 0 and a % b == 0:
-                    return a // b
-                return a / b
-            if op == "//":
-                if type(a) is not int or type(b) is not int:
-                    raise TRRuntimeError("'//' needs integers")
-                q = abs(a) // abs(b)
-                return q if (a >= 0) == (b >= 0) else -q
-            if op == "mod":
-                if type(a) is not int or type(b) is not int:
-                    raise TRRuntimeError("'mod' needs integers")
-                return a % b
-            if op == "min":
-                return min(a, b)
-            if op == "max":
-                return max(a, b)
-        elif len(args) == 1:
-            (a,) = args
-            if op == "-":
-                return -a
-            if op == "abs":
-                return abs(a)
-            if op == "sqrt":
-                return math.sqrt(a)
-    except ZeroDivisionError:
-        raise TRRuntimeError("division by zero") from None
-    except ValueError as e:
-        raise TRRuntimeError(f"bad arithmetic: {e}") from None
-    raise TRRuntimeError(f"unknown arithmetic function {op}/{len(args)}")
-
-
 def compile_expr(node: ast.TermNode, slots: Slots) -> Callable[[Env], int | float]:
     """A closure evaluating an arithmetic expression from a env."""
     if isinstance(node, ast.Num):
@@ -296,13 +213,21 @@ def compile_expr(node: ast.TermNode, slots: Slots) -> Callable[[Env], int | floa
 # ---------------------------------------------------------------- goals
 
 
+def _no_test(ctx, env: Env, trail: list) -> bool:
+    raise AssertionError("a goal that is not deterministic has no test")
+
+
+def _no_solve(ctx, env: Env, trail: list) -> Iterator[None]:
+    raise AssertionError("a deterministic goal is tested, not solved")
+
+
 @dataclass
 class Goal:
     """A compiled guard: ``det`` goals have ``test``, the others ``solve``."""
 
     det: bool
-    test: Test | None = None
-    solve: Solve | None = None
+    test: Test = _no_test
+    solve: Solve = _no_solve
     emit: Emit | None = None  # its code, for a fused conjunction (see trlang.fast.codegen)
 
     def solutions(self, ctx, env: Env, trail: list) -> Iterator[None]:
@@ -373,6 +298,7 @@ class CompiledRelation:
     # on ground arguments
     profile: list[tuple[bool, list]] = field(default_factory=list)
     ground: list[tuple] = field(default_factory=list)  # its clauses, for ground calls
+    where: str = ""  # the file and line of its first clause, for its code's name
 
 
 class GuardCompiler:
@@ -381,6 +307,18 @@ class GuardCompiler:
     def __init__(self, symbols: Symbols, relations: dict[tuple[str, int], CompiledRelation]):
         self.symbols = symbols
         self.relations = relations
+        self.where = ""  # the rule or clause being compiled (``file:line name``), for its code
+
+    def _fused(
+        self, parts: list[Emit], kind: str, emit: Emit, fallback: Callable[[], Goal]
+    ) -> Goal:
+        """A deterministic goal written as code (``emit`` its code for a
+        conjunction that holds it); ``fallback()``, its closures, where
+        Python cannot compile that code (it nests too deeply)."""
+        try:
+            return Goal(True, test=fuse(parts, f"{self.where} {kind}"), emit=emit)
+        except (CodeLimit, RecursionError, MemoryError):
+            return fallback()
 
     def relation(self, key: tuple[str, int]) -> CompiledRelation:
         """The registry's entry for ``key``, made empty on first reference (a
@@ -402,13 +340,14 @@ class GuardCompiler:
             inner = self.compile(node.guard, slots)
             slots.nested -= 1
             slots.ground = outside
+            closures = lambda: Goal(True, test=_negation(inner))  # noqa: E731
             if none is not None:  # (no such fact: one test, with no loop)
-                return Goal(True, test=fuse([none], "negation"), emit=none)
+                return self._fused([none], "negation", none, closures)
             code = inner.emit
             if code is not None:
                 emit = negation_emit(code)
-                return Goal(True, test=fuse([emit], "negation"), emit=emit)
-            return Goal(True, test=_negation(inner))
+                return self._fused([emit], "negation", emit, closures)
+            return closures()
         if isinstance(node, ast.ForallGuard):
             outside = set(slots.ground)
             slots.nested += 1
@@ -459,7 +398,8 @@ class GuardCompiler:
         if all(g.det for g in goals):
             if any(g.emit for g in goals):
                 parts = [g.emit or call_emit(g.test) for g in goals]
-                return Goal(True, test=fuse(parts, "guard"), emit=_emit_all(parts))
+                closures = [Goal(True, test=g.test) for g in goals]
+                return self._fused(parts, "guard", _emit_all(parts), lambda: self._conj(closures))
             tests = [g.test for g in goals]
             if len(tests) == 2:
                 t0, t1 = tests
@@ -526,10 +466,10 @@ class GuardCompiler:
                 value, pattern = (node.left, node.right) if left_ground else (node.right, node.left)
                 emit = match_emit(value, pattern, slots, fresh_slots(pattern, slots))
                 mark_ground(pattern, slots)
-                return Goal(True, test=fuse([emit], "match"), emit=emit)
-            left = compile_term(node.left, slots)
-            right = compile_term(node.right, slots)
-            return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
+                return self._fused(
+                    [emit], "match", emit, lambda: _unifier(node.left, node.right, slots)
+                )
+            return _unifier(node.left, node.right, slots)
         if op == "\\=":
             left = compile_term(node.left, slots)
             right = compile_term(node.right, slots)
@@ -571,7 +511,9 @@ class GuardCompiler:
         # a relevant update at 100 blocks, bench/bench_scaling.py)
         exists = None if ground or not slots.in_rule else self._exists(node, slots)
         if exists is not None:  # (``holding(_)``: ``_`` binds nothing, one solution is all)
-            goal = Goal(True, test=fuse([exists], "fact"), emit=exists)
+            builders = [compile_term(a, slots) for a in args]
+            fallback = lambda: Goal(False, solve=_fact_call((name, len(args)), builders))  # noqa: E731
+            goal = self._fused([exists], "fact", exists, fallback)
         else:
             goal = self._call_goal(name, args, ground, slots)
         key = (name, len(args))
@@ -612,17 +554,19 @@ class GuardCompiler:
         if sig is not None and sig.kind == REL:
             rel = self.relation(key)
             if ground:
+                closures = lambda: Goal(True, test=_ground_relation_test(rel, builders))  # noqa: E731
                 if all(self.symbols.float_free(t) for t in sig.arg_types):
                     # the call is a cache key as it is
                     emit = relation_emit(key, args, slots, rel, prove_cached)
-                    return Goal(True, test=fuse([emit], "relation"), emit=emit)
-                return Goal(True, test=_ground_relation_test(rel, builders))
+                    return self._fused([emit], "relation", emit, closures)
+                return closures()
             return Goal(False, solve=_relation_call(rel, builders))
         if sig is not None and sig.kind in (PERCEPT, BELIEF, FACT):
+            closures = lambda: Goal(False, solve=_fact_call(key, builders))  # noqa: E731
             if ground:
                 emit = fact_emit(key, args, slots, _same_ground)
-                return Goal(True, test=fuse([emit], "fact"), emit=emit)
-            return Goal(False, solve=_fact_call(key, builders))
+                return self._fused([emit], "fact", emit, closures)
+            return closures()
         texpr = None
         if arity == 1 and name in self.symbols.types:
             texpr = self.symbols.types[name]
@@ -630,19 +574,29 @@ class GuardCompiler:
             texpr = ast.TypeRef(name)
         if texpr is not None:
             if ground:
+                symbols, (b0,) = self.symbols, builders
+                closures = lambda: Goal(  # noqa: E731
+                    True, test=lambda ctx, f, trail: symbols.has_type(b0(f), texpr)
+                )
                 size = self.symbols.size(texpr)
                 members = self.symbols.members(texpr) if size is not None and size <= 4096 else None
                 kinds = {type(m) for m in members} if members is not None else set()
-                if len(kinds) == 1 and kinds <= {str, int}:
+                if members is not None and len(kinds) == 1 and kinds <= {str, int}:
                     emit = type_emit(args[0], slots, frozenset(members), kinds.pop())
-                    return Goal(True, test=fuse([emit], "type"), emit=emit)
-                symbols, (b0,) = self.symbols, builders
-                return Goal(True, test=lambda ctx, f, trail: symbols.has_type(b0(f), texpr))
+                    return self._fused([emit], "type", emit, closures)
+                return closures()
             return Goal(False, solve=_type_call(self.symbols, texpr, builders[0]))
         builtin = _BUILTINS.get(key)
         if builtin is not None:
             return Goal(False, solve=builtin(*builders))
         raise TRRuntimeError(f"cannot compile a call of {name}/{arity}")
+
+
+def _unifier(left_node: ast.TermNode, right_node: ast.TermNode, slots: Slots) -> Goal:
+    """``=`` by unification, as closures."""
+    left = compile_term(left_node, slots)
+    right = compile_term(right_node, slots)
+    return Goal(True, test=lambda ctx, f, trail: unify(left(f), right(f), trail))
 
 
 def _emit_all(parts: list[Emit]) -> Emit:
@@ -680,7 +634,7 @@ def _forall(cond: Goal, then: Goal) -> Test:
     return test_forall
 
 
-def _indexable(t: object) -> bool:
+def _indexable(t: Term) -> bool:
     tt = type(t)
     if tt is str or tt is int or tt is float or tt is String:
         return True
@@ -749,7 +703,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
     return solve_facts
 
 
-def _same_ground(a: object, b: object) -> bool:
+def _same_ground(a: Term, b: Term) -> bool:
     """Two ground terms equal as terms (``==`` takes 1 for 1.0, which unification does not)."""
     return unify(a, b, [])
 
@@ -792,7 +746,8 @@ def prove_cached(ctx, rel: CompiledRelation, call: tuple, trail: list) -> bool:
     what it read, until one of those reads changes; so a recursive relation
     over a tower re-proves only the part that changed."""
     outer = ctx.reading
-    ctx.reading = reads = []
+    reads: list[int] = []
+    ctx.reading = reads
     try:
         found = rel.prove_ground(ctx, call, trail)
     finally:
@@ -877,31 +832,32 @@ def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -
     cache = ctx.relation_cache
     hit = cache.get(call)
     if hit is not None:
-        answers = hit[0]
-        if ctx.reading is not None and answers is not None:
+        kept = hit[0]
+        if ctx.reading is not None and kept is not None:
             ctx.reading.append(hit[1])
-        return answers
+        return kept
     filling = ctx.tables_filling
     if len(filling) >= MAX_TABLE_DEPTH or call in filling:
         return None
     filling.add(call)
     outer, ctx.reading = ctx.reading, []
     mark = len(trail)
-    answers: list | None = []
+    answers: list = []
+    complete = True
     try:
         for _ in _clause_solutions(ctx, rel, args, trail):
             answer = tuple([ground_or_none(a) for a in args])
             if None in answer or len(answers) >= MAX_ANSWERS:
-                answers = None
+                complete = False
                 break
             answers.append(answer)
     except (TRRuntimeError, RecursionError):
-        answers = None
+        complete = False
     finally:
         undo(trail, mark)
         reads, ctx.reading = ctx.reading, outer
         filling.discard(call)
-    if answers is None:
+    if not complete:
         ctx.remember_relation(call, None, ())  # (until the cache is emptied)
         return None
     table = tuple(answers)
@@ -916,7 +872,7 @@ def _call_key(key: tuple[str, int], args: list) -> tuple[tuple, bool] | None:
     variable replaced by a hole numbered by first occurrence; ``None`` if a
     float is in them (``1 == 1.0`` would make two different calls one key)."""
     holes: dict[Var, tuple] = {}
-    out = [key]
+    out: list[Term] = [key]
     for a in args:
         a = _key_term(a, holes)
         if a is None:
@@ -925,7 +881,7 @@ def _call_key(key: tuple[str, int], args: list) -> tuple[tuple, bool] | None:
     return tuple(out), not holes
 
 
-def _key_term(t: object, holes: dict) -> object:
+def _key_term(t: Term, holes: dict) -> object:
     t = deref(t)
     tt = type(t)
     if tt is Var:
@@ -980,61 +936,6 @@ def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solve
 # ---------------------------------------------------------------- built-in relations
 
 
-def _member(x: Builder, lst: Builder) -> Solve:
-    def solve(ctx, f, trail):
-        item = x(f)
-        cur = deref(lst(f))
-        mark = len(trail)
-        while type(cur) is tuple and len(cur) == 3 and cur[0] == CONS:
-            if unify(item, cur[1], trail):
-                yield
-            undo(trail, mark)
-            cur = deref(cur[2])
-
-    return solve
-
-
-def _append(a: Builder, b: Builder, c: Builder) -> Solve:
-    def solve(ctx, f, trail):
-        av, bv, cv = a(f), b(f), c(f)
-        mark = len(trail)
-        items = list_items(av)
-        if items is not None:
-            if unify(make_list(items, bv), cv, trail):
-                yield
-            undo(trail, mark)
-            return
-        whole = list_items(cv)
-        if whole is None:
-            raise TRRuntimeError("append/3 needs its first or third argument to be a list")
-        for i in range(len(whole) + 1):
-            if unify(av, make_list(whole[:i]), trail) and unify(bv, make_list(whole[i:]), trail):
-                yield
-            undo(trail, mark)
-
-    return solve
-
-
-def _length(lst: Builder, n: Builder) -> Solve:
-    def solve(ctx, f, trail):
-        lv, nv = lst(f), n(f)
-        mark = len(trail)
-        items = list_items(lv)
-        if items is not None:
-            if unify(nv, len(items), trail):
-                yield
-            undo(trail, mark)
-            return
-        count = deref(nv)
-        if type(count) is not int:
-            raise TRRuntimeError("length/2 needs a list or an integer length")
-        if count >= 0 and unify(lv, make_list([Var() for _ in range(count)]), trail):
-            yield
-        undo(trail, mark)
-
-    return solve
-
-
 def _task(name: Builder, call: Builder) -> Solve:
     def solve(ctx, f, trail):
         if ctx.reading is not None:
@@ -1062,9 +963,7 @@ def _now(t: Builder) -> Solve:
 
 
 _BUILTINS: dict[tuple[str, int], Callable[..., Solve]] = {
-    ("member", 2): _member,
-    ("append", 3): _append,
-    ("length", 2): _length,
+    **BUILTINS,  # (the meaning's; these two record what they read)
     ("task", 2): _task,
     ("now", 1): _now,
 }
@@ -1074,46 +973,25 @@ _BUILTINS: dict[tuple[str, int], Callable[..., Solve]] = {
 
 
 @dataclass
-class TimedStepC:
-    actions: Callable[[Env], tuple]  # the step's tuple of ground actions
-    duration: Callable[[Env], int | float] | None
-
-
-@dataclass
-class UpdateC:
-    kind: str
-    args: list[Builder]
-    span: Span
-
-
-@dataclass
 class CompiledRule:
-    """One ``Guard ~> Action`` rule, ready to run."""
+    """A rule's fast forms: its guard tried in one function (``attempt``),
+    its guard and while condition as goals that record their reads, and
+    its actions or call built in one function. (Everything else about the
+    rule is its meaning's, ``compiler.Rule``.)"""
 
-    index: int  # from 1, as traces print it
-    span: Span
-    guard: Goal
-    continues: bool  # or_while or min_time: the rule may go on without its guard holding
-    binding_slots: tuple[int, ...]  # the guard's named variables outside not/forall
-    n_slots: int
-    n_params: int
     # ``attempt(ctx, args, trail)``: the rule tried on its procedure's
     # arguments: ``(values, bindings)`` if the guard holds, else ``None``
+    # (the bindings are left on the trail for the caller to undo)
     attempt: Callable[..., tuple[list, tuple] | None]
     code: RuleCode  # what ``attempt`` is written from
-    while_kind: str | None
+    guard: Goal
     while_cond: Goal | None
-    min_time: Callable[[Env], int | float] | None
-    action_kind: str  # "none", "prims", "call", "timed"
-    # the tuple of ground primitive actions (checked, where that is not sure)
+    n_slots: int
+    binding_slots: tuple[int, ...]
+    # the tuple of ground primitive actions, or the ground call (checked
+    # where that is not sure); ``None`` for a rule of another kind
     prims: Callable[[Env], tuple] | None
-    call: Builder | None  # likewise
-    steps: list[TimedStepC]
-    updates: list[UpdateC]
-
-    @property
-    def line(self) -> int:
-        return self.span.line
+    call: Builder | None
 
     def env(self, params: tuple, bindings: tuple | None = None) -> Env:
         """A fresh env; with ``bindings``, the guard's variables preset to them."""
@@ -1128,12 +1006,11 @@ class CompiledRule:
 class CompiledProc:
     name: str
     params: list[str]
-    atomic: bool
     rules: list[CompiledRule]
-    span: Span
     # ``choose(ctx, args, start, marks)``: its rules from ``start`` on in one
     # function (``trlang.fast.codegen.fuse_choose``); ``None`` where a rule can go
     # on without its guard holding (``or_while``, ``min_time``, ``commit_while``)
+    # or Python cannot compile it
     choose: Callable[..., tuple | None] | None = None
     # ``choose_untracked(ctx, args)``: the same from the first rule, for an
     # evaluation that records no reads (``trlang.fast.codegen.Source.untracked``)
@@ -1144,6 +1021,10 @@ class CompiledProc:
         return len(self.params)
 
 
+#: what generated code cannot be compiled from (the part is then left to closures)
+TOO_DEEP = (CodeLimit, RecursionError, MemoryError)
+
+
 def compile_procedure(
     proc: ast.Proc, gc: GuardCompiler, symbols: Symbols, slot_names: list[tuple[str, ...]]
 ) -> CompiledProc:
@@ -1152,18 +1033,22 @@ def compile_procedure(
     this compiler's slots follow, so that a rule's values are laid out alike."""
     params = [p.name for p in proc.params]
     rules = [
-        compile_rule(i + 1, r, params, gc, symbols, names)
+        compile_rule(proc.name, i + 1, r, params, gc, symbols, names)
         for i, (r, names) in enumerate(zip(proc.rules, slot_names, strict=True))
     ]
     choose = choose_untracked = None
-    if all(r.while_kind is None and r.min_time is None for r in rules):
-        what = f"procedure {proc.name}"
-        choose = fuse_choose([r.code for r in rules], what)
-        choose_untracked = fuse_choose([r.code for r in rules], what, untracked=True)
-    return CompiledProc(proc.name, params, proc.atomic, rules, proc.span, choose, choose_untracked)
+    if all(r.while_kind is None and r.min_time is None for r in proc.rules):
+        where = f"{proc.span.file}:{proc.span.line} procedure {proc.name}"
+        try:
+            choose = fuse_choose([r.code for r in rules], where)
+            choose_untracked = fuse_choose([r.code for r in rules], where, untracked=True)
+        except TOO_DEEP:  # (rule by rule, each its own code)
+            choose = choose_untracked = None
+    return CompiledProc(proc.name, params, rules, choose, choose_untracked)
 
 
 def compile_rule(
+    proc: str,
     index: int,
     rule: ast.Rule,
     params: list[str],
@@ -1171,6 +1056,7 @@ def compile_rule(
     symbols: Symbols,
     slot_names: tuple[str, ...],
 ) -> CompiledRule:
+    where = gc.where = f"{rule.span.file}:{rule.span.line} {proc} rule {index}"
     slots = Slots(params)
     for name in slot_names:
         slots.slot(name)
@@ -1184,80 +1070,91 @@ def compile_rule(
         finally:
             slots.ground = inside
 
+    def built(nodes: Sequence[ast.TermNode], as_tuple: bool) -> Callable:
+        """The term of the node, or the tuple of the nodes' terms, in one
+        function where Python can compile it, else by closures."""
+        try:
+            return fuse_build(nodes, slots, as_tuple, f"{where} action")
+        except TOO_DEEP:
+            builders = [compile_term(n, slots) for n in nodes]
+            if as_tuple:
+                return lambda values: tuple([b(values) for b in builders])
+            return builders[0]
+
     def action_term(node: ast.TermNode, what: str) -> Builder:
         """The builder of an action term (over the resolved env), checking
         that it is ground unless that is sure."""
-        build = (
-            compile_term(node, slots)
-            if constant_value(node)[0]
-            else fuse_build([node], slots, False)
-        )
+        build = compile_term(node, slots) if constant_value(node)[0] else built([node], False)
         if sure_ground(node):
             return build
         return lambda values: ground_value(build(values), what)
 
-    def actions_builder(calls: list[ast.TermNode]) -> Callable:
+    def actions_builder(calls: Sequence[ast.TermNode]) -> Callable:
         """The tuple of a rule's actions: built once if they are constants,
         in one function if they are sure to be ground."""
         if not all(constant_value(c)[0] for c in calls) and all(sure_ground(c) for c in calls):
-            return fuse_build(calls, slots, True)
+            return built(calls, True)
         return _actions_builder(calls, [action_term(c, "the action") for c in calls])
 
     bound = [n for n in guard_vars(rule.guard, []) if slots.index[n] >= slots.n_params]
     binding_slots = tuple(slots.index[n] for n in bound)
     while_cond = gc.compile(rule.while_cond, slots) if rule.while_cond is not None else None
-    min_time = compile_expr(rule.min_time, slots) if rule.min_time is not None else None
+    if rule.min_time is not None:
+        compile_expr(rule.min_time, slots)  # (its variables' slots, as the meaning has them)
     prims: Callable[[Env], tuple] | None = None
     call: Builder | None = None
-    steps: list[TimedStepC] = []
     action = rule.action
-    if isinstance(action, ast.NoAction):
-        kind = "none"
-    elif isinstance(action, ast.ActionList):
+    if isinstance(action, ast.ActionList):
         calls = action.calls
         first = calls[0]
         fname = first.name if isinstance(first, ast.Atom) else first.functor
         farity = 0 if isinstance(first, ast.Atom) else len(first.args)
         sig = symbols.lookup(fname, farity)
         if sig is not None and sig.kind == PROC:
-            kind = "call"
             call = action_term(first, "the procedure call")
         else:
-            kind = "prims"
             prims = actions_builder(calls)
-    else:
-        kind = "timed"
+    elif isinstance(action, ast.TimedSequence):  # (built by the meaning: slots alike only)
         for step in action.steps:
-            duration = compile_expr(step.duration, slots) if step.duration is not None else None
-            steps.append(TimedStepC(actions_builder(step.actions), duration))
-    updates = [
-        UpdateC(u.kind, [compile_term(a, slots) for a in u.args], u.span) for u in rule.updates
-    ]
+            for c in step.actions:
+                compile_term(c, slots)
+            if step.duration is not None:
+                compile_expr(step.duration, slots)
+    for u in rule.updates:
+        for a in u.args:
+            compile_term(a, slots)
     assert tuple(slots.index) == slot_names, "a rule's slots laid out unlike its meaning's"
     code = RuleCode(slots.n_params, len(slots), _code_of(guard), frozenset(sure), binding_slots)
+    try:
+        attempt = fuse_attempt(code, where)
+    except TOO_DEEP:
+        attempt = _closure_attempt(guard, len(slots), binding_slots)
     return CompiledRule(
-        index=index,
-        attempt=fuse_attempt(code),
+        attempt=attempt,
         code=code,
-        span=rule.span,
         guard=guard,
-        continues=rule.while_kind == "or_while"
-        or (rule.while_kind != "commit_while" and rule.min_time is not None),
-        binding_slots=binding_slots,
-        n_slots=len(slots),
-        n_params=slots.n_params,
-        while_kind=rule.while_kind,
         while_cond=while_cond,
-        min_time=min_time,
-        action_kind=kind,
+        n_slots=len(slots),
+        binding_slots=binding_slots,
         prims=prims,
         call=call,
-        steps=steps,
-        updates=updates,
     )
 
 
-def _actions_builder(calls: list[ast.TermNode], builders: list[Builder]) -> Callable:
+def _closure_attempt(guard: Goal, n_slots: int, binding_slots: tuple[int, ...]) -> Callable:
+    """``fuse_attempt``'s function, by the guard's closures."""
+
+    def attempt(ctx, args, trail):
+        env = new_env(n_slots, args)
+        if not guard.holds(ctx, env, trail):
+            return None
+        values = [resolve(x) for x in env]
+        return values, tuple(values[i] for i in binding_slots)
+
+    return attempt
+
+
+def _actions_builder(calls: Sequence[ast.TermNode], builders: list[Builder]) -> Callable:
     """The tuple of a rule's actions: built once if they are constants."""
     consts = [constant_value(c) for c in calls]
     if all(ok for ok, _ in consts):
@@ -1273,14 +1170,19 @@ def compile_relation(
     key: tuple[str, int], clauses: list[ast.Clause | ast.Fact], gc: GuardCompiler
 ) -> CompiledRelation:
     rel = gc.relation(key)
-    rel.clauses = [_compile_clause(item, gc) for item in clauses]
-    rel.ground = [_ground_clause(item, gc) for item in clauses]
-    rel.profile = relation_profile(rel.ground, rel)  # (its provers: see settle_inline)
+    if clauses:
+        rel.where = f"{clauses[0].span.file}:{clauses[0].span.line}"
+    rel.clauses = [_compile_clause(item, gc, key) for item in clauses]
+    rel.ground = [_ground_clause(item, gc, key) for item in clauses]
+    try:
+        rel.profile = relation_profile(rel.ground, rel)  # (its provers: see settle_inline)
+    except TOO_DEEP:  # (its code is not written: it counts as calling closures)
+        rel.profile = [(True, []) for _ in clauses]
     return rel
 
 
 def _what(rel: CompiledRelation) -> str:
-    return f"relation {rel.name}/{rel.arity}"
+    return f"{rel.where} relation {rel.name}/{rel.arity}"
 
 
 def settle_inline(relations: dict[tuple[str, int], CompiledRelation]) -> None:
@@ -1319,11 +1221,34 @@ def settle_inline(relations: dict[tuple[str, int], CompiledRelation]) -> None:
     for rel in calls:
         rel.inline = rel in inline
     for rel in calls:  # (written now: each knows which of the relations it calls are inline)
-        rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel))
-        rel.prove_untracked = fuse_relation(rel.ground, rel, _what(rel), untracked=True)
+        try:
+            rel.prove_ground = fuse_relation(rel.ground, rel, _what(rel))
+            rel.prove_untracked = fuse_relation(rel.ground, rel, _what(rel), untracked=True)
+        except TOO_DEEP:  # (its clauses' closures, which record their reads)
+            rel.prove_ground, rel.prove_untracked = _closure_provers(rel)
 
 
-def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:
+def _closure_provers(rel: CompiledRelation) -> tuple[Callable, Callable]:
+    """``prove_ground`` and ``prove_untracked`` by the relation's closures
+    (where Python cannot compile its code): the trail left as it was."""
+
+    def prove(ctx, call, trail):
+        mark = len(trail)
+        try:
+            for _ in _clause_solutions(ctx, rel, list(call[1:]), trail):
+                return True
+            return False
+        finally:
+            undo(trail, mark)
+
+    def prove_untracked(ctx, trail, *args):
+        return prove(ctx, (None, *args), trail)
+
+    return prove, prove_untracked
+
+
+def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, key: tuple) -> Clause:
+    gc.where = f"{item.span.file}:{item.span.line} {key[0]}/{key[1]} clause"
     slots = Slots()
     head = item.head if isinstance(item, ast.Clause) else item.term
     args = [] if isinstance(head, ast.Atom) else head.args
@@ -1333,9 +1258,10 @@ def _compile_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> Clause:
     return Clause(builders, body, len(slots))
 
 
-def _ground_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler) -> tuple:
+def _ground_clause(item: ast.Clause | ast.Fact, gc: GuardCompiler, key: tuple) -> tuple:
     """A clause compiled for a ground call (every head variable ground), as
     ``trlang.fast.codegen.fuse_relation`` takes it."""
+    gc.where = f"{item.span.file}:{item.span.line} {key[0]}/{key[1]} clause"
     slots = Slots()
     head = item.head if isinstance(item, ast.Clause) else item.term
     args = [] if isinstance(head, ast.Atom) else head.args
@@ -1356,11 +1282,3 @@ def _code_of(goal: Goal) -> Emit:
     if goal.emit is not None:
         return goal.emit
     return call_emit(goal.once())
-
-
-def ground_value(t: object, what: str) -> object:
-    """``resolve(t)``, insisting that the result is ground."""
-    value = resolve(t)
-    if not is_ground(value):
-        raise TRRuntimeError(f"{what} {format_term(value)} is not ground")
-    return value

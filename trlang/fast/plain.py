@@ -18,10 +18,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from trlang.errors import TRRuntimeError
 from trlang.fast.reads import NOW_READ, TASKS_READ
 from trlang.runtime.agent import CycleOutput
-from trlang.runtime.reference import CONTINUED, FIRED, REFIRED, Choice, no_rule
-from trlang.terms import functor_of
+from trlang.runtime.reference import CONTINUED, FIRED, REFIRED, TOO_DEEP, Choice, no_rule
+from trlang.terms import identical, key_of
 
 if TYPE_CHECKING:
     from trlang.fast.engine import FastAgent
@@ -50,65 +51,76 @@ def cycle_plain(agent: FastAgent) -> CycleOutput | None:
         if agent._tasks_changed:
             changed.add(TASKS_READ)
         cache.invalidate(changed)
+    else:  # (to no one: noted again when the cache keeps an answer, see remember_relation)
+        store.changes = None
     agent._last_time = agent.now
     agent._tasks_changed = False
     tally = agent.tally
-    # a lone task in a float-free program, no change of actions noted yet: a
-    # change of one action for another is its output (``ActionTally.swap``)
-    alone = (
-        len(agent.tasks) == 1
-        and not tally.moved
-        and not tally.keyed
-        and not agent.trace.active
-    )
+    exact = agent._exact
+    trace = agent.trace
+    tracing = trace.keep or trace.listeners
+    # a lone task, no change of actions noted yet: a change of one action for
+    # another is the cycle's output (``ActionTally.swap``)
+    alone = exact and len(agent.tasks) == 1 and not (tracing or tally.started or tally.stopped)
     swap = None
-    eager = agent.eager if agent.incremental else None
+    eager = agent._eager_plain
     agent._evaluating = True
-    for task in list(agent.tasks):  # (in their start order)
-        if task.ended:
-            continue
+    for task in agent.tasks:  # (in their start order; a task that ends leaves a new list)
         before = task.actions
-        agent._moved = False
-        agent._evaluate_plain(task)
-        if task.ended:
+        agent.evaluations += 1
+        try:
+            moved = walk_plain(agent, task, exact, tracing)
+        except TRRuntimeError as error:
+            agent._fail_plain(task, error)
+            continue
+        except RecursionError:
+            agent._fail(task, agent._walking, TRRuntimeError(TOO_DEEP))
             continue
         after = task.actions
-        if after is not before and not agent._identical(after, before):
+        if after is not before and (after != before if exact else not identical(after, before)):
             if alone and len(before) < 2 and len(after) < 2:
                 swap = before, after
             else:
                 tally.retally(task, before, after)
         if eager is not None:  # (no task of a plain program waits: no queue to see)
-            eager.after_eager(task, agent._moved, agent.cycle_no)
+            if moved:
+                task.quiet = 0
+            else:
+                eager.after_eager(task, moved, agent.cycle_no)
     agent._evaluating, agent._cycle_tasks = False, None
-    # (changes are noted from now on only if the cache holds answers to drop)
-    store.changes = set() if cache is not None and cache.answers else None
     if swap is not None:
         output = tally.swap(*swap, agent.now, agent.cycle_no)
         agent.actions = output.action_terms
         return output
-    return agent._diff_actions() if tally.moved else None
+    return agent._diff_actions() if tally.started or tally.stopped else None
 
 
-def walk_plain(agent: FastAgent, task) -> None:
+def walk_plain(agent: FastAgent, task, exact: bool, tracing: object) -> bool:
     """``ReferenceAgent._walk`` for a plain program: each frame's choice
     from its first rule, by its procedure's untracked code, down to
-    primitive actions."""
+    primitive actions; whether a frame's choice changed."""
     stack = task.stack
-    trace = agent.trace
     depth = 0
+    moved = False
     while True:
-        frame = agent._walking = stack[depth]
+        frame = stack[depth]
         proc = frame.proc
         found = proc.accel.choose_untracked(agent, frame.args)
         if found is None:
+            agent._walking = frame
             raise no_rule(stack, depth)
         index, values, bindings = found
         rule = proc.rules[index]
         choice = frame.choice
-        if choice is None or rule is not choice.rule or not agent._identical(bindings, choice.bindings):
-            status = FIRED if choice is None or rule is not choice.rule else REFIRED
+        if (
+            choice is None
+            or rule is not choice.rule
+            or (bindings != choice.bindings if exact else not identical(bindings, choice.bindings))
+        ):
+            if tracing:
+                status = REFIRED if choice is not None and rule is choice.rule else FIRED
             accel = rule.accel
+            agent._walking = frame
             prims = accel.prims(values) if accel.prims is not None else ()
             call = accel.call(values) if accel.call is not None else None
             if choice is None:
@@ -116,17 +128,17 @@ def walk_plain(agent: FastAgent, task) -> None:
             else:  # (made anew in place, a third of making a Choice: nothing else holds it)
                 choice.rule, choice.bindings, choice.fired_at = rule, bindings, agent.now
                 choice.values, choice.prims, choice.call = values, prims, call
-            agent._moved = True
-            if trace.active:
+            moved = True
+            if tracing:
                 agent._emit_rule(status, task, frame, choice)
             if len(stack) > depth + 1:
                 del stack[depth + 1 :]  # (no frame of a plain program holds a resource)
-        elif trace.continued:
+        elif tracing and agent.trace.continued:
             agent._emit_rule(CONTINUED, task, frame, choice)
         call = choice.call
         if call is None:
             task.actions = choice.prims
-            return
+            return moved
         depth += 1
         if depth == len(stack):
-            stack.append(agent._frame(agent.program.procs[functor_of(call)], call))
+            stack.append(agent._frame(agent.program.procs[key_of(call)], call))

@@ -203,7 +203,7 @@ def _tokenize(source: str, file: str, diags: list[Diagnostic]) -> list[Token]:
             tok.type in ("ATOM", "QATOM")
             and nxt.type == "LPAR"
             and nxt.line == tok.end_line
-            and nxt.start_pos > tok.end_pos
+            and (nxt.start_pos or 0) > (tok.end_pos or 0)
         ):
             name = str(tok) if tok.type == "QATOM" else f"'{tok}'"
             fix = f"{tok}(...)" if tok.type == "QATOM" else f"'{tok}(...)'"
@@ -230,7 +230,7 @@ def _bad_char_message(ch: str) -> str:
 
 
 def _span_of(tok: Token, file: str) -> Span:
-    return Span(file, tok.line, tok.column, tok.end_line, tok.end_column)
+    return Span(file, tok.line or 0, tok.column or 0, tok.end_line or 0, tok.end_column or 0)
 
 
 def _show(tok: Token) -> str:
@@ -353,7 +353,8 @@ class _Driver:
         message = self.explain(tok, prev, expected)
         span = _span_of(tok, self.file)
         if tok.type == "$END":
-            span = Span(self.file, tok.line, tok.column, tok.line, tok.column + 1)
+            line, column = tok.line or 0, tok.column or 0
+            span = Span(self.file, line, column, line, column + 1)
         if not any(d.span.line == span.line and d.span.col == span.col for d in self.diags):
             self.diags.append(Diagnostic("error", message, span))
         return len(self.diags) < _MAX_ERRORS
@@ -369,10 +370,11 @@ class _Driver:
         if kind == "$END":
             if self.brackets:
                 opener = self.brackets[-1]
+                line, column = opener.line, opener.column
                 if opener is self.proc_brace:
                     return (
                         f"the file ends inside {proc}: expected '}}' to close the '{{' "
-                        f"at line {opener.line}, column {opener.column}"
+                        f"at line {line}, column {column}"
                     )
                 return (
                     f"the file ends before the {_WORDS[opener.type]} at line {opener.line}, "
@@ -435,7 +437,7 @@ class _Driver:
         """Choose the token to resume at and reset the parser to suit it."""
         tokens = self.tokens
         tok = tokens[i]
-        first_on_line = i == 0 or tokens[i - 1].end_line < tok.line
+        first_on_line = i == 0 or (tokens[i - 1].end_line or 0) < (tok.line or 0)
         j = i if first_on_line and self.failed_at != i else self._next_line(i)
         self.failed_at = j
         if self.proc_brace is not None:
@@ -458,9 +460,9 @@ class _Driver:
         return j
 
     def _next_line(self, i: int) -> int:
-        line = self.tokens[i].line
+        line = self.tokens[i].line or 0
         j = i + 1
-        while j < len(self.tokens) and self.tokens[j].line <= line:
+        while j < len(self.tokens) and (self.tokens[j].line or 0) <= line:
             j += 1
         return j
 
@@ -501,7 +503,7 @@ def _unquote(text: str) -> str:
     return re.sub(r"\\(.)", lambda m: _ESCAPES.get(m.group(1), m.group(1)), text[1:-1])
 
 
-def _name(tok: Token) -> str:
+def _name(tok: Token | Tree) -> str:
     return _unquote(str(tok)) if str(tok).startswith("'") else str(tok)
 
 
@@ -549,8 +551,8 @@ class _Builder:
         return Span(self.file, m.line, m.column, m.end_line, m.end_column)
 
     @staticmethod
-    def subtrees(tree: Tree) -> list[Tree]:
-        return [c for c in tree.children if isinstance(c, Tree)]
+    def subtrees(tree: Tree | Token) -> list[Tree]:
+        return [c for c in tree.children if isinstance(c, Tree)] if isinstance(tree, Tree) else []
 
     # ------------------------------------------------------------ terms
 
@@ -610,7 +612,7 @@ class _Builder:
                 items.append(self.term(child))
         return ast.ListTerm(items, tail, span=span)
 
-    def call(self, node: Tree) -> ast.Atom | ast.Compound:
+    def call(self, node: Tree | Token) -> ast.Atom | ast.Compound:
         term = self.term(node)
         assert isinstance(term, ast.Atom | ast.Compound)
         return term

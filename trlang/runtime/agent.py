@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from trlang.errors import PerceptError, Report, TermSyntaxError
+from trlang.runtime.resources import ResourceQueue
+from trlang.runtime.store import BeliefStore
+from trlang.runtime.trace import Trace
 from trlang.terms import format_term, parse_term, term_key
 
 if TYPE_CHECKING:
@@ -119,19 +122,30 @@ def kept_text(texts: dict, action: object, write: Callable[[object], str]) -> st
 
 
 class Agent:
-    """A running TR program. ``Agent(program, ...)`` makes the engine that
-    ``engine`` names (see the module's docstring); its methods are those of
-    ``trlang.runtime.reference.ReferenceAgent``."""
+    """A running TR program, the policy object of a hierarchy's TR node.
+
+    ``Agent(program, tasks, trace, on_report, engine="fast")`` makes the
+    engine that ``engine`` names (see the module's docstring): ``tasks`` are
+    ``(name, call)`` pairs that replace the program's ``task`` declarations,
+    ``trace`` a ``Trace`` that sees every event, ``on_report`` a callable
+    that receives each ``Report`` (a task that ended with an error, a failed
+    update, a ``log``). The fast engine takes more keyword options
+    (``trlang.fast.engine.FastAgent``). The state below is for reading:
+    change it only through the methods.
+    """
 
     program: Program
-    tasks: list
-    resources: Any
-    store: Any
-    actions: tuple
-    now: float
-    started: bool
+    trace: Trace
+    store: BeliefStore  # the facts the guards read: static facts, percepts, beliefs
+    resources: ResourceQueue  # who holds which resource, and who waits
+    tasks: list[Any]  # the running tasks, in start order (``reference.Task``)
+    actions: tuple  # the current actions (terms), in the order they started
+    now: float  # the clock: the time of the last update or timer
+    cycle_no: int  # cycles so far
+    started: bool  # whether the first update has come (and the tasks started)
+    evaluations: int  # task evaluations so far (what incremental evaluation saves)
 
-    def __new__(cls, program: Program, *args: Any, engine: str = "fast", **kwargs: Any):
+    def __new__(cls, program: Program, *args: Any, engine: str = "fast", **kwargs: Any) -> Agent:
         if cls is Agent:
             if engine == "fast":
                 from trlang.fast.engine import FastAgent
@@ -145,10 +159,19 @@ class Agent:
                 raise ValueError(f"no engine {engine!r}: choose one of {', '.join(ENGINES)}")
         return super().__new__(cls)
 
-    def __init__(self, program: Program, on_report: Callable[[Report], None] | None = None) -> None:
+    def __init__(
+        self,
+        program: Program,
+        tasks: Iterable[tuple[str, object]] | None = None,
+        trace: Trace | None = None,
+        on_report: Callable[[Report], None] | None = None,
+        engine: str = "fast",
+        **options: Any,
+    ) -> None:
         if sys.getrecursionlimit() < RECURSION_LIMIT:
             sys.setrecursionlimit(RECURSION_LIMIT)
         self.program = program
+        self.trace = trace if trace is not None else Trace()
         self.on_report = on_report
         self.reports: deque[Report] = deque(maxlen=KEPT_REPORTS)
         self.task_errors = 0  # tasks ended with an error so far
@@ -218,6 +241,8 @@ class Agent:
         why = self.program.check_percept(fact)
         return (None, why) if why is not None else (fact, None)
 
+    # ------------------------------------------------------------ what every engine does
+
     def sense_facts(
         self,
         time: float,
@@ -226,7 +251,38 @@ class Agent:
         remove: Iterable[object] = (),
     ) -> list[CycleOutput]:
         """``sense`` of facts already checked (the agent protocol's reader
-        checks them once per text)."""
+        checks each text once): no check is made."""
+        raise NotImplementedError
+
+    def advance(self, time: float) -> list[CycleOutput]:
+        """Run the cycles of the timers due at or before ``time``, each at its
+        own time; then set the clock to ``time``."""
+        raise NotImplementedError
+
+    def next_timer(self) -> float | None:
+        """The earliest time after now at which a timer runs out (``None``: none)."""
+        raise NotImplementedError
+
+    def run_cycles(self) -> list[CycleOutput]:
+        """Cycle now, and as long as cycles follow (after a change made from
+        outside: a task started or killed, a belief remembered)."""
+        raise NotImplementedError
+
+    def cycle(self) -> CycleOutput | None:
+        """One evaluation cycle at the current time; its action change, if any."""
+        raise NotImplementedError
+
+    def start_task(self, name: str, call: object) -> Any:
+        """Start a task (a procedure call, ground), evaluated in the next
+        cycle; the task, or ``None`` if it cannot be started (reported)."""
+        raise NotImplementedError
+
+    def kill_task(self, name: str, reason: str = "killed") -> bool:
+        """End a running task; ``False`` if there is none of that name (reported)."""
+        raise NotImplementedError
+
+    def running_tasks(self) -> list[tuple[str, object]]:
+        """``(name, call)`` of the running tasks, as ``task(Name, Call)`` sees them."""
         raise NotImplementedError
 
     # ------------------------------------------------------------ reports

@@ -190,7 +190,7 @@ def _apply_line(agent, reader, line, where, write, now: float | None = None) -> 
     if now is not None:
         update["time"] = max(now, agent.now)
     time = update.get("time")
-    if type(time) not in (int, float):
+    if not isinstance(time, (int, float)) or isinstance(time, bool):
         return 'every update needs a numeric "time"'
     if agent.started and time < agent.now:  # before the first line, any time will do
         return f"time {time} is earlier than the clock ({agent.now})"
@@ -199,15 +199,16 @@ def _apply_line(agent, reader, line, where, write, now: float | None = None) -> 
     for key in ("percepts", "add", "remove"):
         if key in update and not isinstance(update[key], list):
             return f'"{key}" must be a list of facts'
-    if "percepts" in update:
+    at = float(time)  # (a number: checked above)
+    if "percepts" in update:  # (the reader checked each fact: the agent need not)
         facts = reader.read(update["percepts"], where)
-        write(agent.sense(float(time), percepts=facts))
+        write(agent.sense_facts(at, percepts=facts))
     elif "add" in update or "remove" in update:
         add = reader.read(update.get("add", []), where)
         remove = reader.read(update.get("remove", []), where)
-        write(agent.sense(float(time), add=add, remove=remove))
+        write(agent.sense_facts(at, add=add, remove=remove))
     elif not agent.started:
-        write(agent.sense(float(time), add=()))
+        write(agent.sense_facts(at, add=()))
     else:
-        write(agent.advance(float(time)))
+        write(agent.advance(at))
     return None

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 from trlang.compiler import Proc, Rule, ground_value
 from trlang.errors import Report, Span, TRRuntimeError
@@ -25,7 +26,7 @@ from trlang.runtime.agent import Agent, CycleOutput, action_text
 from trlang.runtime.resources import ResourceQueue
 from trlang.runtime.store import BeliefStore
 from trlang.runtime.trace import Trace
-from trlang.terms import format_term, functor_of, identical, resolve, term_key
+from trlang.terms import format_term, functor_of, identical, key_of, resolve, term_key
 
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
@@ -86,12 +87,11 @@ class ReferenceAgent(Agent):
         on_report: Callable[[Report], None] | None = None,
         engine: str = "reference",
     ) -> None:
-        super().__init__(program, on_report)
+        super().__init__(program, tasks, trace, on_report)
         self.store = BeliefStore(program.static_facts)
         self.store.tracking, self.store.changes = False, None  # (no one asks what changed)
         for fact in program.initial_beliefs:
             self.store.remember(fact)
-        self.trace = trace if trace is not None else Trace()
         self.resources = ResourceQueue()
         self.tasks: list[Task] = []  # the running tasks, in start order
         self._initial = list(program.tasks if tasks is None else tasks)
@@ -179,7 +179,9 @@ class ReferenceAgent(Agent):
             self._due = False
             count += 1
             if count > MAX_CYCLES_PER_INSTANT:
-                message = f"the program does not settle: {MAX_CYCLES_PER_INSTANT} cycles at one time"
+                message = (
+                    f"the program does not settle: {MAX_CYCLES_PER_INSTANT} cycles at one time"
+                )
                 self._report(Report("unsettled", message, self.now))
                 break
             output = self.cycle()
@@ -198,7 +200,9 @@ class ReferenceAgent(Agent):
         """Start a task (it is evaluated in the next cycle); ``None`` if it
         cannot be (reported)."""
         if any(t.name == name for t in self.tasks):
-            self._report(Report("task_refused", f"a task named {name} is already running", self.now))
+            self._report(
+                Report("task_refused", f"a task named {name} is already running", self.now)
+            )
             return None
         key = functor_of(call)
         proc = self.program.procs.get(key) if key else None
@@ -243,18 +247,20 @@ class ReferenceAgent(Agent):
         if error is not None:
             event["error"] = error.message
         self._emit("task_end", **event)
-        self.tasks.remove(task)
+        self.tasks = [t for t in self.tasks if t is not task]  # (a new list: see ``cycle``)
         self._due = True
 
-    def _fail(self, task: Task, frame: Frame, error: TRRuntimeError) -> None:
-        """End a task with an error, reported at the place it arose."""
+    def _fail(self, task: Task, frame: Frame | None, error: TRRuntimeError) -> None:
+        """End a task with an error (``frame``: where its walk was), reported
+        at the place it arose."""
+        proc = self.program.procs[key_of(task.call)] if frame is None else frame.proc
         report = Report(
             "task_error",
             error.message,
             self.now,
             task=task.name,
-            call=format_term(frame.call),
-            span=error.span if error.span is not None else frame.proc.span,
+            call=format_term(task.call if frame is None else frame.call),
+            span=error.span if error.span is not None else proc.span,
         )
         self._report(report)
         self._end_task(task, "error", error)
@@ -338,7 +344,7 @@ class ReferenceAgent(Agent):
                 self._leave_queue(task)
                 return
             if depth + 1 == len(stack):
-                stack.append(self._frame(self.program.procs[functor_of(call)], call))
+                stack.append(self._frame(self.program.procs[key_of(call)], call))
             child = stack[depth + 1]
             if child.proc.atomic:
                 need = self._resources_of(child)
@@ -402,7 +408,11 @@ class ReferenceAgent(Agent):
         """The rule the frame fires this cycle, with ``fired``, ``refired`` or
         ``continued``; ``None`` if no rule's guard holds (section 4)."""
         prev = frame.choice
-        if prev is not None and prev.rule.while_kind == "commit_while" and self._commits(frame):
+        if (
+            prev is not None
+            and prev.rule.while_kind == "commit_while"
+            and self._commits(frame, prev)
+        ):
             return prev, CONTINUED
         for rule in frame.proc.rules:
             found = self._try_rule(frame, rule)
@@ -410,10 +420,10 @@ class ReferenceAgent(Agent):
                 return found
         return None
 
-    def _commits(self, frame: Frame) -> bool:
-        """Whether a ``commit_while`` rule goes on, whatever the rules above
-        it say: its ``min_time`` has not run out, or its condition holds."""
-        prev = frame.choice
+    def _commits(self, frame: Frame, prev: Choice) -> bool:
+        """Whether the frame's ``commit_while`` choice goes on, whatever the
+        rules above it say: its ``min_time`` has not run out, or its
+        condition holds."""
         if prev.min_until is not None and self.now < prev.min_until:
             return True
         return self._holds_with(prev.rule, "while", frame.args, prev.bindings)
@@ -434,7 +444,9 @@ class ReferenceAgent(Agent):
         found = self._attempt(rule, frame.args)
         return None if found is None else self._chosen(frame, rule, *found)
 
-    def _chosen(self, frame: Frame, rule: Rule, values: list, bindings: tuple) -> tuple[Choice, str]:
+    def _chosen(
+        self, frame: Frame, rule: Rule, values: list, bindings: tuple
+    ) -> tuple[Choice, str]:
         """The choice of a rule whose guard holds with ``bindings``: the same
         rule with the same bindings continues, with new ones it is re-fired."""
         prev = frame.choice
@@ -445,7 +457,7 @@ class ReferenceAgent(Agent):
         return self._make_choice(rule, bindings, values), FIRED
 
     #: whether two bindings are the same terms (``1`` is not ``1.0``)
-    _identical = staticmethod(identical)
+    _identical: Callable[[Any, Any], bool] = staticmethod(identical)
 
     def _attempt(self, rule: Rule, args: tuple) -> tuple[list, tuple] | None:
         """The rule's guard proved on the frame's arguments (``Rule.attempt``),
@@ -487,7 +499,7 @@ class ReferenceAgent(Agent):
                     if seconds is not None and not (0 <= seconds < math.inf):
                         raise TRRuntimeError(f"a timed step lasts {seconds} seconds")
                     steps.append((actions, seconds))
-                if steps[-1][1] is not None and sum(s for _, s in steps) <= 0:
+                if steps[-1][1] is not None and sum(s or 0 for _, s in steps) <= 0:
                     raise TRRuntimeError("a repeating timed sequence must last more than 0 seconds")
                 choice.steps = tuple(steps)
             if rule.min_time is not None:
@@ -588,7 +600,8 @@ class ReferenceAgent(Agent):
 def no_rule(stack: list[Frame], depth: int) -> TRRuntimeError:
     """The error of a frame none of whose rules applies, placed at its call."""
     frame = stack[depth]
-    span = stack[depth - 1].choice.rule.span if depth else frame.proc.span
+    caller = stack[depth - 1].choice if depth else None
+    span = caller.rule.span if caller is not None else frame.proc.span
     message = f"no rule of {frame.proc.name} applies to {format_term(frame.call)}"
     return TRRuntimeError(message, span)
 

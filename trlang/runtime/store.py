@@ -10,9 +10,10 @@ cycle, which the agent uses to skip tasks that read none of it.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 from trlang.fast.reads import new_name, renamed
-from trlang.terms import Var, functor_of, undo, unify
+from trlang.terms import Term, Var, functor_of, key_of, undo, unify
 
 #: bucket names a table keeps for each argument before it renames them all
 MAX_NAMES = 100_000
@@ -57,7 +58,7 @@ class FactTable:
         """The name of the bucket of facts whose second argument is ``value``."""
         return self.second_names[value]
 
-    def add(self, fact: object, changes: set | None = None) -> bool:
+    def add(self, fact: Term, changes: set | None = None) -> bool:
         """Add ``fact``; if it is new and ``changes`` is given, note there the
         reads it changes: the whole table, and the buckets of its first and
         second arguments. (Written out in one function: percepts change every
@@ -100,7 +101,7 @@ class FactTable:
             self.numeric = _has_number(fact)
         return True
 
-    def remove(self, fact: object, changes: set | None = None) -> bool:
+    def remove(self, fact: Term, changes: set | None = None) -> bool:
         """Remove ``fact``; if it was there and ``changes`` is given, note the
         reads it changes (as ``add`` does). A bucket left empty is kept, as
         its value is likely to come back (a block put down where it was
@@ -159,7 +160,7 @@ class Names(dict):
         return name
 
 
-def _has_number(t: object) -> bool:
+def _has_number(t: Term) -> bool:
     """Whether a ground term holds a number (a list's tail iteratively)."""
     while True:
         tt = type(t)
@@ -189,7 +190,7 @@ class Tables(dict):
 class BeliefStore:
     """All the facts an agent's guards can read."""
 
-    def __init__(self, static_facts: Iterable[object] = ()) -> None:
+    def __init__(self, static_facts: Iterable[Term] = ()) -> None:
         self.tables: dict[tuple[str, int], FactTable] = Tables()
         # in the order of the last sensing update, each to its table, so that
         # a percept's removal need not look it up
@@ -202,16 +203,16 @@ class BeliefStore:
         # whether what changes is wanted at all (not with full re-evaluation)
         self.tracking = True
         for fact in static_facts:
-            self.table(functor_of(fact)).add(fact)
+            self.table(key_of(fact)).add(fact)
 
     def table(self, key: tuple[str, int]) -> FactTable:
         return self.tables[key]
 
-    def _add(self, fact: object) -> None:
+    def _add(self, fact: Term) -> None:
         key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
         self.tables[key].add(fact, self.changes)
 
-    def _remove(self, fact: object) -> None:
+    def _remove(self, fact: Term) -> None:
         key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
         self.tables[key].remove(fact, self.changes)
 
@@ -230,10 +231,10 @@ class BeliefStore:
 
     # ------------------------------------------------------------ percepts
 
-    def set_percepts(self, facts: Iterable[object]) -> bool:
+    def set_percepts(self, facts: Iterable[Term]) -> bool:
         """Replace all percepts by a snapshot; ``False`` (and nothing changes,
         not even the order) if the set is the same."""
-        new = dict.fromkeys(facts)
+        new: dict[Term, Any] = dict.fromkeys(facts)
         if new.keys() == self.percepts.keys():
             return False
         for fact in self.percepts:
@@ -244,9 +245,9 @@ class BeliefStore:
                 self._add(fact)
         self.percepts = new
         # solutions follow the snapshot's order
-        groups: dict[tuple[str, int], list[object]] = {}
+        groups: dict[tuple[str, int], list[Term]] = {}
         for fact in new:
-            groups.setdefault(functor_of(fact), []).append(fact)
+            groups.setdefault(key_of(fact), []).append(fact)
         for key, ordered in groups.items():
             table = self.tables[key]
             for fact in ordered:
@@ -255,7 +256,7 @@ class BeliefStore:
                 self._reorder(table, ordered)
         return True
 
-    def _reorder(self, table: FactTable, ordered: list[object]) -> None:
+    def _reorder(self, table: FactTable, ordered: list[Term]) -> None:
         """Put a table's facts in ``ordered`` order, noting which reads see a
         new order (the whole predicate, and each index bucket whose order changed)."""
         changes = self.changes
@@ -278,7 +279,7 @@ class BeliefStore:
                 if value in old and old[value] != list(bucket):
                     changes.add(name(value))
 
-    def edit_percepts(self, add: Iterable[object] = (), remove: Iterable[object] = ()) -> bool:
+    def edit_percepts(self, add: Iterable[Term] = (), remove: Iterable[Term] = ()) -> bool:
         """Remove, then add; ``True`` if the set of percepts changed."""
         changed = False
         percepts, tables, changes = self.percepts, self.tables, self.changes
@@ -297,17 +298,17 @@ class BeliefStore:
 
     # ------------------------------------------------------------ beliefs
 
-    def remember(self, fact: object) -> bool:
+    def remember(self, fact: Term) -> bool:
         if fact in self.beliefs:
             return False
         self.beliefs[fact] = None
         self._add(fact)
         return True
 
-    def forget(self, pattern: object) -> list[object]:
+    def forget(self, pattern: Term) -> list[Term]:
         """Remove every belief matching ``pattern``; the facts removed."""
         key = functor_of(pattern)
-        table = self.tables.get(key)
+        table = self.tables.get(key) if key is not None else None
         if table is None:
             return []
         trail: list[Var] = []
@@ -321,6 +322,6 @@ class BeliefStore:
             self._remove(fact)
         return gone
 
-    def all_facts(self) -> list[object]:
+    def all_facts(self) -> list[Term]:
         """Every fact, predicate by predicate (for the REPL and debugging)."""
         return [f for t in self.tables.values() for f in t.facts]

@@ -38,18 +38,18 @@ def bench_store(n_facts: int, proc: str, cycles: int = 3000) -> float:
     program = compile_source(STORE_PROGRAM, "bench.tr")
     agent = Agent(program, tasks=[("t", proc)])
     facts = [("reading", i, i % 100) for i in range(n_facts - 1)]
-    agent.sense(0.0, percepts=[*facts, ("target", 0)])
+    agent.sense_facts(0.0, percepts=[*facts, ("target", 0)])
     rng = random.Random(1)
     changes = [rng.randrange(n_facts - 1) for _ in range(cycles)]
     prev = 0
     start = time.perf_counter()
     for step, k in enumerate(changes, start=1):
         if proc == "watch":  # it reads target/1
-            agent.sense(float(step), remove=[("target", prev)], add=[("target", k)])
+            agent.sense_facts(float(step), remove=[("target", prev)], add=[("target", k)])
         else:  # it reads every reading/2: one of them changes value and back
             old, new = ("reading", k, k % 100), ("reading", k, k % 100 + 1)
-            agent.sense(float(step), remove=[old], add=[new])
-            agent.sense(float(step) + 0.5, remove=[new], add=[old])
+            agent.sense_facts(float(step), remove=[old], add=[new])
+            agent.sense_facts(float(step) + 0.5, remove=[new], add=[old])
         prev = k
     elapsed = time.perf_counter() - start
     per_update = 1 if proc == "watch" else 2
@@ -84,12 +84,12 @@ def bench_tasks(n_tasks: int, n_res: int, cycles: int = 400) -> float:
         return ("need", name, a, b)
 
     needs = {n: need(n) for n in names}
-    agent.sense(0.0, percepts=list(needs.values()))
+    agent.sense_facts(0.0, percepts=list(needs.values()))
     start = time.perf_counter()
     for step in range(1, cycles + 1):
         name = rng.choice(names)  # one task's need changes: it releases and asks again
         old, needs[name] = needs[name], need(name)
-        agent.sense(float(step), remove=[old], add=[needs[name]])
+        agent.sense_facts(float(step), remove=[old], add=[needs[name]])
     elapsed = time.perf_counter() - start
     return elapsed / (agent.cycle_no - 1)
 

@@ -71,7 +71,7 @@ def measure(n_blocks: int, n_tasks: int, incremental: bool, rounds: int = 5, n: 
 
     def sense(**kw):
         clock[0] += 1.0
-        agent.sense(clock[0], **kw)
+        agent.sense_facts(clock[0], **kw)
 
     sense(percepts=facts)
     top = towers[0][0]

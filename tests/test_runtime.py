@@ -161,6 +161,40 @@ task t = p
     assert actions(agent) == ["alarm"]
 
 
+@pytest.mark.parametrize(
+    ("form", "at_1", "at_3"),
+    [
+        # committed for 2 s even against the earlier rule, then as `start_job ~> job`
+        ("start_job commit_while min_time 2", "job", "alarm"),
+        # `or_while min_time 2` is `min_time 2`: the earlier rule wins at once
+        ("start_job or_while min_time 2", "alarm", "alarm"),
+        ("start_job min_time 2", "alarm", "alarm"),
+    ],
+)
+def test_the_forms_of_min_time_with_no_condition(form: str, at_1: str, at_3: str) -> None:
+    agent, _, _ = make(
+        f"""
+percept urgent, start_job
+action job, alarm, idle
+proc p {{
+    urgent       ~> alarm
+    {form} ~> job
+    true         ~> idle
+}}
+task t = p
+"""
+    )
+    sense(agent, 0, "start_job")
+    assert actions(agent) == ["job"]
+    sense(agent, 1, "start_job", "urgent")
+    assert actions(agent) == [at_1]
+    agent.advance(2.5)  # (the min_time ran out at 2: still urgent)
+    sense(agent, 3, "start_job", "urgent")
+    assert actions(agent) == [at_3]
+    sense(agent, 4)
+    assert actions(agent) == ["idle"]
+
+
 def test_or_while_continues_with_the_old_bindings() -> None:
     agent, trace, _ = make(
         """

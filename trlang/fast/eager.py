@@ -11,11 +11,8 @@ and the next span is twice as long, up to ``max_span``. An eager task whose
 frames all kept their choices in ``quiet`` cycles in a row (what it reads has
 stopped changing, or not enough to matter) is incremental again at once.
 
-(The figures: going eager after 4 cycles, not 8, made the seeker of
-bench/bench_pytrees.py about 10% faster and nothing in bench/ slower; a task
-back from a span needs only 2 more such cycles, as waiting longer made the
-tower builder's decisions about 5% slower in all.) This changes what a cycle
-costs, never what it gives: the differential tests run it with short spans.
+(Why these numbers: bench/HISTORY.md.) This changes what a cycle costs,
+never what it gives: the differential tests run it with short spans.
 """
 
 from __future__ import annotations

@@ -507,8 +507,8 @@ class GuardCompiler:
         ground = all(known_ground(a, slots) for a in args)
         # (in a rule's guard only: in a relation's clause it stays a call, and
         # keeps the relation in the cache, as ``rests_on/2`` of programs/towers.tr
-        # needs to be: an inline ``standing/2`` over a whole tower cost 60% more
-        # a relevant update at 100 blocks, bench/bench_scaling.py)
+        # needs to be: an inline ``standing/2`` over a whole tower costs more
+        # than its cached answers, bench/HISTORY.md)
         exists = None if ground or not slots.in_rule else self._exists(node, slots)
         if exists is not None:  # (``holding(_)``: ``_`` binds nothing, one solution is all)
             builders = [compile_term(a, slots) for a in args]

@@ -47,10 +47,9 @@ class ReadIndex:
         already. A read no longer made stays listed (the task may be
         evaluated in vain, never left out) until the task was evaluated for
         it and chose nothing anew, or its new reads since the last sweep
-        outnumber half its listed ones: then the listing is made exact again.
-        (This took the first 50 cycles of bench/'s tower builder of 20 blocks
-        from 4,208 to 3,797 Python opcodes each against listing every read of
-        every evaluation anew.)"""
+        outnumber half its listed ones: then the listing is made exact again
+        (cheaper than listing every read of every evaluation anew:
+        bench/HISTORY.md)."""
         indexed = task.indexed
         if read_dirty:  # evaluated for a read that it may no longer make
             self.sweep(task, reads)

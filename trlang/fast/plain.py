@@ -9,9 +9,7 @@ general one's steps for what cannot happen there (resources, timers,
 updates, reads to record): each frame's choice comes from its procedure's
 untracked code, is made anew in place, and a lone task's change of one
 action for another is diffed at once. Trace events are written as the
-general cycle writes them. (A decision of bench/bench_pytrees.py's tower
-builder costs about a quarter less this way, one of its seeker about a
-sixth.)
+general cycle writes them. (What it saves: bench/HISTORY.md.)
 """
 
 from __future__ import annotations

@@ -660,6 +660,9 @@ class _Builder:
             if kind == "while_part":
                 rule.while_kind = str(child.children[0])
                 rule.while_cond = self.guard(child.children[1])
+            elif kind == "bare_while":  # (``or_while min_time T`` is ``min_time T``)
+                kind_text = str(child.children[0])
+                rule.while_kind = kind_text if kind_text == "commit_while" else None
             elif kind == "min_part":
                 rule.min_time = self.term(child.children[1])
             elif kind in ("no_action", "action_list", "timed"):

@@ -105,8 +105,7 @@ class FactTable:
         """Remove ``fact``; if it was there and ``changes`` is given, note the
         reads it changes (as ``add`` does). A bucket left empty is kept, as
         its value is likely to come back (a block put down where it was
-        picked up): dropping and making it again took 5-10% of a percept
-        edit of bench/'s tower builder. Readers take an empty bucket for
+        picked up; see bench/HISTORY.md). Readers take an empty bucket for
         none; ``_sweep`` drops them."""
         facts = self.facts
         if fact not in facts:

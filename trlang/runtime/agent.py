@@ -285,6 +285,23 @@ class Agent:
         """``(name, call)`` of the running tasks, as ``task(Name, Call)`` sees them."""
         raise NotImplementedError
 
+    # ------------------------------------------------------------ trace events
+
+    def _emit(self, event: str, **fields: Any) -> None:
+        if self.trace.active:
+            self.trace.emit({"cycle": self.cycle_no, "time": self.now, "event": event, **fields})
+
+    def _emit_frame(self, event: str, task: Any, frame: Any, **fields: Any) -> None:
+        """An event at a frame of a task's stack: a rule chosen there, its
+        call admitted, waiting or released."""
+        if self.trace.active:
+            args = [format_term(a) for a in frame.args]
+            self._emit(event, task=task.name, proc=frame.proc.name, args=args, **fields)
+
+    def _emit_rule(self, event: str, task: Any, frame: Any, choice: Any) -> None:
+        if self.trace.active:
+            self._emit_frame(event, task, frame, rule=choice.rule.index, line=choice.rule.line)
+
     # ------------------------------------------------------------ reports
 
     def _report(self, report: Report) -> None:

@@ -179,9 +179,7 @@ class ReferenceAgent(Agent):
             self._due = False
             count += 1
             if count > MAX_CYCLES_PER_INSTANT:
-                message = (
-                    f"the program does not settle: {MAX_CYCLES_PER_INSTANT} cycles at one time"
-                )
+                message = f"the program does not settle: {MAX_CYCLES_PER_INSTANT} cycles at once"
                 self._report(Report("unsettled", message, self.now))
                 break
             output = self.cycle()
@@ -580,21 +578,6 @@ class ReferenceAgent(Agent):
             text = format_term(resolve(args[0]))
             self._emit("log", task=task.name, message=text)
             self._report(Report("log", text, self.now, task.name, span=update.span))
-
-    # ------------------------------------------------------------ trace
-
-    def _emit(self, event: str, **fields) -> None:
-        if self.trace.active:
-            self.trace.emit({"cycle": self.cycle_no, "time": self.now, "event": event, **fields})
-
-    def _emit_frame(self, event: str, task: Task, frame: Frame, **fields) -> None:
-        if self.trace.active:
-            args = [format_term(a) for a in frame.args]
-            self._emit(event, task=task.name, proc=frame.proc.name, args=args, **fields)
-
-    def _emit_rule(self, event: str, task: Task, frame: Frame, choice: Choice) -> None:
-        if self.trace.active:
-            self._emit_frame(event, task, frame, rule=choice.rule.index, line=choice.rule.line)
 
 
 def no_rule(stack: list[Frame], depth: int) -> TRRuntimeError:

@@ -43,7 +43,7 @@ def tower_decider(store: BeliefStore, goal: list[str]):
     def make_clear(p) -> tuple:
         if clear(p):
             return ()
-        return move(next(iter(below[p]))[1], TABLE)
+        return move(next(iter(below[p].values()))[1], TABLE)
 
     def move(b, p) -> tuple:
         if ("on", b, p) in facts:
@@ -71,7 +71,7 @@ def tower_decider(store: BeliefStore, goal: list[str]):
 
 
 def replay_floor(program, n: int, initial, updates):
-    store = BeliefStore(program.static_facts)
+    store = BeliefStore(program.static_facts, floats=not program.float_free)
     store.set_percepts(initial)
     decide = tower_decider(store, tower_blocks(n))
     actions: tuple = ()

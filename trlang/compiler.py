@@ -485,7 +485,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solver:
     def facts(ctx, env, trail):
         args = [b(env) for b in builders]
         mark = len(trail)
-        for fact in tuple(ctx.store.tables[key].facts):
+        for fact in tuple(ctx.store.tables[key].facts.values()):
             if all(unify(a, x, trail) for a, x in zip(args, fact[1:], strict=True)):
                 yield
             undo(trail, mark)

@@ -303,13 +303,13 @@ class Repl:
             problem = self.program.check_percept(fact)
             if problem:
                 return f"error: {problem}"
-            if fact in agent.store.percepts:
+            if agent.store.is_percept(fact):
                 return f"{format_term(fact)} is already a percept"
             return self._format_outputs(agent.sense(agent.now, add=[fact]))
         if sig is None or sig.kind != PERCEPT:
             what = f"{key[0]}/{key[1]}" if key else format_term(fact)
             return f"error: {what} is not a declared percept or belief"
-        gone = [p for p in agent.store.percepts if _matches(fact, p)]
+        gone = [p for p in agent.store.percept_facts() if _matches(fact, p)]
         if not gone:
             return f"no percept matches {format_term(fact)}"
         return self._format_outputs(agent.sense(agent.now, remove=gone))
@@ -499,9 +499,9 @@ class Repl:
                 continue
             kind = (
                 "percept"
-                if fact in store.percepts
+                if store.is_percept(fact)
                 else "belief"
-                if fact in store.beliefs
+                if store.is_belief(fact)
                 else "fact"
             )
             lines.append(f"{kind:8}{format_term(fact)}")

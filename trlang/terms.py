@@ -219,27 +219,61 @@ def has_float(t: Term) -> bool:
 
 
 _FLOAT = ("float",)  # (in a key, marks a float: no term is this tuple's value paired with it)
+_VAR = ("var",)  # (in a key, marks an unbound variable, numbered by first occurrence)
 
 
-def term_key(t: Term) -> Term:
-    """A dictionary key for a ground term: equal keys exactly for identical
-    terms. (Python's ``==`` takes ``1`` for ``1.0``; terms do not.) A term
-    without a float is its own key."""
-    if not has_float(t):
+def has_var(t: Term) -> bool:
+    """Whether a term (or a tuple of terms) holds an unbound variable."""
+    t = deref(t)
+    while type(t) is tuple:
+        if not t:
+            return False
+        for x in t[:-1]:
+            x = deref(x)
+            if type(x) is Var or (type(x) is tuple and has_var(x)):
+                return True
+        t = deref(t[-1])
+    return type(t) is Var
+
+
+def term_key(t: Term, holes: dict | None = None) -> Term:
+    """A dictionary key for a term: equal keys exactly for the same terms,
+    up to the names of their unbound variables (numbered by first occurrence
+    in ``holes``). Python's ``==`` takes ``1`` for ``1.0``; terms do not. A
+    ground term without a float is its own key."""
+    t = deref(t)
+    if type(t) is Var:
+        holes = {} if holes is None else holes
+        return (_VAR, holes.setdefault(t, len(holes)))
+    if holes is None and not has_float(t) and not has_var(t):
         return t
     if type(t) is float:
         return (_FLOAT, t)
-    return tuple([term_key(x) for x in t])
+    if type(t) is not tuple:
+        return t
+    holes = {} if holes is None else holes
+    return tuple([term_key(x, holes) for x in t])
+
+
+def ground_key(t: Term) -> Term:
+    """``term_key`` of a ground term (no variable to look for)."""
+    return t if not has_float(t) else term_key(t)
 
 
 def identical(a: Term, b: Term) -> bool:
-    """Whether two ground terms (or tuples of them) are the same (``1`` and
-    ``1.0`` are not)."""
+    """Whether two terms (or tuples of them) are the same: ``1`` and ``1.0``
+    are not, and unbound variables count only by where they are (a rule's
+    bindings ``f(_)`` and ``f(_)`` from two proofs are the same)."""
     if a != b:
-        return False
+        return has_var(a) and has_var(b) and term_key(a) == term_key(b)
     if not has_float(a) and not has_float(b):
         return True
     return term_key(a) == term_key(b)
+
+
+def equal_exactly(a: Term, b: Term) -> bool:
+    """``identical`` for terms that hold no float (a float-free program's)."""
+    return a == b or (has_var(a) and has_var(b) and term_key(a) == term_key(b))
 
 
 def make_list(items: Iterable[Term], tail: Term = NIL) -> Term:

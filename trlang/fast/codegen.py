@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 from trlang import ast
 from trlang.compiler import constant_value
+from trlang.runtime.store import fact_key
 from trlang.terms import CONS, NIL, String, Var, deref, resolve, undo, unify
 
 #: writes a part's statements, which do ``Source.fail`` where the part fails
@@ -656,13 +657,10 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
         _table_read(src, key, "first", first)
         fact = f"({name!r}, {', '.join([first, *exprs[1:]])})"
         facts, numeric = src.facts(key), src.numeric(key)
-        # (in a table that holds numbers, a lookup finds 1.0 for 1 too: the
-        # fact found is checked; in any other, being there is enough)
+        # (in a table that holds numbers, ``==`` takes 1.0 for 1: a lookup
+        # goes by the fact's key, store.fact_key; in any other, by the fact)
         src.line(f"if {numeric}:")
-        src.line(f"    {q} = {fact}")
-        src.line(
-            f"    if {q} not in {facts} or not {src.name(same)}({facts}[{q}], {q}): {src.fail}"
-        )
+        src.line(f"    if {src.name(fact_key)}({fact}) not in {facts}: {src.fail}")
         src.line(f"elif {fact} not in {facts}: {src.fail}")
 
     return emit
@@ -714,7 +712,10 @@ def exists_emit(
         src.line(f"{b} = {t}.by_{which}.get({v})")
         # (in a table that holds numbers, the bucket of 1 holds 1.0's facts too)
         same_name = src.name(same)
-        some = f"{b} and (not {src.numeric(key)} or any({same_name}(x[{i}], {v}) for x in {b}))"
+        some = (
+            f"{b} and (not {src.numeric(key)} or any({same_name}(x[{i}], {v}) "
+            f"for x in {b}.values()))"
+        )
         src.line(f"if {some if negated else f'not ({some})'}: {src.fail}")
 
     return emit

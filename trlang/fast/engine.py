@@ -23,10 +23,9 @@ it at its rule (and decide what it is).
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import cast
 
 from trlang.errors import Report, TRRuntimeError
 from trlang.fast import accelerate
@@ -47,7 +46,7 @@ from trlang.runtime.reference import (
     Task,
 )
 from trlang.runtime.trace import Trace
-from trlang.terms import identical, undo
+from trlang.terms import equal_exactly, identical, undo
 
 
 @dataclass(eq=False, slots=True)
@@ -115,8 +114,8 @@ class FastAgent(ReferenceAgent):
         self.timers = Timers()
         self.eager = eager if eager is not None else EagerPolicy()
         self.tally = ActionTally(program.float_free)
-        if program.float_free:  # (then ``==`` is identity of terms, and in C)
-            self._identical = cast(Callable[[Any, Any], bool], operator.eq)
+        if program.float_free:  # (then ``==`` is identity of ground terms, and in C)
+            self._identical = equal_exactly
         self._has_timers = any(
             r.min_time is not None or r.action_kind == "timed"
             for proc in program.procs.values()
@@ -127,6 +126,10 @@ class FastAgent(ReferenceAgent):
         self._eager_plain = self.eager if incremental else None  # (the plain lane's)
         self._renames = read_names.renames
         self._fresh: list[FastTask] = []  # started, not yet evaluated
+        # tasks to evaluate in the next cycle, whatever changes: those that
+        # fired a commit_while rule, whose condition decides from then on
+        # and was not looked at (nor its reads recorded) as it fired
+        self._recheck: set[FastTask] = set()
         self._changed: set = set()  # this cycle's changes (the reads they affect)
         self._forced: set[FastTask] = set()  # this cycle's tasks whose every frame is chosen afresh
         self._read_dirty: set[FastTask] = set()  # this cycle's tasks evaluated for what they read
@@ -189,6 +192,7 @@ class FastAgent(ReferenceAgent):
         self.index.unindex(task)
         self.timers.timed.discard(task)
         self.eager.forget(task)
+        self._recheck.discard(task)
         if task in self._fresh:
             self._fresh.remove(task)
         self._tasks_changed = True
@@ -275,13 +279,17 @@ class FastAgent(ReferenceAgent):
 
     def _dirty(self, changed: set) -> set[FastTask]:
         """The tasks to evaluate: those started or with a timer run out
-        (*forced*: every frame chosen afresh), the eager ones, and those that
-        read something that changed (which choose again only where it did)."""
+        (*forced*: every frame chosen afresh), the eager ones, those that
+        read something that changed (which choose again only where it did),
+        and those that fired a ``commit_while`` rule in the last cycle."""
         forced: set[FastTask] = set(self._fresh)
         self._fresh = []
         if self.timers.timed:
             forced.update(self.timers.due(self.now))
         dirty = forced | self.eager.tasks | self.index.touched(changed)
+        if self._recheck:
+            dirty |= self._recheck
+            self._recheck = set()
         self._forced = forced
         self._read_dirty = dirty
         return dirty
@@ -351,6 +359,8 @@ class FastAgent(ReferenceAgent):
             found = self._choose_tracked(task, frame, reading)
         if found is not None and found[1] is not CONTINUED:
             self._moved = True
+            if found[0].rule.while_kind == "commit_while":
+                self._recheck.add(task)  # type: ignore[arg-type]
         return found
 
     def _choose_untracked(self, task: Task, frame: FastFrame) -> tuple[Choice, str] | None:

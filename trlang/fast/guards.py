@@ -46,6 +46,7 @@ from trlang.fast.codegen import (
     type_emit,
 )
 from trlang.fast.reads import NOW_READ, TASKS_READ
+from trlang.runtime.store import fact_key
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -670,8 +671,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
                 reading.append(table.first_read(first))
             if arity == 1:
                 fact = (name, first)
-                stored = table.facts.get(fact)
-                if stored is not None and (not table.numeric or _same_ground(stored, fact)):
+                if (fact_key(fact) if table.numeric else fact) in table.facts:
                     yield
                 return
             candidates = table.by_first.get(first)
@@ -692,7 +692,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solve:
             candidates = table.facts
             rest = range(1, arity + 1)
         mark = len(trail)
-        for fact in candidates:
+        for fact in candidates.values():
             for i in rest:
                 if not unify(args[i - 1], fact[i], trail):
                     break

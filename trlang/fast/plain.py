@@ -20,7 +20,7 @@ from trlang.errors import TRRuntimeError
 from trlang.fast.reads import NOW_READ, TASKS_READ
 from trlang.runtime.agent import CycleOutput
 from trlang.runtime.reference import CONTINUED, FIRED, REFIRED, TOO_DEEP, Choice, no_rule
-from trlang.terms import identical, key_of
+from trlang.terms import equal_exactly, identical, key_of
 
 if TYPE_CHECKING:
     from trlang.fast.engine import FastAgent
@@ -101,11 +101,10 @@ def walk_plain(agent: FastAgent, task, exact: bool, tracing: object) -> bool:
     depth = 0
     moved = False
     while True:
-        frame = stack[depth]
+        frame = agent._walking = stack[depth]
         proc = frame.proc
         found = proc.accel.choose_untracked(agent, frame.args)
         if found is None:
-            agent._walking = frame
             raise no_rule(stack, depth)
         index, values, bindings = found
         rule = proc.rules[index]
@@ -113,12 +112,15 @@ def walk_plain(agent: FastAgent, task, exact: bool, tracing: object) -> bool:
         if (
             choice is None
             or rule is not choice.rule
-            or (bindings != choice.bindings if exact else not identical(bindings, choice.bindings))
+            or (
+                (bindings != choice.bindings and not equal_exactly(bindings, choice.bindings))
+                if exact
+                else not identical(bindings, choice.bindings)
+            )
         ):
             if tracing:
                 status = REFIRED if choice is not None and rule is choice.rule else FIRED
             accel = rule.accel
-            agent._walking = frame
             prims = accel.prims(values) if accel.prims is not None else ()
             call = accel.call(values) if accel.call is not None else None
             if choice is None:

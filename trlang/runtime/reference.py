@@ -88,7 +88,7 @@ class ReferenceAgent(Agent):
         engine: str = "reference",
     ) -> None:
         super().__init__(program, tasks, trace, on_report)
-        self.store = BeliefStore(program.static_facts)
+        self.store = BeliefStore(program.static_facts, floats=not program.float_free)
         self.store.tracking, self.store.changes = False, None  # (no one asks what changed)
         for fact in program.initial_beliefs:
             self.store.remember(fact)

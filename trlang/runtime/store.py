@@ -4,7 +4,11 @@ Each predicate (name, arity) has one ``FactTable``: its facts in order (a dict
 used as an ordered set, so membership, insertion and removal are O(1)) and an
 index on the first argument, so that a query whose first argument is bound
 does not scan every fact. The store also records what changed since the last
-cycle, which the agent uses to skip tasks that read none of it.
+cycle, which the fast engine uses to skip tasks that read none of it.
+
+A fact is kept under its *key*: the fact itself, or, in a store that may
+hold floats (``floats``), ``terms.term_key`` of it, since Python's ``==``
+takes ``p(1)`` for ``p(1.0)`` and they are two facts.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ from collections.abc import Iterable
 from typing import Any
 
 from trlang.fast.reads import new_name, renamed
-from trlang.terms import Term, Var, functor_of, key_of, undo, unify
+from trlang.terms import Term, Var, functor_of, ground_key, key_of, undo, unify
 
 #: bucket names a table keeps for each argument before it renames them all
 MAX_NAMES = 100_000
@@ -31,18 +35,23 @@ class FactTable:
         "by_first",
         "by_second",
         "numeric",
+        "floats",
         "whole",
         "first_names",
         "second_names",
     )
 
-    def __init__(self, key: tuple[str, int]) -> None:
+    def __init__(self, key: tuple[str, int], floats: bool = False) -> None:
         self.key = key
-        self.facts: dict[object, object] = {}  # each fact to itself, in order
-        # whether a fact ever held a number (then ``==`` is not unification: 1 == 1.0)
+        self.facts: dict[object, Term] = {}  # each fact's key to the fact, in order
+        # whether a fact ever held a number (then ``==`` is not unification:
+        # 1 == 1.0; a lookup then goes by the fact's key, ``fact_key``)
         self.numeric = False
-        self.by_first: dict[object, dict[object, None]] = {}
-        self.by_second: dict[object, dict[object, None]] = {}
+        self.floats = floats  # whether a fact may hold a float (keys are ``term_key``s)
+        # the index: each first or second argument value (by ``==``: 1 and 1.0
+        # share a bucket) to its facts, each by its key, in order
+        self.by_first: dict[object, dict[object, Term]] = {}
+        self.by_second: dict[object, dict[object, Term]] = {}
         # the names of its reads (trlang.fast.reads): the whole table, and the
         # bucket of each first and second argument value read or changed
         self.whole = new_name()
@@ -64,9 +73,10 @@ class FactTable:
         second arguments. (Written out in one function: percepts change every
         cycle.)"""
         facts = self.facts
-        if fact in facts:
+        key = ground_key(fact) if self.floats else fact
+        if key in facts:
             return False
-        facts[fact] = fact
+        facts[key] = fact
         if changes is not None:
             changes.add(self.whole)
         if type(fact) is not tuple:
@@ -87,14 +97,14 @@ class FactTable:
                             break
             bucket = self.by_first.get(first)
             if bucket is None:
-                self.by_first[first] = {fact: None}
+                self.by_first[first] = {key: fact}
             else:
-                bucket[fact] = None
+                bucket[key] = fact
             bucket = self.by_second.get(second)
             if bucket is None:
-                self.by_second[second] = {fact: None}
+                self.by_second[second] = {key: fact}
             else:
-                bucket[fact] = None
+                bucket[key] = fact
             if changes is not None:
                 changes.add(self.second_names[second])
         elif not self.numeric and first.__class__ is not str:
@@ -108,9 +118,10 @@ class FactTable:
         picked up; see bench/HISTORY.md). Readers take an empty bucket for
         none; ``_sweep`` drops them."""
         facts = self.facts
-        if fact not in facts:
+        key = ground_key(fact) if self.floats else fact
+        if key not in facts:
             return False
-        del facts[fact]
+        del facts[key]
         if changes is not None:
             changes.add(self.whole)
         if type(fact) is not tuple:
@@ -120,12 +131,12 @@ class FactTable:
             changes.add(self.first_names[first])
         if len(fact) > 2:
             bucket = self.by_first[first]
-            del bucket[fact]
+            del bucket[key]
             if not bucket and len(self.by_first) > 2 * len(facts) + SWEEP_SLACK:
                 _sweep(self.by_first)
             second = fact[2]
             bucket = self.by_second[second]
-            del bucket[fact]
+            del bucket[key]
             if not bucket and len(self.by_second) > 2 * len(facts) + SWEEP_SLACK:
                 _sweep(self.by_second)
             if changes is not None:
@@ -137,8 +148,19 @@ class FactTable:
         self.by_first.clear()
         self.by_second.clear()
 
+    def key_of(self, fact: Term) -> object:
+        """The key ``fact`` is (or would be) kept under."""
+        return ground_key(fact) if self.floats else fact
 
-def _sweep(index: dict[object, dict[object, None]]) -> None:
+
+def fact_key(fact: Term) -> object:
+    """The key of a fact looked up in a table that holds numbers (generated
+    code asks with it): in a store that may hold floats, a fact is kept
+    under ``ground_key`` of it, and a fact without a float is its own key."""
+    return ground_key(fact)
+
+
+def _sweep(index: dict[object, dict[object, Term]]) -> None:
     """Drop an index's empty buckets (kept by ``FactTable.remove`` until they
     outnumber the facts, so that values seen once do not pile up)."""
     for value in [v for v, bucket in index.items() if not bucket]:
@@ -179,22 +201,29 @@ class Tables(dict):
     """A store's fact tables by predicate, a table made when first asked
     for (generated code looks one up by subscript: ``tables[key]``)."""
 
-    __slots__ = ()
+    __slots__ = ("floats",)
+
+    def __init__(self, floats: bool) -> None:
+        super().__init__()
+        self.floats = floats
 
     def __missing__(self, key: tuple[str, int]) -> FactTable:
-        table = self[key] = FactTable(key)
+        table = self[key] = FactTable(key, self.floats)
         return table
 
 
 class BeliefStore:
     """All the facts an agent's guards can read."""
 
-    def __init__(self, static_facts: Iterable[Term] = ()) -> None:
-        self.tables: dict[tuple[str, int], FactTable] = Tables()
-        # in the order of the last sensing update, each to its table, so that
-        # a percept's removal need not look it up
+    def __init__(self, static_facts: Iterable[Term] = (), floats: bool = True) -> None:
+        """``floats``: whether a fact may hold a float (a program that is not
+        ``float_free``); then facts are kept under ``term_key``s."""
+        self.floats = floats
+        self.tables: dict[tuple[str, int], FactTable] = Tables(floats)
+        # each percept's key to its table, in the order of the last sensing
+        # update (so that a percept's removal need not look its table up)
         self.percepts: dict[object, FactTable] = {}
-        self.beliefs: dict[object, None] = {}  # in the order remembered
+        self.beliefs: dict[object, Term] = {}  # each belief's key to it, in the order remembered
         # what changed since the last cycle, as the reads it changes (see
         # ``take_changes``): facts added or removed, and a new order; ``None``
         # while no one will ask (see ``take_changes``)
@@ -233,26 +262,34 @@ class BeliefStore:
     def set_percepts(self, facts: Iterable[Term]) -> bool:
         """Replace all percepts by a snapshot; ``False`` (and nothing changes,
         not even the order) if the set is the same."""
-        new: dict[Term, Any] = dict.fromkeys(facts)
-        if new.keys() == self.percepts.keys():
+        if self.floats:
+            new: dict[object, Any] = {ground_key(f): f for f in facts}
+        else:
+            new = dict.fromkeys(facts)
+            for fact in new:
+                new[fact] = fact
+        old = self.percepts
+        if new.keys() == old.keys():
             return False
-        for fact in self.percepts:
-            if fact not in new:
-                self._remove(fact)
-        for fact in new:
-            if fact not in self.percepts:
+        for key, table in old.items():
+            if key not in new:
+                table.remove(table.facts[key], self.changes)
+        for key, fact in new.items():
+            if key not in old:
                 self._add(fact)
-        self.percepts = new
         # solutions follow the snapshot's order
         groups: dict[tuple[str, int], list[Term]] = {}
-        for fact in new:
+        for fact in new.values():
             groups.setdefault(key_of(fact), []).append(fact)
-        for key, ordered in groups.items():
-            table = self.tables[key]
-            for fact in ordered:
-                new[fact] = table
-            if list(table.facts) != ordered:
+        percepts: dict[object, FactTable] = {}
+        for name, ordered in groups.items():
+            table = self.tables[name]
+            keys = [table.key_of(f) for f in ordered] if self.floats else ordered
+            for key in keys:
+                percepts[key] = table
+            if list(table.facts) != keys:
                 self._reorder(table, ordered)
+        self.percepts = {key: percepts[key] for key in new}
         return True
 
     def _reorder(self, table: FactTable, ordered: list[Term]) -> None:
@@ -264,7 +301,7 @@ class BeliefStore:
             for fact in ordered:
                 table.add(fact)
             return
-        before = [
+        before = [  # (each bucket's keys: 1 and 1.0 are two facts there)
             (i, {v: list(b) for v, b in index.items()})
             for i, index in ((1, table.by_first), (2, table.by_second))
         ]
@@ -282,27 +319,40 @@ class BeliefStore:
         """Remove, then add; ``True`` if the set of percepts changed."""
         changed = False
         percepts, tables, changes = self.percepts, self.tables, self.changes
+        floats = self.floats
         for fact in remove:
-            table = percepts.pop(fact, None)
+            table = percepts.pop(ground_key(fact) if floats else fact, None)
             if table is not None:
                 table.remove(fact, changes)
                 changed = True
         for fact in add:
-            if fact not in percepts:
-                key = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
-                table = percepts[fact] = tables[key]
+            key = ground_key(fact) if floats else fact
+            if key not in percepts:
+                name = (fact[0], len(fact) - 1) if type(fact) is tuple else (fact, 0)
+                table = percepts[key] = tables[name]
                 table.add(fact, changes)
                 changed = True
         return changed
 
+    def is_percept(self, fact: Term) -> bool:
+        return (ground_key(fact) if self.floats else fact) in self.percepts
+
+    def percept_facts(self) -> list[Term]:
+        """The percepts, in the order of the last sensing update."""
+        return [table.facts[key] for key, table in self.percepts.items()]
+
     # ------------------------------------------------------------ beliefs
 
     def remember(self, fact: Term) -> bool:
-        if fact in self.beliefs:
+        key = ground_key(fact) if self.floats else fact
+        if key in self.beliefs:
             return False
-        self.beliefs[fact] = None
+        self.beliefs[key] = fact
         self._add(fact)
         return True
+
+    def is_belief(self, fact: Term) -> bool:
+        return (ground_key(fact) if self.floats else fact) in self.beliefs
 
     def forget(self, pattern: Term) -> list[Term]:
         """Remove every belief matching ``pattern``; the facts removed."""
@@ -312,15 +362,15 @@ class BeliefStore:
             return []
         trail: list[Var] = []
         gone = []
-        for fact in list(table.facts):
-            if fact in self.beliefs and unify(pattern, fact, trail):
-                gone.append(fact)
+        for key, fact in list(table.facts.items()):
+            if key in self.beliefs and unify(pattern, fact, trail):
+                gone.append((key, fact))
             undo(trail, 0)
-        for fact in gone:
-            del self.beliefs[fact]
+        for key, fact in gone:
+            del self.beliefs[key]
             self._remove(fact)
-        return gone
+        return [fact for _, fact in gone]
 
     def all_facts(self) -> list[Term]:
         """Every fact, predicate by predicate (for the REPL and debugging)."""
-        return [f for t in self.tables.values() for f in t.facts]
+        return [f for t in self.tables.values() for f in t.facts.values()]

@@ -650,7 +650,7 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
             t = _table_read(src, key, None, None)
             src.line(f"if {name!r} not in {t}.facts: {src.fail}")
             return
-        first, q = exprs[0], src.local()
+        first = exprs[0]
         if not first.isidentifier():  # (worked out once: the read and the key use it)
             first = src.local()
             src.line(f"{first} = {exprs[0]}")

@@ -356,8 +356,8 @@ class BeliefStore:
 
     def forget(self, pattern: Term) -> list[Term]:
         """Remove every belief matching ``pattern``; the facts removed."""
-        key = functor_of(pattern)
-        table = self.tables.get(key) if key is not None else None
+        name = functor_of(pattern)
+        table = self.tables.get(name) if name is not None else None
         if table is None:
             return []
         trail: list[Var] = []

@@ -56,6 +56,7 @@ def accelerate(program: Program) -> None:
     for key, items in relation_items(tree, program.symbols).items():
         relations[key] = compile_relation(key, items, gc)
     settle_inline(relations)
+    gc.settled = True
     for key, fast_rel in relations.items():
         program.relations[key].accel = fast_rel
     for item in tree.items:

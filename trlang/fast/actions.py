@@ -90,10 +90,14 @@ class ActionTally:
         output = CycleOutput(now, cycle_no, start_actions, stop, tuple(active.values()))
         return output, stop, start_actions
 
-    def swap(self, before: tuple, after: tuple, now: float, cycle_no: int) -> CycleOutput:
-        """The change of a lone task that did one action or none and now does
-        another one or none (``len(after) < 2``), worked out at once (the
-        agent's actions are the task's). For a float-free program only."""
-        self.active = {after[0]: after[0]} if after else {}
-        self.counts = {after[0]: 1} if after else {}
-        return CycleOutput(now, cycle_no, list(after), list(before), after)
+    def swap(self, agent, before: tuple, after: tuple) -> CycleOutput:
+        """The change of ``agent``'s lone task that did one action or none
+        and now does another one or none (``len(after) < 2``), worked out at
+        once (the agent's actions are the task's). For a float-free program only."""
+        if after:
+            action = after[0]
+            self.active, self.counts = {action: action}, {action: 1}
+        else:
+            self.active, self.counts = {}, {}
+        agent.actions = after
+        return CycleOutput(agent.now, agent.cycle_no, list(after), list(before), after)

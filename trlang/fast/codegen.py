@@ -562,6 +562,11 @@ def _define(src: Source, signature: str, what: str) -> Callable:
 
 
 def _shown(value: object) -> str:
+    name, arity = getattr(value, "name", None), getattr(value, "arity", None)
+    if isinstance(name, str) and isinstance(arity, int):  # (a relation)
+        return f"<relation {name}/{arity}>"
+    if callable(value) and hasattr(value, "__name__"):
+        return f"<function {value.__name__}>"
     text = repr(value)
     return text if len(text) <= 100 else text[:97] + "..."
 
@@ -760,7 +765,7 @@ def type_emit(value: ast.TermNode, slots, members: frozenset, kind: type) -> Emi
 
 
 def relation_emit(
-    key: tuple[str, int], args: list[ast.TermNode], slots, rel, miss: Callable
+    key: tuple[str, int], args: list[ast.TermNode], slots, rel, miss: Callable, final: bool
 ) -> Emit:
     """A relation call on ground arguments whose types hold no float (so the
     call is a cache key as it is): the cache's answer inline, else
@@ -768,19 +773,23 @@ def relation_emit(
     cache the relation's prover. A relation whose proof is a chain of lookups
     (``rel.inline``, see ``compiler.settle_inline``) is proved straight away,
     what it reads recorded as any guard's reads are: asking the cache would
-    cost more than the proof. In the untracked form no read is recorded."""
+    cost more than the proof. In the untracked form no read is recorded.
+    ``final``: the relations' provers are written (the code is a rule's),
+    so the code calls them as they are, not through the relation."""
 
     def emit(src: Source) -> None:
         parts = [term_expr(a, slots, src) for a in args]
         exprs = ", ".join(parts)
         k = src.name(rel)
         src.callees.append(rel)
+        untracked = src.name(rel.prove_untracked) if final else f"{k}.prove_untracked"
+        ground = src.name(rel.prove_ground) if final else f"{k}.prove_ground"
         if rel.inline:  # proved at once (its reads, if any, recorded as they are made)
             if src.untracked:
-                src.line(f"if not {k}.prove_untracked(ctx, trail, {exprs}): {src.fail}")
+                src.line(f"if not {untracked}(ctx, trail, {exprs}): {src.fail}")
             else:
                 call = f"({src.name(key)}, {exprs})"
-                src.line(f"if not {k}.prove_ground(ctx, {call}, trail): {src.fail}")
+                src.line(f"if not {ground}(ctx, {call}, trail): {src.fail}")
             if rel is src.proving:  # (the very line: a clause that ends in it may loop)
                 src.self_calls.append((src.lines[-1], parts))
             return
@@ -788,13 +797,13 @@ def relation_emit(
         call = f"({src.name(key)}, {exprs})"
         if src.untracked:
             src.line(f"if {c} is None:")
-            src.line(f"    if not {k}.prove_untracked(ctx, trail, {exprs}): {src.fail}")
+            src.line(f"    if not {untracked}(ctx, trail, {exprs}): {src.fail}")
             src.line("else:")
             src.line(f"    {q} = {call}")
         else:
             src.line(f"{q} = {call}")
             src.line(f"if {c} is None:")
-            src.line(f"    if not {k}.prove_ground(ctx, {q}, trail): {src.fail}")
+            src.line(f"    if not {ground}(ctx, {q}, trail): {src.fail}")
             src.line("else:")
         src.line(f"    {h} = {c}.get({q})")
         src.line(f"    if {h} is None:")

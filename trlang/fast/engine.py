@@ -152,13 +152,38 @@ class FastAgent(ReferenceAgent):
 
     # ------------------------------------------------------------ driving
 
+    def sense_facts(
+        self,
+        time: float,
+        percepts: Iterable[object] | None = None,
+        add: Iterable[object] = (),
+        remove: Iterable[object] = (),
+    ) -> list[CycleOutput]:
+        if not self.started or not self._no_timer_due():
+            return super().sense_facts(time, percepts, add, remove)
+        # (``ReferenceAgent.sense_facts`` where no timer can be due: the update's cycle)
+        time = float(time)
+        if time > self.now:
+            self.now = time
+        if percepts is not None:
+            changed = self.store.set_percepts(percepts)
+        else:
+            changed = self.store.edit_percepts(add, remove)
+        if changed:
+            self._due = True
+        elif not self._due:
+            return []
+        return self._settle([])
+
     def advance(self, time: float) -> list[CycleOutput]:
-        if self.started and (
-            not self._has_timers or (self.incremental and not self.timers.timed)
-        ):  # (no timer can be due)
+        if self.started and self._no_timer_due():
             self.now = max(self.now, float(time))
             return []
         return super().advance(time)
+
+    def _no_timer_due(self) -> bool:
+        """Whether no timer is pending (which the reference would look for)."""
+        return not self._has_timers or (self.incremental and not self.timers.timed)
 
     def next_timer(self) -> float | None:
         if self.incremental:  # (every task's next timer is kept up to date)

@@ -309,6 +309,9 @@ class GuardCompiler:
         self.symbols = symbols
         self.relations = relations
         self.where = ""  # the rule or clause being compiled (``file:line name``), for its code
+        # whether the relations' provers are written (``settle_inline``): the
+        # rules, compiled after, call them as they are
+        self.settled = False
 
     def _fused(
         self, parts: list[Emit], kind: str, emit: Emit, fallback: Callable[[], Goal]
@@ -558,7 +561,7 @@ class GuardCompiler:
                 closures = lambda: Goal(True, test=_ground_relation_test(rel, builders))  # noqa: E731
                 if all(self.symbols.float_free(t) for t in sig.arg_types):
                     # the call is a cache key as it is
-                    emit = relation_emit(key, args, slots, rel, prove_cached)
+                    emit = relation_emit(key, args, slots, rel, prove_cached, self.settled)
                     return self._fused([emit], "relation", emit, closures)
                 return closures()
             return Goal(False, solve=_relation_call(rel, builders))

@@ -41,16 +41,16 @@ def is_plain(program: Program) -> bool:
 def cycle_plain(agent: FastAgent) -> CycleOutput | None:
     """``FastAgent.cycle`` for a plain program, every task evaluated in full."""
     agent.cycle_no += 1
-    store, cache = agent.store, agent.cache
-    if cache is not None and cache.answers:  # (what changed matters to the cache alone)
-        changed = store.take_changes()
+    cache = agent.cache
+    if cache:  # (answers kept: what changed matters to the cache, and to nothing else)
+        changed = agent.store.take_changes()
         if agent._last_time != agent.now:
             changed.add(NOW_READ)
         if agent._tasks_changed:
             changed.add(TASKS_READ)
         cache.invalidate(changed)
     else:  # (to no one: noted again when the cache keeps an answer, see remember_relation)
-        store.changes = None
+        agent.store.changes = None
     agent._last_time = agent.now
     agent._tasks_changed = False
     tally = agent.tally
@@ -87,9 +87,7 @@ def cycle_plain(agent: FastAgent) -> CycleOutput | None:
                 eager.after_eager(task, moved, agent.cycle_no)
     agent._evaluating, agent._cycle_tasks = False, None
     if swap is not None:
-        output = tally.swap(*swap, agent.now, agent.cycle_no)
-        agent.actions = output.action_terms
-        return output
+        return tally.swap(agent, *swap)
     return agent._diff_actions() if tally.started or tally.stopped else None
 
 
@@ -100,45 +98,50 @@ def walk_plain(agent: FastAgent, task, exact: bool, tracing: object) -> bool:
     stack = task.stack
     depth = 0
     moved = False
-    while True:
-        frame = agent._walking = stack[depth]
-        proc = frame.proc
-        found = proc.accel.choose_untracked(agent, frame.args)
-        if found is None:
-            raise no_rule(stack, depth)
-        index, values, bindings = found
-        rule = proc.rules[index]
-        choice = frame.choice
-        if (
-            choice is None
-            or rule is not choice.rule
-            or (
-                (bindings != choice.bindings and not equal_exactly(bindings, choice.bindings))
-                if exact
-                else not identical(bindings, choice.bindings)
-            )
-        ):
-            if tracing:
-                status = REFIRED if choice is not None and rule is choice.rule else FIRED
-            accel = rule.accel
-            prims = accel.prims(values) if accel.prims is not None else ()
-            call = accel.call(values) if accel.call is not None else None
-            if choice is None:
-                choice = frame.choice = Choice(rule, bindings, agent.now, values, prims, call)
-            else:  # (made anew in place, a third of making a Choice: nothing else holds it)
-                choice.rule, choice.bindings, choice.fired_at = rule, bindings, agent.now
-                choice.values, choice.prims, choice.call = values, prims, call
-            moved = True
-            if tracing:
-                agent._emit_rule(status, task, frame, choice)
-            if len(stack) > depth + 1:
-                del stack[depth + 1 :]  # (no frame of a plain program holds a resource)
-        elif tracing and agent.trace.continued:
-            agent._emit_rule(CONTINUED, task, frame, choice)
-        call = choice.call
-        if call is None:
-            task.actions = choice.prims
-            return moved
-        depth += 1
-        if depth == len(stack):
-            stack.append(agent._frame(agent.program.procs[key_of(call)], call))
+    frame = None
+    try:
+        while True:
+            frame = stack[depth]
+            proc = frame.proc
+            found = proc.accel.choose_untracked(agent, frame.args)
+            if found is None:
+                raise no_rule(stack, depth)
+            index, values, bindings = found
+            rule = proc.rules[index]
+            choice = frame.choice
+            if (
+                choice is None
+                or rule is not choice.rule
+                or (
+                    (bindings != choice.bindings and not equal_exactly(bindings, choice.bindings))
+                    if exact
+                    else not identical(bindings, choice.bindings)
+                )
+            ):
+                accel = rule.accel
+                prims = accel.prims(values) if accel.prims is not None else ()
+                call = accel.call(values) if accel.call is not None else None
+                if choice is None:
+                    status = FIRED
+                    choice = frame.choice = Choice(rule, bindings, agent.now, values, prims, call)
+                else:  # (made anew in place, a third of making a Choice: nothing else holds it)
+                    status = REFIRED if rule is choice.rule else FIRED
+                    choice.rule, choice.bindings, choice.fired_at = rule, bindings, agent.now
+                    choice.values, choice.prims, choice.call = values, prims, call
+                moved = True
+                if tracing:
+                    agent._emit_rule(status, task, frame, choice)
+                if len(stack) > depth + 1:
+                    del stack[depth + 1 :]  # (no frame of a plain program holds a resource)
+            elif tracing and agent.trace.continued:
+                agent._emit_rule(CONTINUED, task, frame, choice)
+            call = choice.call
+            if call is None:
+                task.actions = choice.prims
+                return moved
+            depth += 1
+            if depth == len(stack):
+                stack.append(agent._frame(agent.program.procs[key_of(call)], call))
+    except (TRRuntimeError, RecursionError):
+        agent._walking = frame  # (where it arose, for its report)
+        raise

@@ -413,3 +413,22 @@ def test_a_relation_with_unbound_arguments_is_seen_to_change_on_every_lane() -> 
     for trace in (Trace(), Trace(keep=True)):  # (and with no trace, the same)
         agent = Agent(program, trace=trace)
         assert drive(agent) == outputs
+
+
+def test_the_clock_is_a_float_and_go_2_is_not_go_2_0() -> None:
+    # (found by the differential tests: a program that reads now/1 is not
+    # float-free, so go(2) and go(2.0) must stay two actions on every lane)
+    program = compile_source(
+        "type tbl = {t1}\npercept p(int)\naction go(num)\n"
+        "proc p0(T0: tbl) {\n    now(T) & p(X) & X =:= T ~> go(X), go(T)\n"
+        "    true min_time 2 ~> ()\n}\ntask k1 = p0(t1)\n",
+        "clock.tr",
+    )
+    assert not program.float_free
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0.0, percepts=["p(2)"]) + agent.sense(2.0, add=[])
+        return [o.as_dict() for o in out]
+
+    outputs, _ = assert_all_agree(program, drive)
+    assert outputs[-1]["start"] == ["go(2)", "go(2.0)"]

@@ -157,9 +157,9 @@ def load_program(path: str | Path) -> Program:
 
 def _float_free(tree: ast.Program, symbols: Symbols) -> bool:
     """Whether no float can enter the program's terms: none is written in it,
-    no arithmetic can make one (``/``, ``sqrt``), and no percept or belief
-    may hold one, nor a
-    procedure's parameter (floats come in no other way)."""
+    no arithmetic can make one (``/``, ``sqrt``), it does not read the clock
+    (``now/1``, in seconds), and no percept, belief or procedure parameter
+    may hold one (floats come in no other way)."""
     for sig in symbols.sigs.values():  # (a procedure's parameters: a task's call from outside)
         if sig.kind in (PERCEPT, BELIEF, PROC) and not all(
             symbols.float_free(t) for t in sig.arg_types
@@ -173,6 +173,9 @@ def _may_make_float(node: object) -> bool:
         return type(node.value) is float
     if isinstance(node, ast.Compound) and node.functor in ("/", "sqrt"):
         return True
+    if isinstance(node, ast.CallGuard) and isinstance(node.term, ast.Compound):
+        if node.term.functor == "now" and len(node.term.args) == 1:
+            return True
     if isinstance(node, list):
         return any(_may_make_float(x) for x in node)
     if isinstance(node, ast.Node):

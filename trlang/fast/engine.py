@@ -361,8 +361,9 @@ class FastAgent(ReferenceAgent):
 
     def _fail_plain(self, task: Task, error: TRRuntimeError) -> None:
         """A task's evaluation in the plain lane failed (``plain.walk_plain``):
-        an error of generated code is looked at again by the meaning, which
-        places it at its rule; the task ends."""
+        an error of generated code (or too deep a recursion) is looked at
+        again by the meaning, which says what it is and places it at its
+        rule; the task ends."""
         try:
             if self._walking is not None:
                 ReferenceAgent._choose(self, task, self._walking)
@@ -394,7 +395,7 @@ class FastAgent(ReferenceAgent):
             return super()._choose(task, frame)
         try:
             found = choose(self, frame.args)
-        except TRRuntimeError:
+        except (TRRuntimeError, RecursionError):
             return ReferenceAgent._choose(self, task, frame)
         if found is None:
             return None
@@ -443,7 +444,7 @@ class FastAgent(ReferenceAgent):
         if choose is not None:  # no rule goes on without its guard: one call
             try:
                 found = choose(self, frame.args, start, marks)
-            except TRRuntimeError:
+            except (TRRuntimeError, RecursionError):
                 return ReferenceAgent._choose(self, task, frame)
             if found is None:
                 return None
@@ -463,7 +464,7 @@ class FastAgent(ReferenceAgent):
         trail: list = []
         try:
             return rule.accel.attempt(self, args, trail)
-        except TRRuntimeError:
+        except (TRRuntimeError, RecursionError):  # (the meaning says what, and where)
             return ReferenceAgent._attempt(self, rule, args)
         finally:
             if trail:
@@ -477,7 +478,7 @@ class FastAgent(ReferenceAgent):
         trail: list = []
         try:
             return goal.holds(self, accel.env(args, bindings), trail)
-        except TRRuntimeError:
+        except (TRRuntimeError, RecursionError):
             return ReferenceAgent._holds_with(self, rule, part, args, bindings)
         finally:
             undo(trail, 0)
@@ -490,7 +491,7 @@ class FastAgent(ReferenceAgent):
         try:
             prims = accel.prims(values) if kind == "prims" else ()
             call = accel.call(values) if kind == "call" else None
-        except TRRuntimeError:
+        except (TRRuntimeError, RecursionError):
             return ReferenceAgent._make_choice(self, rule, bindings, values)
         return Choice(rule, bindings, self.now, values, prims, call)
 

@@ -72,7 +72,7 @@ def cycle_plain(agent: FastAgent) -> CycleOutput | None:
             agent._fail_plain(task, error)
             continue
         except RecursionError:
-            agent._fail(task, agent._walking, TRRuntimeError(TOO_DEEP))
+            agent._fail_plain(task, TRRuntimeError(TOO_DEEP))
             continue
         after = task.actions
         if after is not before and (after != before if exact else not identical(after, before)):

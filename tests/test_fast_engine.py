@@ -432,3 +432,70 @@ def test_the_clock_is_a_float_and_go_2_is_not_go_2_0() -> None:
 
     outputs, _ = assert_all_agree(program, drive)
     assert outputs[-1]["start"] == ["go(2)", "go(2.0)"]
+
+
+def test_a_commit_while_condition_is_looked_at_in_the_cycle_after_its_rule_fired() -> None:
+    # (found by the differential tests) the reference looks at the condition
+    # in every cycle after the rule fired, whatever caused the cycle: here it
+    # holds an error, so the task ends at the first cycle after, although
+    # nothing it had read changed
+    program = compile_source(
+        "type blk = {b}\ntype arm = {left}\npercept holding(arm, blk), other\naction act(int)\n"
+        "rel twice(int, int)\ntwice(X, Y) <= Y is X * 2\n"
+        "proc p0(B1: blk) {\n"
+        "    not holding(_, B1) commit_while twice(V2, V3) ~> act(5)\n}\n"
+        "task k1 = p0(b)\n",
+        "commit.tr",
+    )
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0.0, percepts=[]) + agent.sense(1.0, add=["other"])
+        return [o.as_dict() for o in out]
+
+    outputs, events = assert_all_agree(program, drive)
+    assert outputs[-1]["stop"] == ["act(5)"]
+    (end,) = [e for e in events if e["event"] == "task_end"]
+    assert end["error"] == "arithmetic on an unbound variable" and end["time"] == 1.0
+
+
+def test_an_action_new_in_two_tasks_takes_the_place_of_the_first_started() -> None:
+    # t3 holds a resource, so it is evaluated first; the action both t1 and
+    # t3 start is placed by t1, which started first: [go(a), go(b)]
+    program = compile_source(
+        "type res = {r}\nresource res\npercept start\naction go(atom)\n"
+        "atomic proc hold(R: res) { start ~> go(a)\n true ~> go(c) }\n"
+        "proc p1 { start ~> go(a)\n true ~> () }\n"
+        "proc p2 { start ~> go(b)\n true ~> () }\n"
+        "proc p3 { true ~> hold(r) }\n"
+        "task t1 = p1\ntask t2 = p2\ntask t3 = p3\n",
+        "order.tr",
+    )
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0.0, percepts=[])
+        agent.sense(1.0, percepts=[])  # (t3 now holds r: it is evaluated first)
+        return [o.as_dict() for o in out + agent.sense(2.0, percepts=["start"])]
+
+    outputs, _ = assert_all_agree(program, drive)
+    assert outputs[-1]["start"] == ["go(a)", "go(b)"] and outputs[-1]["stop"] == ["go(c)"]
+
+
+def test_a_table_first_filled_in_the_plain_lane_sees_the_next_change() -> None:
+    # the plain lane notes no change while the relation cache is empty; the
+    # first answer it keeps must make the store note them again, or the
+    # next update's change never reaches that answer (issue 18's bug, in
+    # the form this design could have it)
+    program = compile_source(
+        "percept v(int), w(int)\naction a(int)\nrel val(int)\nval(X) <= v(X)\n"
+        "proc p {\n    w(N) ~> a(N)\n    val(X) ~> a(X)\n    true ~> a(0)\n}\ntask main = p\n",
+        "late.tr",
+    )
+    script = [[f"w({t})"] for t in range(1, 7)] + [["v(7)"], ["v(8)"], ["v(9)"]]
+
+    def drive(agent: Agent) -> list:
+        return [o.as_dict() for t, p in enumerate(script, 1) for o in agent.sense(t, percepts=p)]
+
+    outputs, _ = assert_all_agree(program, drive)
+    assert [o["start"] for o in outputs[-3:]] == [["a(7)"], ["a(8)"], ["a(9)"]]
+    for trace in (Trace(), Trace(keep=True)):
+        assert drive(Agent(program, trace=trace)) == outputs

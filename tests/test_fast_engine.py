@@ -15,6 +15,7 @@ from trlang.program import compile_source, load_program
 from trlang.runtime.agent import Agent
 from trlang.runtime.protocol import run_protocol
 from trlang.runtime.trace import Trace
+from trlang.terms import make_list
 
 #: the fast engine's lanes, as ``Agent`` options (made anew for each agent)
 LANES = {
@@ -499,3 +500,34 @@ def test_a_table_first_filled_in_the_plain_lane_sees_the_next_change() -> None:
     assert [o["start"] for o in outputs[-3:]] == [["a(7)"], ["a(8)"], ["a(9)"]]
     for trace in (Trace(), Trace(keep=True)):
         assert drive(Agent(program, trace=trace)) == outputs
+
+
+def test_an_endless_or_long_recursion_ends_as_the_reference_ends_it(monkeypatch) -> None:
+    # (found by the differential tests: generated code that loops where a
+    # clause ends in the relation's own call looped for ever on spin/1, where
+    # the reference recursed too deeply and ended the task); past its bound
+    # (20 levels here) a loop hands its call to the meaning's closures
+    monkeypatch.setattr("trlang.fast.codegen.LOOP_LIMIT", 20)
+    program = compile_source(
+        "type b = {x}\npercept q, on(term, term)\naction go(atom)\n"
+        "rel spin(int), ordered(term)\nspin(X) <= q & spin(X)\n"
+        "ordered([B]) <= on(B, table)\nordered([B1, B2 | Bs]) <= on(B1, B2) & ordered([B2 | Bs])\n"
+        "proc p {\n    spin(1) ~> go(spin)\n    ordered(L) & L = [_, _ | _] ~> go(tall)\n"
+        "    true ~> go(none)\n}\n"
+        "proc t(L: term) { ordered(L) ~> go(tall)\n true ~> go(short) }\n"
+        "task main = p\n",
+        "deep.tr",
+    )
+    tall = [f"b{i}" for i in range(30)]  # (more levels than generated code loops)
+    ons = [("on", a, b) for a, b in zip(tall, [*tall[1:], "table"], strict=True)]
+
+    def drive(agent: Agent) -> list:
+        out = agent.sense(0.0, percepts=[]) + agent.sense(1.0, percepts=["q"])
+        agent.start_task("t", ("t", make_list(tall)))
+        out += agent.sense(2.0, percepts=ons)
+        return [o.as_dict() for o in out]
+
+    outputs, events = assert_all_agree(program, drive)
+    (end,) = [e for e in events if e["event"] == "task_end"]
+    assert end["task"] == "main" and "recursed too deeply" in end["error"]
+    assert outputs[-1]["actions"] == ["go(tall)"]

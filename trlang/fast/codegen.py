@@ -188,6 +188,13 @@ def fuse(parts: list[Emit], what: str) -> Callable:
     return _define(src, "test(ctx, f, trail)", what)
 
 
+#: levels a relation's loop goes round before it hands its call to the
+#: meaning's closures (``RecursionError``): an endless recursion must end as
+#: the reference's does, and a long one be answered as it answers it (the
+#: reference recurses a few Python frames a level, under a limit of 10,000)
+LOOP_LIMIT = 1000
+
+
 def _write_relation(
     clauses: list[tuple],
     rel,
@@ -306,8 +313,10 @@ def _write_relation(
     if not touched:  # no clause binds through the trail
         del src.lines[0]
     checks = ["    " + x for x in checks]
-    if loop:
-        src.lines = checks + ["    while True:"] + ["    " + x for x in src.lines]
+    if loop:  # (bounded: past the bound, the closures of the meaning say what it is)
+        rounds = src.name(range(LOOP_LIMIT))
+        src.lines = checks + [f"    for _ in {rounds}:"] + ["    " + x for x in src.lines]
+        src.line(f"raise RecursionError('{rel.name}/{rel.arity} loops past {LOOP_LIMIT} levels')")
     else:
         src.lines = checks + src.lines
         src.line("return False")

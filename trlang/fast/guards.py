@@ -854,7 +854,7 @@ def _answers(ctx, rel: CompiledRelation, call: tuple, args: list, trail: list) -
                 complete = False
                 break
             answers.append(answer)
-    except (TRRuntimeError, RecursionError):
+    except TRRuntimeError:  # (too deep a recursion is not retried: it would recurse again)
         complete = False
     finally:
         undo(trail, mark)

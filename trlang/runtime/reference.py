@@ -601,25 +601,33 @@ def _texts(terms: Iterable[object]) -> list[str]:
 
 
 def timed_step(choice: Choice, now: float) -> tuple[int, float | None]:
-    """The current step of a timed sequence and when it ends (``None``: never)."""
+    """The current step of a timed sequence and when it ends (``None``:
+    never). Step ``i`` of round ``k`` ends at ``(fired_at + k * period) +
+    ends[i]``, computed so whatever ``now`` asks for it, so that a timer's
+    time does not depend on when it was looked at (float rounding)."""
     steps = choice.steps
     start = choice.fired_at
-    if steps[-1][1] is not None:  # it repeats
-        total = sum(d for _, d in steps)
-        base = start + math.floor((now - start) / total) * total
-        while True:  # a second round only where float rounding put ``base`` a period early
-            acc = base
-            for i, (_, d) in enumerate(steps):
-                acc += d
-                if now < acc:
-                    return i, acc
-            base = acc
-    acc = start
-    for i, (_, d) in enumerate(steps[:-1]):
-        acc += d
-        if now < acc:
-            return i, acc
-    return len(steps) - 1, None
+    ends: list[float] = []
+    acc = 0.0
+    for _, d in steps:
+        acc += d or 0.0
+        ends.append(acc)
+    if steps[-1][1] is None:  # it stays on its last step
+        for i, end in enumerate(ends[:-1]):
+            if now < start + end:
+                return i, start + end
+        return len(steps) - 1, None
+    period = ends[-1]
+    k = max(0, math.floor((now - start) / period))
+    while k > 0 and start + k * period > now:  # (rounding put it a round late)
+        k -= 1
+    while (start + k * period) + period <= now:  # (or a round early)
+        k += 1
+    base = start + k * period
+    for i, end in enumerate(ends):
+        if now < base + end:
+            return i, base + end
+    return 0, base + period + ends[0]  # (unreachable: the loop above)
 
 
 def current_actions(choice: Choice, now: float) -> tuple:

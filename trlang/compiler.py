@@ -401,7 +401,7 @@ class GuardCompiler:
             return _fact_call(key, builders)
         if len(args) == 1 and (name in self.symbols.types or name in BUILTIN_TYPE_NAMES):
             texpr = self.symbols.types.get(name) or ast.TypeRef(name)
-            return _type_call(self.symbols, texpr, builders[0])
+            return type_call(self.symbols, texpr, builders[0])
         builtin = BUILTINS.get(key)
         if builtin is not None:
             return builtin(*builders)
@@ -509,7 +509,7 @@ def _relation_call(rel: Relation, builders: list[Builder]) -> Solver:
     return relation
 
 
-def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solver:
+def type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solver:
     """A type name as a unary predicate: a test of a bound value, or the
     members of a finite type in declaration order."""
 

@@ -25,6 +25,7 @@ from trlang.compiler import (
     ground_value,
     guard_vars,
     term_vars,
+    type_call,
 )
 from trlang.errors import TRRuntimeError
 from trlang.fast.codegen import (
@@ -589,7 +590,7 @@ class GuardCompiler:
                     emit = type_emit(args[0], slots, frozenset(members), kinds.pop())
                     return self._fused([emit], "type", emit, closures)
                 return closures()
-            return Goal(False, solve=_type_call(self.symbols, texpr, builders[0]))
+            return Goal(False, solve=type_call(self.symbols, texpr, builders[0]))
         builtin = _BUILTINS.get(key)
         if builtin is not None:
             return Goal(False, solve=builtin(*builders))
@@ -915,60 +916,30 @@ def _key_term(t: Term, holes: dict) -> object:
     return tuple(out)
 
 
-def _type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solve:
-    members = symbols.members(texpr)
-
-    def solve_type(ctx, f, trail):
-        value = deref(builder(f))
-        if type(value) is not Var:
-            if is_ground(value) and symbols.has_type(value, texpr):
-                yield
-            return
-        if members is None:
-            raise TRRuntimeError("cannot enumerate the members of an infinite type")
-        mark = len(trail)
-        for m in members:
-            value.ref = m
-            trail.append(value)
-            yield
-            undo(trail, mark)
-
-    return solve_type
-
-
 # ---------------------------------------------------------------- built-in relations
 
 
-def _task(name: Builder, call: Builder) -> Solve:
-    def solve(ctx, f, trail):
-        if ctx.reading is not None:
-            ctx.reading.append(TASKS_READ)
-        nv, cv = name(f), call(f)
-        mark = len(trail)
-        for task_name, task_call in ctx.running_tasks():
-            if unify(nv, task_name, trail) and unify(cv, task_call, trail):
-                yield
-            undo(trail, mark)
+def _recorded(read: int, meaning: Callable[..., Solve]) -> Callable[..., Solve]:
+    """The meaning's built-in that reads the clock or the tasks, with its read
+    recorded for incremental evaluation."""
 
-    return solve
+    def make(*builders: Builder) -> Solve:
+        solve = meaning(*builders)
 
+        def recorded(ctx, f, trail):
+            if ctx.reading is not None:
+                ctx.reading.append(read)
+            return solve(ctx, f, trail)
 
-def _now(t: Builder) -> Solve:
-    def solve(ctx, f, trail):
-        if ctx.reading is not None:
-            ctx.reading.append(NOW_READ)
-        mark = len(trail)
-        if unify(t(f), ctx.now, trail):
-            yield
-        undo(trail, mark)
+        return recorded
 
-    return solve
+    return make
 
 
 _BUILTINS: dict[tuple[str, int], Callable[..., Solve]] = {
-    **BUILTINS,  # (the meaning's; these two record what they read)
-    ("task", 2): _task,
-    ("now", 1): _now,
+    **BUILTINS,
+    ("task", 2): _recorded(TASKS_READ, BUILTINS[("task", 2)]),
+    ("now", 1): _recorded(NOW_READ, BUILTINS[("now", 1)]),
 }
 
 

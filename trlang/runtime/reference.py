@@ -602,9 +602,11 @@ def _texts(terms: Iterable[object]) -> list[str]:
 
 def timed_step(choice: Choice, now: float) -> tuple[int, float | None]:
     """The current step of a timed sequence and when it ends (``None``:
-    never). Step ``i`` of round ``k`` ends at ``(fired_at + k * period) +
-    ends[i]``, computed so whatever ``now`` asks for it, so that a timer's
-    time does not depend on when it was looked at (float rounding)."""
+    never). Round ``k`` of a repeating one runs from ``R(k) = fired_at + k *
+    period`` to ``R(k + 1)``, its step ``i`` ending at ``R(k) + ends[i]`` (or
+    ``R(k + 1)``, whichever is first): every time is in one step of one round,
+    and a step's end is the same float whenever it is asked for (a timer's
+    time must not depend on when it was looked at)."""
     steps = choice.steps
     start = choice.fired_at
     ends: list[float] = []
@@ -621,13 +623,14 @@ def timed_step(choice: Choice, now: float) -> tuple[int, float | None]:
     k = max(0, math.floor((now - start) / period))
     while k > 0 and start + k * period > now:  # (rounding put it a round late)
         k -= 1
-    while (start + k * period) + period <= now:  # (or a round early)
+    while start + (k + 1) * period <= now:  # (or a round early)
         k += 1
-    base = start + k * period
-    for i, end in enumerate(ends):
-        if now < base + end:
-            return i, base + end
-    return 0, base + period + ends[0]  # (unreachable: the loop above)
+    base, following = start + k * period, start + (k + 1) * period
+    for i, end in enumerate(ends[:-1]):
+        step_end = min(base + end, following)
+        if now < step_end:
+            return i, step_end
+    return len(steps) - 1, following
 
 
 def current_actions(choice: Choice, now: float) -> tuple:

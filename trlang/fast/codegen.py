@@ -1,21 +1,27 @@
-"""Fusion: deterministic goals written out as generated Python functions.
+"""Generated code: deterministic goals written out as Python functions.
 
-The compiler turns each goal into a closure, whose arguments are built by
-closures of their own. The commonest deterministic goals (a fact lookup on
-ground arguments, a relation test answered from the cache, ``=`` matching a
-pattern against a ground value, a ground value's membership of a small
-finite type, and the negation of any of these or of a fact call such as
-``on(_, B)``) are instead written out here as code, with
-their arguments as plain Python expressions; and a conjunction of such goals
-is one function, so that a guard such as ``Bs = [B1, B2 | R] & tower([B2 |
-R])`` costs one call, not a dozen. Other parts are called as their closures.
-A relation called with ground arguments is one function too, its clauses
-inline (``fuse_relation``), and so is trying a rule: its env, its guard and
-its values (``fuse_attempt``), or all of a procedure's rules in turn
-(``fuse_choose``). Provers and choices are written twice: the form that
-records what it reads, for incremental evaluation, and the untracked form, for
-an evaluation that records nothing (``Source.untracked``). Where no part is
-called as a closure, a env's slots are Python locals.
+The fast guard compiler (``trlang.fast.guards``) turns each goal into a
+closure, whose arguments are built by closures of their own. The commonest
+deterministic goals (a fact lookup on ground arguments, a relation test
+answered from the cache, ``=`` matching a pattern against a ground value, a
+ground value's membership of a small finite type, and the negation of any of
+these or of a fact call such as ``on(_, B)``) are instead written out here as
+code, with their arguments as plain Python expressions; and a conjunction of
+such goals is one function, so that a guard such as ``Bs = [B1, B2 | R] &
+tower([B2 | R])`` costs one call, not a dozen. Other parts are called as
+their closures. A relation called with ground arguments is one function
+too, its clauses inline (``fuse_relation``), and so is trying a rule: its
+env, its guard and its values (``fuse_attempt``), or all of a procedure's
+rules in turn (``fuse_choose``). Provers and choices are written twice: the
+*tracked* form, that records what it reads, for incremental evaluation, and
+the *untracked* form, for an evaluation that records nothing
+(``Source.untracked``). Where no part is called as a closure, an env's slots
+are Python locals.
+
+Each function is named after the rule, procedure or relation it is written
+for (with its line), and its source is kept in ``linecache``; ``trc check
+--show-code`` prints them. Where Python cannot compile one (``CodeLimit``:
+it nests too deeply), the caller leaves that part to closures.
 
 Matching walks the value along the pattern, compares its constants and binds
 the pattern's variables to the parts they meet, through the trail, as
@@ -104,7 +110,7 @@ class Source:
     def ctx(self, attribute: str) -> str:
         """A local holding ``ctx.<attribute>`` (``store.tables``, ``reading``,
         ``relation_cache``), read once at the function's start: nothing the
-        function calls leaves them changed (``compiler.prove_cached`` puts
+        function calls leaves them changed (``guards.prove_cached`` puts
         ``reading`` back as it found it)."""
         local = self._hoisted.get(attribute)
         if local is None:
@@ -363,7 +369,7 @@ def _part_kind(head: ast.TermNode, j: int) -> str | None:
 def relation_profile(clauses: list[tuple], rel) -> list[tuple[bool, list]]:
     """For each clause of a relation's ground prover: whether it calls a
     closure, and the relations it calls on ground arguments (what
-    ``compiler.settle_inline`` decides by, before the provers are written)."""
+    ``guards.settle_inline`` decides by, before the provers are written)."""
     profile: list[tuple[bool, list]] = []
     _write_relation(clauses, rel, False, profile, env_locals=False)
     return profile
@@ -590,7 +596,7 @@ def fuse_build(
     nodes: Sequence[ast.TermNode], slots, as_tuple: bool, what: str = "term"
 ) -> Callable:
     """``build(f)``: the term of the one node, or (``as_tuple``) the tuple
-    of the nodes' terms, from the env ``f``, as ``compiler.compile_term``
+    of the nodes' terms, from the env ``f``, as ``guards.compile_term``
     builds them, in one function (a rule's actions are built each time it
     fires). Its env is a rule's values (``_write_attempt_as``), each slot
     dereferenced already."""
@@ -616,7 +622,7 @@ def call_emit(test: Callable) -> Emit:
 
 def term_expr(node: ast.TermNode, slots, src: Source) -> str:
     """A Python expression building the term ``node`` from the env ``f``
-    (as ``compiler.compile_term`` does). ``slots``: the ``compiler.Slots``
+    (as ``guards.compile_term`` does). ``slots``: the ``guards.Slots``
     of the rule or clause, whose variables all have their slots by now."""
     slot, valued = slots.slot, slots.valued
     if isinstance(node, (ast.Compound, ast.ListTerm)):
@@ -655,7 +661,7 @@ def term_expr(node: ast.TermNode, slots, src: Source) -> str:
 
 def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Callable) -> Emit:
     """A fact call on ground arguments: one dictionary lookup, with the read
-    (and the answer) that ``compiler._fact_call`` would give."""
+    (and the answer) that ``guards._fact_call`` would give."""
     name, arity = key
 
     def emit(src: Source) -> None:
@@ -682,7 +688,7 @@ def fact_emit(key: tuple[str, int], args: list[ast.TermNode], slots, same: Calla
 
 def _table_read(src: Source, key: tuple[str, int], which: str | None, value: str | None) -> str:
     """Write the lookup of ``key``'s fact table and the read a call on it
-    records (as ``compiler._fact_call`` does): the bucket of ``value`` in the
+    records (as ``guards._fact_call`` does): the bucket of ``value`` in the
     index ``which`` (``"first"`` or ``"second"``), or with no index the whole
     table. The table's local."""
     t = src.table(key)
@@ -708,7 +714,7 @@ def exists_emit(
     """Whether some fact matches a call whose arguments are all ``_`` but
     the one at index ``at`` (0 or 1; ``None``: none), which is ground, as in
     ``on(_, B)``: a look at that argument's index bucket (or at the table),
-    with the read that ``compiler._fact_call`` would record for the call.
+    with the read that ``guards._fact_call`` would record for the call.
     For a negation, which needs no more than whether there is a solution
     (``negated``: the test that there is none, as one line)."""
 
@@ -778,9 +784,9 @@ def relation_emit(
 ) -> Emit:
     """A relation call on ground arguments whose types hold no float (so the
     call is a cache key as it is): the cache's answer inline, else
-    ``miss(ctx, rel, call, trail)`` (``compiler.prove_cached``), or with no
+    ``miss(ctx, rel, call, trail)`` (``guards.prove_cached``), or with no
     cache the relation's prover. A relation whose proof is a chain of lookups
-    (``rel.inline``, see ``compiler.settle_inline``) is proved straight away,
+    (``rel.inline``, see ``guards.settle_inline``) is proved straight away,
     what it reads recorded as any guard's reads are: asking the cache would
     cost more than the proof. In the untracked form no read is recorded.
     ``final``: the relations' provers are written (the code is a rule's),
@@ -830,7 +836,7 @@ def relation_emit(
 
 def match_emit(value: ast.TermNode, pattern: ast.TermNode, slots, fresh: set[int]) -> Emit:
     """``=`` of a ground value and a pattern, variables bound through the
-    trail; those in ``fresh`` (``compiler.fresh_slots``) are assigned."""
+    trail; those in ``fresh`` (``guards.fresh_slots``) are assigned."""
 
     def emit(src: Source) -> None:
         v = term_expr(value, slots, src)

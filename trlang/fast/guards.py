@@ -1,4 +1,10 @@
-"""The compiler: AST guards, relations and procedures into Python closures.
+"""The fast engine's guards: the AST compiled again, for speed.
+
+``trlang.compiler`` says what a guard means; this compiles the same AST into
+closures that also record what they read (for incremental evaluation) and
+ask the relation cache, with their hot parts written as generated code
+(``trlang.fast.codegen``). They must answer as the meaning's closures do;
+the differential tests hold them to it.
 
 A guard is compiled once into a tree of closures over an *env*, the list of a
 rule's variable slots (procedure parameters first, holding their values; the

@@ -456,7 +456,7 @@ def test_a_commit_while_condition_is_looked_at_in_the_cycle_after_its_rule_fired
     outputs, events = assert_all_agree(program, drive)
     assert outputs[-1]["stop"] == ["act(5)"]
     (end,) = [e for e in events if e["event"] == "task_end"]
-    assert end["error"] == "arithmetic on an unbound variable" and end["time"] == 1.0
+    assert end["error"] == "arithmetic on the unbound variable X" and end["time"] == 1.0
 
 
 def test_an_action_new_in_two_tasks_takes_the_place_of_the_first_started() -> None:

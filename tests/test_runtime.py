@@ -325,7 +325,7 @@ task two = good
     sense(agent, 0, "val(x)")
     assert actions(agent) == ["b"]
     assert "not a number" in errors[0].message
-    assert str(errors[0].span) == "t.tr:4:12"  # the rule whose guard it arose in
+    assert str(errors[0].span) == "t.tr:4:21"  # the comparison in the guard where it arose
 
 
 def test_procedure_calls_descend_in_the_same_cycle_and_discard_below() -> None:

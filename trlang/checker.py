@@ -137,6 +137,12 @@ def show_type(texpr: ast.TypeExpr) -> str:
     return " | ".join(show_type(m) for m in texpr.members)
 
 
+def misfit(sig: Signature, i: int, texpr: ast.TypeExpr, shown: str) -> str:
+    """The message for an argument that does not fit its declared type (the
+    checker's for a constant, the runtime's for a built action)."""
+    return f"{sig.name} expects {_a(show_type(texpr))} as its {_ordinal(i)} argument, not {shown}"
+
+
 def _ordinal(n: int) -> str:
     return {1: "1st", 2: "2nd", 3: "3rd"}.get(n, f"{n}th")
 
@@ -348,11 +354,7 @@ class _Checker:
     def check_args(self, term: ast.Atom | ast.Compound, sig: Signature) -> None:
         for i, (arg, texpr) in enumerate(zip(_args(term), sig.arg_types, strict=False), 1):
             if not self.fits(arg, texpr):
-                self.error(
-                    f"{sig.name} expects {_a(show_type(texpr))} as its {_ordinal(i)} "
-                    f"argument, not {show_term(arg)}",
-                    arg.span,
-                )
+                self.error(misfit(sig, i, texpr, show_term(arg)), arg.span)
 
     # ------------------------------------------------------------ calls
 

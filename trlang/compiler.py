@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from trlang import ast
+from trlang.checker import misfit
 from trlang.errors import Span, TRRuntimeError
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
@@ -201,6 +202,11 @@ def ground_value(t: Term, what: str) -> Term:
 # ---------------------------------------------------------------- arithmetic
 
 
+#: the message of arithmetic on an unbound variable, before it is placed
+#: (``_placing``) and the variable named
+UNBOUND_ARITHMETIC = "arithmetic on an unbound variable"
+
+
 def evaluate(t: Term) -> int | float:
     """The value of a run-time arithmetic term."""
     t = deref(t)
@@ -210,7 +216,7 @@ def evaluate(t: Term) -> int | float:
     if tt is tuple and t[0] in ARITH_OPS:
         return apply_op(t[0], [evaluate(a) for a in t[1:]])
     if tt is Var:
-        raise TRRuntimeError("arithmetic on an unbound variable")
+        raise TRRuntimeError(UNBOUND_ARITHMETIC)
     raise TRRuntimeError(f"arithmetic on {format_term(t)}, which is not a number")
 
 
@@ -277,6 +283,33 @@ def compare(op: str, a: int | float, b: int | float) -> bool:
     if op == "=:=":
         return a == b
     return a != b  # "=\\="
+
+
+def _placing(
+    node: ast.CompareGuard, scope: Scope
+) -> Callable[[TRRuntimeError, Env], TRRuntimeError]:
+    """How to place an arithmetic error at the comparison or ``is`` where it
+    arose, naming the variable that was unbound (a runtime error names the
+    place, LANGUAGE.md section 7)."""
+    names = term_vars(node.right, [] if node.op == "is" else term_vars(node.left, []))
+    named = [(name, scope.index[name]) for name in names]
+
+    def place(error: TRRuntimeError, env: Env) -> TRRuntimeError:
+        if error.span is None:
+            if error.message == UNBOUND_ARITHMETIC:
+                unbound = [name for name, slot in named if type(deref(env[slot])) is Var]
+                if unbound:
+                    error.message = f"arithmetic on the unbound variable {unbound[0]}"
+                    error.args = (error.message,)
+            error.span = node.span
+            error.bindings = tuple(
+                (name, format_term(resolve(env[slot])))
+                for name, slot in scope.index.items()
+                if slot < len(env) and type(deref(env[slot])) is not Var
+            )
+        return error
+
+    return place
 
 
 # ---------------------------------------------------------------- relations
@@ -380,11 +413,23 @@ class GuardCompiler:
                     yield
 
             return not_unifiable
+        place = _placing(node, scope)
         if op == "is":
-            return _unifier(left, lambda env: evaluate(right(env)))
+
+            def value(env):
+                try:
+                    return evaluate(right(env))
+                except TRRuntimeError as error:
+                    raise place(error, env) from None
+
+            return _unifier(left, value)
 
         def comparison(ctx, env, trail):
-            if compare(op, evaluate(left(env)), evaluate(right(env))):
+            try:
+                holds = compare(op, evaluate(left(env)), evaluate(right(env)))
+            except TRRuntimeError as error:
+                raise place(error, env) from None
+            if holds:
                 yield
 
         return comparison
@@ -651,6 +696,10 @@ class Rule:
     steps: list[tuple[list[Builder], Expr | None]]  # a timed sequence's steps
     updates: list[Update]
     slot_names: tuple[str, ...] = ()  # the variable of each slot (the fast engine's are the same)
+    #: the type tests of the built actions (or procedure call), and of each
+    #: timed step's: None where every argument is a constant the checker saw
+    check_actions: ActionCheck | None = None
+    check_steps: list[ActionCheck | None] = field(default_factory=list)
     accel: Any = None  # the fast engine's forms of it (trlang.fast), when made
 
     @property
@@ -744,6 +793,16 @@ def compile_rule(
     updates = [
         Update(u.kind, [compile_term(a, scope) for a in u.args], u.span) for u in rule.updates
     ]
+    symbols = gc.symbols
+    if isinstance(action, ast.ActionList):
+        check_actions = action_check(symbols, action.calls)
+        check_steps: list[ActionCheck | None] = []
+    else:
+        check_actions = None
+        check_steps = [
+            action_check(symbols, step.actions)
+            for step in getattr(action, "steps", ())  # (a timed sequence)
+        ]
     return Rule(
         proc=proc,
         index=index,
@@ -760,7 +819,47 @@ def compile_rule(
         steps=steps,
         updates=updates,
         slot_names=tuple(scope.index),
+        check_actions=check_actions,
+        check_steps=check_steps,
     )
+
+
+#: a test that built actions fit their declared types, giving them back
+ActionCheck = Callable[[tuple], tuple]
+
+
+def action_check(symbols: Symbols, calls: list[ast.Atom | ast.Compound]) -> ActionCheck | None:
+    """The run-time type test of a rule's built actions: an action's argument
+    computed by the guard may not fit its declared type (``N = 2 + 2`` makes
+    the term ``'+'(2, 2)``), and the action is then an error at that
+    argument. Constants are left out (the checker has seen them), and
+    arguments of type ``term``; None when nothing is left to test."""
+    tests = []
+    for position, call in enumerate(calls):
+        args = call.args if isinstance(call, ast.Compound) else []
+        sig = symbols.lookup(call.name if isinstance(call, ast.Atom) else call.functor, len(args))
+        if sig is None:
+            continue
+        checks = [
+            (i, texpr, arg.span)
+            for i, (arg, texpr) in enumerate(zip(args, sig.arg_types, strict=True), 1)
+            if not constant_value(arg)[0]
+            and not (isinstance(texpr, ast.TypeRef) and texpr.name == "term")
+        ]
+        if checks:
+            tests.append((position, sig, checks))
+    if not tests:
+        return None
+
+    def check(actions: tuple) -> tuple:
+        for position, sig, checks in tests:
+            term = actions[position]
+            for i, texpr, span in checks:
+                if not symbols.has_type(term[i], texpr):
+                    raise TRRuntimeError(misfit(sig, i, texpr, format_term(term[i])), span)
+        return actions
+
+    return check
 
 
 def compile_relation(

@@ -82,10 +82,11 @@ class TRRuntimeError(TRError):
     """An error while a program runs (bad arithmetic, a task with no rule);
     ``span`` is the rule or call where it arose, once the runtime knows it."""
 
-    def __init__(self, message: str, span: Span | None = None) -> None:
+    def __init__(self, message: str, span: Span | None = None, bindings: tuple = ()) -> None:
         super().__init__(message)
         self.message = message
         self.span = span
+        self.bindings: tuple[tuple[str, str], ...] = bindings  # (name, value) where it arose
 
 
 class PerceptError(TRError, ValueError):
@@ -109,6 +110,7 @@ class Report:
     task: str | None = None
     call: str | None = None  # the procedure and its arguments, as text
     span: Span | None = None
+    bindings: tuple[tuple[str, str], ...] = ()  # the variables bound where it arose
 
     @property
     def is_error(self) -> bool:
@@ -124,6 +126,8 @@ class Report:
         if self.call is not None:
             context.append(f"in {self.call}")
         context.append(f"at time {self.time:g}")
+        if self.bindings:
+            context.append("with " + ", ".join(f"{n} = {v}" for n, v in self.bindings))
         return f"{where}error: {self.message} ({', '.join(context)})"
 
     def format(self, source: str | None = None) -> str:

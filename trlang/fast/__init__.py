@@ -67,4 +67,22 @@ def accelerate(program: Program) -> None:
             proc.accel = fast
             for rule, fast_rule in zip(proc.rules, fast.rules, strict=True):
                 rule.accel = fast_rule
+                if rule.check_actions is not None:  # (the meaning's type test, after building)
+                    _check_built(fast_rule, rule.check_actions)
     program.accelerated = relations
+
+
+def _check_built(fast_rule, check) -> None:
+    """Have a fast rule's built actions (or call) pass its meaning's type test."""
+    if fast_rule.prims is not None:
+        build_prims = fast_rule.prims
+        fast_rule.prims = lambda values: check(build_prims(values))
+    if fast_rule.call is not None:
+        build_call = fast_rule.call
+
+        def call(values):
+            built = build_call(values)
+            check((built,))
+            return built
+
+        fast_rule.call = call

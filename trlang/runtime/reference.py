@@ -259,6 +259,7 @@ class ReferenceAgent(Agent):
             task=task.name,
             call=format_term(task.call if frame is None else frame.call),
             span=error.span if error.span is not None else proc.span,
+            bindings=error.bindings,
         )
         self._report(report)
         self._end_task(task, "error", error)
@@ -485,14 +486,21 @@ class ReferenceAgent(Agent):
         choice = Choice(rule, bindings, self.now, values)
         try:
             kind = rule.action_kind
+            check = rule.check_actions
             if kind == "prims":
                 choice.prims = tuple(ground_value(b(values), "the action") for b in rule.actions)
+                if check is not None:
+                    check(choice.prims)
             elif kind == "call":
                 choice.call = ground_value(rule.actions[0](values), "the procedure call")
+                if check is not None:
+                    check((choice.call,))
             elif kind == "timed":
                 steps = []
-                for builders, duration in rule.steps:
+                for (builders, duration), check in zip(rule.steps, rule.check_steps, strict=True):
                     actions = tuple(ground_value(b(values), "the action") for b in builders)
+                    if check is not None:
+                        check(actions)
                     seconds = None if duration is None else duration(values)
                     if seconds is not None and not (0 <= seconds < math.inf):
                         raise TRRuntimeError(f"a timed step lasts {seconds} seconds")

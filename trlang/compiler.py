@@ -540,7 +540,7 @@ def _fact_call(key: tuple[str, int], builders: list[Builder]) -> Solver:
 
 def _relation_call(rel: Relation, builders: list[Builder]) -> Solver:
     """A call of a relation. With ground arguments it is a test: one proof
-    at most, however many it has (docs/semantics.md); with variables, one
+    at most, however many it has (docs/language.md); with variables, one
     solution per proof of its clauses, in order."""
 
     def relation(ctx, env, trail):

@@ -6,7 +6,7 @@ the plain closures of ``trlang.compiler``, and nothing is cached or skipped.
 The fast engine (``trlang.fast``) is a layer over this class that must give
 the same outputs and the same trace, event for event; the differential tests
 (``tests/test_differential.py``) hold it to that. Where LANGUAGE.md is silent,
-the choices are those of ``docs/semantics.md``.
+the choices are those of ``docs/language.md``.
 
 Time is whatever the driver says it is (``sense_facts``, ``advance``): the
 agent never reads a clock, so a run is a function of its inputs.
@@ -225,7 +225,7 @@ class ReferenceAgent(Agent):
 
     def running_tasks(self) -> list[tuple[str, object]]:
         """``task(Name, Call)``: the tasks running when the cycle began (one that
-        ends during the cycle is still listed in it; docs/semantics.md)."""
+        ends during the cycle is still listed in it; docs/language.md)."""
         if self._cycle_tasks is not None:
             return self._cycle_tasks
         return [(t.name, t.call) for t in self.tasks]

@@ -4,9 +4,12 @@ the real prompt_toolkit loop on a pipe."""
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from prompt_toolkit.application import create_app_session
 from prompt_toolkit.completion import CompleteEvent
 from prompt_toolkit.document import Document
@@ -14,7 +17,7 @@ from prompt_toolkit.input import create_pipe_input
 from prompt_toolkit.output import DummyOutput
 
 from trlang.program import load_program
-from trlang.repl import Repl, _completer, format_event, run_repl
+from trlang.repl import COMMANDS, HELP, Repl, _completer, format_event, run_repl
 
 PROGRAMS = Path(__file__).resolve().parent.parent / "programs"
 
@@ -157,9 +160,12 @@ def test_help_garbage_and_quit(seeker):
     assert "step [N]" in seeker.handle("help")
     assert seeker.handle("help kill").startswith("kill NAME")
     assert seeker.handle("help frob").startswith("error:")
-    for line in ("frob", "step x", "run -1", "see((", "?-", "beliefs ((", "start", "kill"):
+    for line in ("frob", "step x", "run -1", "?-", "beliefs ((", "start", "kill"):
         out = seeker.handle(line)
         assert out.startswith("error: ") and "\n" not in out, (line, out)
+    assert seeker.handle("see((") == (
+        "<query>:1:6: error: the file ends before the '(' at line 1, column 5 is closed"
+    )
     assert seeker.handle("actions") == "turn(left)"
     assert seeker.handle("") == ""
     assert not seeker.done
@@ -178,6 +184,304 @@ def test_completion():
     assert complete("se") == ["see", "seek"]
     assert complete("?- hol") == ["holding"]
     assert complete("why st") == []  # after the first word: names only, not commands
+
+
+# ---------------------------------------------------------------- errors: one line, one prefix
+
+
+def test_errors_have_one_prefix(seeker):
+    """An error with a place in the typed line prints as ``trc check`` prints one,
+    once; the columns count from the start of the line typed."""
+    cases = {
+        "see((": "<query>:1:6: error: the file ends before the '(' at line 1, column 5 is closed",
+        "?- see(": "<query>:1:8: error: the file ends before the '(' at line 1, column 7 is closed",
+        "?- see(X) & ": "<query>:1:12: error: expected a guard, found the end of the file",
+        "?- seee(X)": "<query>:1:4: error: undeclared predicate 'seee' (did you mean 'see'?)",
+        "?- see(X, Y)": "<query>:1:4: error: see is declared with 1 argument, not 2",
+        "?- seek": "<query>:1:4: error: 'seek' is a procedure, which cannot be tested in a guard",
+        "?- see(up)": "<query>:1:8: error: see expects a dir as its 1st argument, not up",
+        "?- 'abc": "<query>:1:4: error: unterminated quoted atom: it needs a closing ' on the same line",
+        "?- X is Y + 1": "<query>:1:9: error: variable Y is used in arithmetic before the "
+        "guard binds it",
+        "?- X is 1 / 0": "<query>:1:4: error: division by zero",
+        "?- X = f(X) & Y = X": "error: too deep a recursion: a term that contains itself "
+        "(as X = f(X) makes), or a relation that calls itself without end",
+        "run inf": "error: run takes a number of seconds, not 'inf'",
+        "run nan": "error: run takes a number of seconds, not 'nan'",
+        "step 1e3": "error: step takes a whole number, not '1e3'",
+        "start x": "error: start takes NAME=CALL, not 'x'",
+        "start =seek": "error: start takes NAME=CALL, not '=seek'",
+        "start": "error: start takes NAME=CALL",
+        "start y=seek(": "error: bad call 'seek(': end of text: expected a term",
+        "stpe 3": "error: unknown command stpe (did you mean 'step'?); help lists the commands",
+        "frob": "error: unknown command frob; help lists the commands",
+        "reload now": f"error: reload takes nothing: it reads {seeker.program.file} again",
+    }
+    for line, expected in cases.items():
+        assert seeker.handle(line) == expected, line
+    assert seeker.prompt() == "t=0.0> "  # (run inf used to leave the clock at inf)
+    assert seeker.handle("?- true") == "true."  # a keyword, not an unknown command
+    assert seeker.handle("true") == "true."
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(
+                [
+                    "",
+                    "?- ",
+                    "+",
+                    "-",
+                    "why ",
+                    "step ",
+                    "run ",
+                    "start ",
+                    "kill ",
+                    "beliefs ",
+                    "listing ",
+                    "help ",
+                    "trace ",
+                    "reload",
+                    "tasks",
+                    "actions",
+                    "see(",
+                    "s",
+                ]
+            ),
+            st.text(
+                alphabet="seXY_()[]|,&=\\<>~+-*/.:'\"#0159 \tabcdefghijklmnopqrstuvwxyz",
+                max_size=25,
+            )
+            | st.text(max_size=10),
+        ),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_garbage_never_breaks_the_repl(lines):
+    """Whatever is typed, ``handle`` answers: no exception, no traceback, no
+    Python exception's name, and no error with two prefixes."""
+    repl = Repl(load("seeker.tr"))
+    for head, tail in lines:
+        typed = head + tail
+        out = repl.handle(typed)
+        assert "Traceback" not in out.replace(typed, "")
+        for ln in out.splitlines():  # (what was typed may come back in a message)
+            assert ln.count("error: ") <= 1 + typed.count("error: "), (typed, ln)
+            assert not re.match(r"(error: )?[A-Za-z]*(Error|Exception): ", ln), (typed, ln)
+        assert re.fullmatch(r"t=\d+(\.\d+)?> ", repl.prompt())
+
+
+# ---------------------------------------------------------------- listing
+
+
+def test_listing_all_and_one(seeker):
+    assert seeker.handle("listing") == "proc seek/0  5 rules, lines 11-17"
+    source = (PROGRAMS / "seeker.tr").read_text().splitlines()
+    expected = "\n".join(f"{n}  {source[n - 1]}" for n in range(11, 18))
+    assert seeker.handle("listing seek") == expected
+    assert seeker.handle("listing seek/0") == expected
+    assert seeker.handle("listing seek").splitlines()[1] == (
+        "12      holding              ~> ()           # the goal: nothing more to do"
+    )
+    assert seeker.handle("listing sek") == (
+        "error: no procedure or relation is named sek (did you mean 'seek'?)"
+    )
+    assert seeker.handle("listing seek/2") == (
+        "error: no procedure or relation seek/2: there is seek/0"
+    )
+    assert seeker.handle("listing see") == (
+        "error: see is a percept, with no rules or clauses (beliefs see(_) lists its facts)"
+    )
+    assert seeker.handle("listing grab") == "error: grab is an action, with no rules or clauses"
+    assert seeker.handle("listing dir") == "error: dir is a type, with no rules or clauses"
+    assert seeker.handle("listing seek(") == (
+        "error: listing takes a name, or NAME/ARITY, not 'seek('"
+    )
+
+
+def test_listing_relations():
+    repl = Repl(load("towers.tr"))
+    table = repl.handle("listing").splitlines()
+    assert table[0] == "rel reaches/2       4 clauses, lines 30-33"
+    assert "rel clear/1         1 clause, line 55" in table
+    assert "atomic proc move/5  5 rules, lines 182-188" in table
+    assert len(table) == 26
+    assert repl.handle("listing clear") == "55  clear(B) <= not rests_on(_, B)"
+    waits = repl.handle("listing waits_home").splitlines()  # one clause over three lines
+    assert [ln.split()[0] for ln in waits] == ["113", "114", "115"]
+    assert waits[0] == "113  " + (PROGRAMS / "towers.tr").read_text().splitlines()[112]
+
+
+# ---------------------------------------------------------------- reload
+
+
+@pytest.fixture
+def counter_file(tmp_path) -> Path:
+    path = tmp_path / "counter.tr"
+    path.write_text((PROGRAMS / "counter.tr").read_text())
+    return path
+
+
+def test_reload_keeps_what_fits(counter_file):
+    repl = Repl(load_program(counter_file))
+    repl.handle("+parcel(p1)")
+    repl.handle("start two=gate")
+    assert repl.handle("beliefs") == ("belief  count(1)\npercept parcel(p1)\nbelief  seen(p1)")
+    source = counter_file.read_text()
+    counter_file.write_text(
+        source.replace("percept parcel(atom)", "percept parcel(int), light")
+        .replace(
+            "belief  seen(atom), count(int)",
+            "belief  seen(int), count(int), mode(atom)\nmode(slow)",
+        )
+        .replace(
+            "    true                                    ~> wait\n",
+            "    light & mode(slow) ~> wait\n    true ~> wait\n",
+        )
+    )
+    out = repl.handle("reload")
+    assert out.splitlines() == [
+        f"reloaded {counter_file} at t=0.0",
+        "dropped percept parcel(p1): argument 1 of parcel(p1), p1, is not of the declared type int",
+        "dropped belief seen(p1): argument 1 of seen(p1), p1, is not of the declared type int",
+        "kept 0 percepts and 1 belief",
+        "restarted the tasks as declared: main = start",
+        "not restarted: two = gate (start them again with start NAME=CALL)",
+        "t=0.0: stop wait",
+        "t=0.0: start wait",
+        "actions: wait",
+    ]
+    # the kept belief, and the stated belief of a belief predicate the old program lacked
+    assert repl.handle("beliefs") == "belief  mode(slow)\nbelief  count(1)"
+    assert repl.handle("tasks").startswith("task main (running): start\n")
+    assert "task two" not in repl.handle("tasks")
+    assert repl.handle("+light") == "no action change\nactions: wait"  # the new percept
+    assert "    light & mode(slow) ~> wait" in repl.handle("listing gate")  # the new source
+    assert repl.handle("?- mode(M)") == "M = slow"
+    completer = _completer(lambda: repl.program)
+    doc = Document("?- mo", 5)
+    assert [c.text for c in completer.get_completions(doc, CompleteEvent())] == ["mode"]
+
+
+def test_reload_with_errors_keeps_the_old_program(counter_file):
+    repl = Repl(load_program(counter_file))
+    repl.handle("+count(3)")
+    before = (repl.program, repl.agent, repl.handle("beliefs"))
+    counter_file.write_text(counter_file.read_text().replace("~> ring", "~> rign"))
+    assert repl.handle("reload").splitlines() == [
+        f"{counter_file}:6:9: warning: action 'ring' is declared but never used",
+        "    action  ring, wait",
+        "            ^~~~",
+        f"{counter_file}:9:48: error: undeclared action or procedure 'rign' (did you mean 'ring'?)",
+        "        count(N) & N >= 3                       ~> rign",
+        "                                                   ^~~~",
+        "1 error: not reloaded; the old program runs on unchanged",
+    ]
+    assert (repl.program, repl.agent, repl.handle("beliefs")) == before
+    assert repl.handle("actions") == "ring"
+    counter_file.unlink()
+    assert repl.handle("reload") == (
+        f"error: cannot read {counter_file}: No such file or directory; "
+        "the old program runs on unchanged"
+    )
+
+
+def test_reload_keeps_the_clock_and_drops_percepts(tmp_path):
+    path = tmp_path / "patrol.tr"
+    path.write_text((PROGRAMS / "patrol.tr").read_text())
+    repl = Repl(load_program(path))
+    repl.handle("+door_open")
+    repl.handle("+alarm")
+    repl.handle("run 5")
+    assert repl.prompt() == "t=5.0> "
+    path.write_text(
+        path.read_text()
+        .replace("percept alarm, door_open", "percept door_open")
+        .replace("    alarm      ~> [(beep, stop_all) : 1, stop_all]", "")
+    )
+    assert repl.handle("reload").splitlines() == [
+        f"reloaded {path} at t=5.0",
+        f"{path}:6:32: warning: action 'beep' is declared but never used",
+        "    action  move(num), turn(atom), beep, stop_all",
+        "                                   ^~~~",
+        f"{path}:6:38: warning: action 'stop_all' is declared but never used",
+        "    action  move(num), turn(atom), beep, stop_all",
+        "                                         ^~~~~~~~",
+        "dropped percept alarm: alarm/0 is not a declared percept",
+        "kept 1 percept and 0 beliefs",
+        "restarted the tasks as declared: guard = patrol",
+        "t=5.0: stop stop_all",
+        "t=5.0: start turn(left)",
+        "actions: turn(left)",
+    ]
+    assert repl.prompt() == "t=5.0> "
+    assert repl.handle("step") == "t=7.0: stop turn(left), start move(1)\nactions: move(1)"
+
+
+def test_reload_with_tasks_given_and_in_a_world():
+    repl = Repl(load("fair.tr"), tasks=[("z", ("worker", "z"))])
+    repl.handle("+job(z, right, right_table)")
+    out = repl.handle("reload").splitlines()
+    assert out[2] == "restarted the tasks given with --task: z = worker(z)"
+    assert out[-1] == "actions: work(z, right, right_table)"
+    world = Repl(load("towers.tr"), world="symbolic", scenario="two_small")
+    assert world.handle("reload") == (
+        "error: reload works without --world only: in a world session, "
+        "quit and start trc repl again"
+    )
+    assert world.handle("help reload") == (
+        "reload           (without --world only: in a world, quit and start again)"
+    )
+    assert world.handle("listing clear") == "55  clear(B) <= not rests_on(_, B)"
+
+
+def test_reload_drops_a_task_given_that_no_longer_fits(tmp_path):
+    path = tmp_path / "fair.tr"
+    path.write_text((PROGRAMS / "fair.tr").read_text())
+    repl = Repl(load_program(path), tasks=[("z", ("worker", "z"))])
+    repl.handle("+job(z, left, left_table)")
+    path.write_text(path.read_text().replace("worker", "employee"))
+    assert repl.handle("reload").splitlines() == [
+        f"reloaded {path} at t=0.0",
+        "dropped task z = worker(z): worker(z) is not a call of a procedure of the program",
+        "kept 1 percept and 0 beliefs",
+        "no task is declared: start one with start NAME=CALL",
+        "t=0.0: stop work(z, left, left_table)",
+        "actions: (none)",
+    ]
+    assert repl.handle("tasks").startswith("resources:")
+    assert repl.handle("start z=employee(z)").startswith(
+        "started z = employee(z)\nt=0.0: start work(z, left, left_table)"
+    )
+
+
+def test_the_docs_describe_every_command():
+    docs = (PROGRAMS.parent / "docs" / "repl.md").read_text()
+    table = docs[: docs.index("\n\n", docs.index("| command |"))]
+    for command in HELP:  # (the world's commands in the table of a world session)
+        if command not in ("?-", "+", "-", "move", "world"):
+            assert f"`{command}" in table, command
+    assert "| `move BLOCK PLACE` |" in docs and "| `world` |" in docs
+    assert "| `reload` | not in a world session" in docs
+
+
+def test_help_lists_the_new_commands(seeker):
+    lines = seeker.handle("help").splitlines()
+    assert lines[lines.index(HELP["world"]) + 1 : lines.index(HELP["world"]) + 3] == [
+        "reload           read the program's file again: keep the clock, the percepts "
+        "and beliefs that fit; restart the tasks",
+        "listing [NAME]   a procedure's or relation's source lines; or all of them, "
+        "with their arities",
+    ]
+    assert seeker.handle("help listing").startswith("listing [NAME]   ")
+    assert {"reload", "listing"} <= set(COMMANDS)
+    completer = _completer(load("seeker.tr"))
+    assert [c.text for c in completer.get_completions(Document("lis", 3), CompleteEvent())] == [
+        "listing"
+    ]
 
 
 # ---------------------------------------------------------------- the real terminal loop
@@ -227,8 +531,11 @@ def test_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     assert "started two = seek" in lines
     assert "task two (running): seek" in lines
     assert "killed two" in lines
-    errors = [ln for ln in lines if ln.startswith("error: ")]
-    assert len(errors) == 2 and "not of the declared type dir" in errors[1]
+    errors = [ln for ln in lines if "error: " in ln]
+    assert errors == [
+        "<query>:1:17: error: no space is allowed between 'garbage' and '(': write 'garbage(...)'",
+        "error: argument 1 of see(nowhere), nowhere, is not of the declared type dir",
+    ]
     assert lines.count("X = left") == 1
     history = (tmp_path / "history").read_text()
     assert "+see(left)" in history and "kill two" in history
@@ -317,10 +624,12 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     assert "goal not reached: [a, b] on left_table; [c, d] on right_table" in lines
     assert "killed cd" in lines and "started cd = build([c, d], right_table)" in lines
     assert "t=2.0: stop pickup(right, c)" in lines  # killing cd stopped its pickup
-    errors = [ln for ln in lines if ln.startswith("error: ")]
+    errors = [ln for ln in lines if "error: " in ln]
     assert len(errors) == 6  # two percepts, two illegal moves, the garbage, step x
-    assert errors[4].startswith("error: <query>:1:17: error: no space is allowed")
-    assert "error: step takes a whole number, not 'x'" in lines
+    assert errors[4] == (
+        "<query>:1:17: error: no space is allowed between 'garbage' and '(': write 'garbage(...)'"
+    )
+    assert errors[5] == "error: step takes a whole number, not 'x'"
     # run: the scripted person knocks a off at t=4, the program repairs it
     assert any(ln.startswith("t=4.0: person: move a to right_table at 4") for ln in lines)
     assert "t=8.0: goal reached" in lines and "t=8.0: all is quiet" in lines

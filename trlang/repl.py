@@ -10,11 +10,21 @@ and ``run``. With ``--world symbolic|pybullet`` it drives a
 ``robot.session.WorldSession`` instead: ``step`` and ``run`` step the world's
 hierarchy, the percepts come from the world alone, and ``move BLOCK PLACE`` is
 the person's hand.
+
+``reload`` reads the program's file again and goes on with the new program
+(``Repl.cmd_reload`` says what is kept); ``listing`` shows its procedures and
+relations as written. The terminal highlights what is typed with
+``trlang.highlight.TRReplLexer``.
+
+An error prints as one line with one prefix: ``error: ...``, or, where the
+error has a place in the text typed, ``<query>:1:6: error: ...`` as ``trc
+check`` prints a program's errors.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import signal
@@ -24,14 +34,15 @@ from pathlib import Path
 from typing import TypeVar
 
 from trlang import ast
+from trlang.checker import _Checker, _suggest
 from trlang.compiler import guard_vars
-from trlang.errors import TRError
-from trlang.grammar.parser import parse_program
-from trlang.program import Program
+from trlang.errors import CheckError, CompileError, TRError, TRRuntimeError
+from trlang.grammar.parser import parse_guard, parse_program
+from trlang.program import Program, compile_source
 from trlang.query import query
 from trlang.runtime.agent import Agent, CycleOutput
 from trlang.runtime.trace import Trace
-from trlang.symbols import BELIEF, PERCEPT
+from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, REL
 from trlang.terms import Var, format_term, functor_of, parse_term, undo, unify
 
 #: the most timer events one ``run`` goes through (Ctrl-C stops it sooner)
@@ -53,6 +64,10 @@ HELP = {
     "beliefs": "beliefs [PATTERN] the percepts, beliefs and facts (those matching PATTERN)",
     "move": "move BLOCK PLACE the person's hand: put BLOCK on PLACE (with --world only)",
     "world": "world            the world's layout and the goal (with --world only)",
+    "reload": "reload           read the program's file again: keep the clock, the percepts "
+    "and beliefs that fit; restart the tasks",
+    "listing": "listing [NAME]   a procedure's or relation's source lines; or all of them, "
+    "with their arities",
     "help": "help [COMMAND]   this list, or one command's line",
     "quit": "quit             leave (Ctrl-D too)",
 }
@@ -68,6 +83,7 @@ WORLD_HELP = {
     "move": "move BLOCK PLACE the person's hand: put BLOCK on PLACE now, if legal; "
     "the program sees it at once",
     "world": "world            the world's layout, what is running, and the goal",
+    "reload": "reload           (without --world only: in a world, quit and start again)",
 }
 """The help of a world session (``--world``): the same commands, some of them different."""
 COMMANDS = [c for c in HELP if c not in ("?-", "+", "-")] + ["exit"]
@@ -130,6 +146,9 @@ class Repl:
         engine: str = "fast",
     ):
         self.program = program
+        self.engine = engine
+        self.declared = None if tasks is None else list(tasks)
+        """The tasks given instead of the program's ``task`` declarations (``--task``)."""
         self.trace = Trace()
         self.tracing = False
         self.live: Callable[[str], None] | None = None
@@ -142,7 +161,7 @@ class Repl:
         if world is None:
             self.agent = Agent(
                 program,
-                tasks=tasks,
+                tasks=self.declared,
                 trace=self.trace,
                 on_report=lambda report: self._say(str(report)),
                 engine=engine,
@@ -156,7 +175,7 @@ class Repl:
                 program,
                 world,
                 scenario,
-                None if tasks is None else list(tasks),
+                self.declared,
                 trace=self.trace,
                 report=self._say,
                 person=person,
@@ -221,23 +240,29 @@ class Repl:
         """Run one command; its output (never raises)."""
         self._messages.clear()
         try:
-            result = self._dispatch(line.strip())
+            result = self._dispatch(line)
         except TRError as e:
-            result = "error: " + _first_line(str(e))
+            result = error_line(e)
         except KeyboardInterrupt:
             now = self.session.time if self.session is not None else self.agent.now
             result = f"interrupted at t={_t(now)}"
+        except RecursionError:
+            result = (
+                "error: too deep a recursion: a term that contains itself "
+                "(as X = f(X) makes), or a relation that calls itself without end"
+            )
         except Exception as e:  # the REPL never dies of a command
             result = f"error: {type(e).__name__}: {_first_line(str(e))}"
         lines = [*self._messages, result] if result else list(self._messages)
         self._messages.clear()
         return "\n".join(lines)
 
-    def _dispatch(self, line: str) -> str:
+    def _dispatch(self, typed: str) -> str:
+        line = typed.strip()
         if not line or line.startswith("#"):
             return ""
-        if line.startswith("?-"):
-            return self.cmd_query(line[2:])
+        if line.startswith("?-"):  # (the columns of its errors count from the line's start)
+            return self.cmd_query(typed.replace("?-", "  ", 1))
         if line[0] in "+-" and len(line) > 1:
             return self.cmd_fact(line[0], line[1:])
         word, _, rest = line.partition(" ")
@@ -245,11 +270,16 @@ class Repl:
         method = getattr(self, f"cmd_{word}", None)
         if word in COMMANDS and method is not None:
             return method(rest)
-        if re.fullmatch(r"[a-z][A-Za-z0-9_]*", line) and not any(
-            name == line for name, _ in self.program.symbols.sigs
+        if (
+            re.fullmatch(r"[a-z][A-Za-z0-9_]*", word)
+            and word not in ("true", "not", "forall")
+            and not any(name == word for name, _ in self.program.symbols.sigs)
+            and word not in self.program.symbols.types
         ):
-            return f"error: unknown command {line} (help lists the commands)"
-        return self.cmd_query(line)
+            hint = _suggest(word, COMMANDS)
+            if word == line or hint:
+                return f"error: unknown command {word}{hint}; help lists the commands"
+        return self.cmd_query(typed)
 
     def _format_outputs(self, outputs: list[CycleOutput], quiet: bool = False) -> str:
         lines = []
@@ -268,9 +298,12 @@ class Repl:
     # ------------------------------------------------------------ commands
 
     def cmd_query(self, text: str) -> str:
-        text = text.strip().rstrip(".").strip()
-        if not text:
+        text = text.rstrip().rstrip(".").rstrip()
+        if not text.strip():
             return "error: ?- needs a guard"
+        problems = check_query(self.program, parse_guard(text, "<query>"))
+        if problems:
+            raise CheckError(diagnostics=problems, source=text)
         solutions = query(self.agent, text)
         if not solutions:
             return "false."
@@ -463,11 +496,12 @@ class Repl:
         return self.agent.describe_tasks()
 
     def cmd_start(self, rest: str) -> str:
-        from trlang.cli import parse_tasks
-
-        if not rest:
-            return "error: start takes NAME=CALL"
-        [(name, call)] = parse_tasks(self.program, [rest])
+        name, sep, text = rest.partition("=")
+        name = name.strip()
+        if not sep or not name or not text.strip():
+            shown = f", not {rest!r}" if rest else ""
+            return f"error: start takes NAME=CALL{shown}"
+        call = self.program.parse_call(text.strip())
         if self.agent.start_task(name, call) is None:
             return ""  # the agent reported why
         return f"started {name} = {format_term(call)}\n" + self._format_outputs(
@@ -507,6 +541,191 @@ class Repl:
             lines.append(f"{kind:8}{format_term(fact)}")
         return "\n".join(lines) or "(none)"
 
+    # ------------------------------------------------------------ the program
+
+    def cmd_reload(self, rest: str) -> str:
+        """Read the program's file again. If it has errors, print them (as ``trc
+        check`` does) and go on with the old program as it was. Else go on with
+        the new one: the clock stays; the percepts and beliefs that fit the new
+        declarations are kept (each one that does not is dropped, and named);
+        the new program's stated beliefs are added for the belief predicates the
+        old one did not have; and the tasks start again as declared (the
+        program's ``task`` declarations, or ``--task``)."""
+        if self.session is not None:
+            return (
+                "error: reload works without --world only: in a world session, "
+                "quit and start trc repl again"
+            )
+        if rest:
+            return f"error: reload takes nothing: it reads {self.program.file} again"
+        old, agent = self.program, self.agent
+        path = old.file
+        try:
+            source = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as e:
+            why = e.strerror if isinstance(e, OSError) else "it is not UTF-8 text"
+            return f"error: cannot read {path}: {why}; the old program runs on unchanged"
+        try:
+            new = compile_source(source, path)
+        except CompileError as e:
+            errors = sum(1 for d in e.diagnostics if d.severity == "error")
+            return (
+                f"{e}\n{errors} error{'s' if errors != 1 else ''}: not reloaded; "
+                "the old program runs on unchanged"
+            )
+        lines = [f"reloaded {path} at t={_t(agent.now)}"]
+        lines += [w.format(new.source) for w in new.warnings]
+        percepts = []
+        for fact in agent.store.percept_facts():
+            problem = new.check_percept(fact)
+            if problem:
+                lines.append(f"dropped percept {format_term(fact)}: {problem}")
+            else:
+                percepts.append(fact)
+        beliefs = []
+        for fact in agent.store.beliefs.values():
+            name, arity = functor_of(fact) or (format_term(fact), 0)
+            sig = new.symbols.lookup(name, arity)
+            if sig is None or sig.kind != BELIEF:
+                problem = f"{name}/{arity} is not a declared belief"
+            else:
+                problem = new.type_problem(fact, sig)
+            if problem:
+                lines.append(f"dropped belief {format_term(fact)}: {problem}")
+            else:
+                beliefs.append(fact)
+        tasks = None
+        dropped = set()
+        if self.declared is not None:
+            tasks = []
+            for name, call in self.declared:
+                problem = new.check_call(call)
+                if problem:
+                    lines.append(f"dropped task {name} = {format_term(call)}: {problem}")
+                    dropped.add(name)
+                else:
+                    tasks.append((name, call))
+        fresh = Agent(
+            new,
+            tasks=tasks,
+            trace=self.trace,
+            on_report=lambda report: self._say(str(report)),
+            engine=self.engine,
+        )
+        old_beliefs = {key for key, sig in old.symbols.sigs.items() if sig.kind == BELIEF}
+        for fact in new.initial_beliefs:  # (the kept beliefs are these predicates' state)
+            if functor_of(fact) in old_beliefs:
+                fresh.store.forget(fact)
+        for fact in beliefs:
+            fresh.store.remember(fact)
+        lines.append(
+            f"kept {_count(len(percepts), 'percept')} and {_count(len(beliefs), 'belief')}"
+        )
+        declared = new.tasks if tasks is None else tasks
+        shown = ", ".join(f"{n} = {format_term(c)}" for n, c in declared)
+        given = "given with --task" if tasks is not None else "as declared"
+        lines.append(
+            f"restarted the tasks {given}: {shown}"
+            if declared
+            else "no task is declared: start one with start NAME=CALL"
+        )
+        restarted = dropped | {n for n, _ in declared}
+        others = [t for t in agent.tasks if not t.ended and t.name not in restarted]
+        if others:
+            lines.append(
+                "not restarted: "
+                + ", ".join(f"{t.name} = {format_term(t.call)}" for t in others)
+                + " (start them again with start NAME=CALL)"
+            )
+        # the new program's first cycles: what they say comes after the lines above
+        live, self.live, mark = self.live, None, len(self._messages)
+        try:
+            outputs = fresh.sense(agent.now, add=percepts)
+        except Exception as e:
+            del self._messages[mark:]
+            return (
+                f"error: the new program did not start ({type(e).__name__}: "
+                f"{_first_line(str(e))}); the old program runs on unchanged"
+            )
+        finally:
+            self.live = live
+        said = self._messages[mark:]
+        del self._messages[mark:]
+        for line in [*lines, *said]:
+            self._say(line)
+        stopped = agent.actions
+        self.program, self.agent, self._names = new, fresh, _binding_names(new)
+        out = []
+        if stopped:
+            out.append(f"t={_t(fresh.now)}: stop {', '.join(format_term(a) for a in stopped)}")
+        for o in outputs:
+            change = [f"stop {a}" for a in o.stop] + [f"start {a}" for a in o.start]
+            out.append(f"t={_t(o.time)}: {', '.join(change)}")
+        out.append(f"actions: {self._actions_text()}")
+        return "\n".join(out)
+
+    def cmd_listing(self, rest: str) -> str:
+        """``listing NAME`` (or ``NAME/ARITY``): the source lines of the
+        procedures and relations of that name, with their line numbers;
+        ``listing``: every procedure and relation, with its arity."""
+        program = self.program
+        listable = _listable(program)
+        if not rest:
+            if not listable:
+                return "(no procedures or relations)"
+            rows = []
+            for (name, arity), (kind, items) in listable.items():
+                first = min(i.span.line for i in items) if items else 0
+                last = max(i.span.end_line for i in items) if items else 0
+                what = "rule" if kind.endswith("proc") else "clause" if kind == "rel" else "fact"
+                count = sum(len(i.rules) for i in items) if kind.endswith("proc") else len(items)
+                where = (
+                    ""
+                    if not items
+                    else f", line {first}"
+                    if first == last
+                    else f", lines {first}-{last}"
+                )
+                rows.append((f"{kind} {name}/{arity}", f"{_count(count, what)}{where}"))
+            width = max(len(head) for head, _ in rows)
+            return "\n".join(f"{head.ljust(width)}  {tail}" for head, tail in rows)
+        m = re.fullmatch(r"([a-z][A-Za-z0-9_]*)(?:\s*/\s*(\d+))?", rest)
+        if m is None:
+            return f"error: listing takes a name, or NAME/ARITY, not {rest!r}"
+        name = m.group(1)
+        wanted = None if m.group(2) is None else int(m.group(2))
+        keys = [k for k in listable if k[0] == name and (wanted is None or k[1] == wanted)]
+        if not keys:
+            return "error: " + self._not_listable(name, wanted, listable)
+        spans = [i.span for k in keys for i in listable[k][1]]
+        if not spans:
+            return f"{', '.join(f'{k[0]}/{k[1]}' for k in keys)} has no clauses"
+        numbers = sorted({n for sp in spans for n in range(sp.line, sp.end_line + 1)})
+        source = program.source.splitlines()
+        width = len(str(numbers[-1]))
+        text = [source[n - 1] if n <= len(source) else "" for n in numbers]
+        return "\n".join(
+            f"{n:>{width}}  {line}" if line else f"{n:>{width}}"
+            for n, line in zip(numbers, text, strict=True)
+        )
+
+    def _not_listable(self, name: str, arity: int | None, listable: dict) -> str:
+        symbols = self.program.symbols
+        arities = sorted(a for n, a in listable if n == name)
+        if arities:
+            have = " and ".join(f"{name}/{a}" for a in arities)
+            return f"no procedure or relation {name}/{arity}: there is {have}"
+        sig = next((s for (n, _), s in symbols.sigs.items() if n == name), None)
+        if sig is not None:
+            what = {PERCEPT: "a percept", BELIEF: "a belief"}.get(sig.kind, "an action")
+            pattern = name + (f"({', '.join('_' * sig.arity)})" if sig.arity else "")
+            facts = f" (beliefs {pattern} lists its facts)" if sig.kind != ACTION else ""
+            return f"{name} is {what}, with no rules or clauses{facts}"
+        if name in symbols.types:
+            return f"{name} is a type, with no rules or clauses"
+        hint = _suggest(name, [n for n, _ in listable])
+        return f"no procedure or relation is named {name}{hint}"
+
     def cmd_help(self, rest: str) -> str:
         helps = self.help
         if rest:
@@ -525,14 +744,75 @@ class Repl:
 
 def _number(text: str, command: str, kind: Callable[[str], N]) -> N:
     try:
-        return kind(text)
+        value = kind(text)
+        if math.isfinite(value):
+            return value
     except ValueError:
-        what = "a whole number" if kind is int else "a number of seconds"
-        raise TRError(f"{command} takes {what}, not {text!r}") from None
+        pass
+    what = "a whole number" if kind is int else "a number of seconds"
+    raise TRError(f"{command} takes {what}, not {text!r}") from None
 
 
 def _first_line(text: str) -> str:
     return text.strip().splitlines()[0] if text.strip() else "(no message)"
+
+
+def error_line(e: TRError) -> str:
+    """An error as one line with one prefix: ``file:line:col: error: message``
+    where it has a place (a query's parse or check, a rule at run time),
+    ``error: message`` where not."""
+    if isinstance(e, CompileError) and e.diagnostics:
+        first = next((d for d in e.diagnostics if d.severity == "error"), e.diagnostics[0])
+        return f"{first.span}: {first.severity}: {_first_line(first.message)}"
+    if isinstance(e, TRRuntimeError) and e.span is not None:
+        return f"{e.span}: error: {_first_line(e.message)}"
+    return "error: " + _first_line(str(e))
+
+
+def check_query(program: Program, guard: ast.GuardNode) -> list:
+    """The errors the checker would find in ``guard`` as a guard of the
+    program (an undeclared or misspelt name, a wrong arity, a constant of
+    the wrong type): a query is checked as a rule's guard is."""
+    checker = _Checker(ast.Program([], file="<query>"))
+    checker.symbols = program.symbols
+    checker.guard(guard, set())
+    return [d for d in checker.diags if d.severity == "error"]
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+def _listable(program: Program) -> dict[tuple[str, int], tuple[str, list]]:
+    """Each procedure (``proc`` or ``atomic proc``), relation (``rel``) and
+    static fact predicate (``facts``) of the program, in source order, with
+    its items (``ast.Proc``, or the clauses and facts)."""
+    tree = program.tree
+    if tree is None:
+        try:
+            tree = parse_program(program.source, program.file)
+        except TRError:
+            return {}
+    found: dict[tuple[str, int], tuple[str, list]] = {}
+    for key, sig in program.symbols.sigs.items():
+        if sig.kind == REL:
+            found[key] = ("rel", [])
+    for item in tree.items:
+        if isinstance(item, ast.Proc):
+            kind = "atomic proc" if item.atomic else "proc"
+            found[(item.name, len(item.params))] = (kind, [item])
+        elif isinstance(item, (ast.Fact, ast.Clause)):
+            head = item.term if isinstance(item, ast.Fact) else item.head
+            key = (head.name, 0) if isinstance(head, ast.Atom) else (head.functor, len(head.args))
+            defined = program.symbols.lookup(*key)
+            if defined is not None and defined.kind in (REL, FACT):
+                kind = "rel" if defined.kind == REL else "facts"
+                found.setdefault(key, (kind, []))[1].append(item)
+    return dict(sorted(found.items(), key=lambda kv: _first_line_of(kv[1][1])))
+
+
+def _first_line_of(items: list) -> int:
+    return min((i.span.line for i in items), default=0)
 
 
 def _matches(pattern: object, fact: object) -> bool:
@@ -564,13 +844,16 @@ def _binding_names(program: Program) -> dict[tuple[str, int], dict[int, list[str
 # ---------------------------------------------------------------- the terminal
 
 
-def _completer(program: Program):
+def _completer(program: Program | Callable[[], Program]):
+    """Completion of the commands and the program's names; ``program`` may be
+    a function giving the program now (it changes with ``reload``)."""
     from prompt_toolkit.completion import Completer, Completion
 
-    names = sorted({name for name, _ in program.symbols.sigs})
+    current = program if callable(program) else lambda: program
 
     class ReplCompleter(Completer):
         def get_completions(self, document, complete_event):
+            names = sorted({name for name, _ in current().symbols.sigs})
             before = document.text_before_cursor
             m = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", before)
             word = m.group(0) if m else ""
@@ -581,6 +864,18 @@ def _completer(program: Program):
                     yield Completion(w, start_position=-len(word))
 
     return ReplCompleter()
+
+
+def _lexer():
+    """The REPL's highlighting: ``TRReplLexer`` with the REPL's commands."""
+    from prompt_toolkit.lexers import PygmentsLexer
+
+    from trlang.highlight import TRReplLexer
+
+    class ReplLexer(TRReplLexer):
+        commands = frozenset(COMMANDS)
+
+    return PygmentsLexer(ReplLexer)
 
 
 def history_path() -> str:
@@ -619,7 +914,9 @@ def run_repl(program: Program, args: argparse.Namespace) -> int:
             history = FileHistory(history_path())
         except OSError:
             history = None
-        session: PromptSession[str] = PromptSession(history=history, completer=_completer(program))
+        session: PromptSession[str] = PromptSession(
+            history=history, completer=_completer(lambda: repl.program), lexer=_lexer()
+        )
         while not repl.done:
             try:
                 line = session.prompt(repl.prompt())

@@ -439,7 +439,7 @@ class Generator:
             RelSpec(  # an error in a later clause: a guard that needs one answer never meets it
                 "risky",
                 ("int",),
-                ("risky(X) <= p(X)", "risky(Y) <= q & Y is Z + 1"),
+                ("risky(X) <= p(X)", "risky(Y) <= q & Y is Y + 1"),
                 frozenset({"p", "q"}),
                 features=("rel_clauses", "rel_late_error"),
             ),
@@ -681,7 +681,6 @@ class Generator:
                     (3 if nums else 0, "var"),
                     (2, "num"),
                     (0.08 if sc.bound and not self.safe else 0, "bad"),
-                    (0 if self.safe else 0.04, "unbound"),
                 ]
             )
             if leaf == "var":
@@ -689,9 +688,6 @@ class Generator:
             if leaf == "bad":  # arithmetic on an atom, a list...: a runtime error
                 self.note("err_arith")
                 return self.rng.choice(list(sc.bound))
-            if leaf == "unbound":
-                self.note("err_arith")
-                return sc.fresh()
             ints = ["0", "1", "2", "3", "-1", "4"]
             return self.rng.choice(ints + (["1.0", "0.5", "2.5"] if self.float_ok else []))
         ops = ["+", "-", "*", "abs", "min", "max", "neg"]
@@ -1246,7 +1242,7 @@ class Generator:
             sc = Scope([0], dict(proc.params))
             guard = self.guard(sc, 1)
             error = self.rng.choice(
-                ["int(Z1)", "Z1 is Z2 * 2", "(1 // 0) > 0", "append(Z1, Z2, Z3)"]
+                ["int(Z1)", "length(Z1, Z2)", "(1 // 0) > 0", "append(Z1, Z2, Z3)"]
             )
             self.note("commit_while", "err_condition")
             return [f"{guard} commit_while {error} ~> {self.prims(sc)}"]

@@ -161,3 +161,43 @@ def test_realtime_driver_fires_timers_on_the_wall_clock() -> None:
     assert first["actions"] == ["reverse"]
     assert second["actions"] == ["forward"]
     assert 1.9 <= second["time"] - first["time"] <= 5.0  # a loaded machine may be late, never early
+
+
+def test_run_without_any_task_is_an_error(tmp_path: Path) -> None:
+    program = tmp_path / "none.tr"
+    program.write_text("action go\nproc p {\n  true ~> go\n}\n")
+    done = trc("run", str(program), "--percepts", "-", stdin='{"time": 0, "percepts": []}\n')
+    assert done.returncode == 1 and done.stdout == ""
+    assert done.stderr == (
+        f"{program}:1:1: error: no task to run: declare one ('task NAME = CALL') or give "
+        "--task NAME=CALL\n    action go\n    ^\n"
+    )
+    given = trc(
+        "run",
+        str(program),
+        "--task",
+        "t=p",
+        "--percepts",
+        "-",
+        stdin='{"time": 0, "percepts": []}\n',
+    )
+    assert given.returncode == 0 and given.stderr == ""
+
+
+def test_runtime_errors_name_the_place_the_variable_and_the_bindings(tmp_path: Path) -> None:
+    program = tmp_path / "late.tr"
+    program.write_text(
+        "rel late(num)\nlate(X) <= X > 1\npercept battery(num)\naction wait, go(num)\n"
+        "proc patrol(Limit: num) {\n  battery(B) & late(C) & B < Limit ~> go(C)\n"
+        "  true ~> wait\n}\ntask patroller = patrol(20)\n"
+    )
+    done = trc(
+        "run", str(program), "--percepts", "-", stdin='{"time": 2, "percepts": ["battery(5)"]}\n'
+    )
+    assert done.returncode == 3
+    assert done.stderr == (
+        f"{program}:2:12: error: arithmetic on the unbound variable X "
+        "(task patroller, in patrol(20), at time 2)\n"
+        "    late(X) <= X > 1\n"
+        "               ^~~~~\n"
+    )

@@ -488,6 +488,7 @@ proc q {
     true ~> idle
     on(X) ~> go(X)
 }
+task main = q
 """
     assert diagnostics(source, "warning") == [
         (2, 6, "type 'unused_type' is declared but never used"),
@@ -514,7 +515,7 @@ proc q {
 
 
 def test_warning_format() -> None:
-    _, diags = check(parse_program("percept seen\nproc p { true ~> () }\n", "w.tr"))
+    _, diags = check(parse_program("percept seen\nproc p { true ~> () }\ntask m = p\n", "w.tr"))
     (d,) = diags
     assert isinstance(d, Diagnostic)
     assert d.format("percept seen\n") == (
@@ -522,3 +523,173 @@ def test_warning_format() -> None:
         "    percept seen\n"
         "            ^~~~"
     )
+
+
+# ---------------------------------------------------------------- the checks of issue 22
+
+NUMBERS = """\
+type dir = {centre, left}
+percept battery(num), see(dir)
+action wait, move(num), face(dir)
+"""
+
+
+def number_diags(rules: str, severity: str = "error") -> list[tuple[int, int, str]]:
+    """Diagnostics of a procedure ``p`` with the given rules, from line 4."""
+    source = NUMBERS + "proc p {\n" + rules + "\n  true ~> wait\n}\ntask main = p\n"
+    return [d for d in diagnostics(source, severity) if "never used" not in d[2]]
+
+
+NEW_CHECKS = [
+    (
+        "  battery(B) & C < 20 & B > 1 ~> wait",
+        (5, 16, "variable C is used in arithmetic before the guard binds it"),
+    ),
+    (
+        "  battery(B) & X is B + Y ~> move(X)",
+        (5, 25, "variable Y is used in arithmetic before the guard binds it"),
+    ),
+    (
+        "  battery(B) & not (B > Z) ~> wait",
+        (5, 25, "variable Z is used in arithmetic before the guard binds it"),
+    ),
+    (
+        "  battery(B) & B > _ ~> wait",
+        (5, 20, "an anonymous variable '_' cannot be used in arithmetic"),
+    ),
+    ("  battery(B) & B > high ~> wait", (5, 20, "arithmetic on high, which is not a number")),
+    (
+        "  battery(B) & X is sqr(B) ~> move(X)",
+        (5, 21, "'sqr' is not an arithmetic function (did you mean 'sqrt'?)"),
+    ),
+    (
+        "  battery(B) & X is abs(B, 1) ~> move(X)",
+        (5, 21, "the arithmetic function 'abs' takes 1 argument, not 2"),
+    ),
+    (
+        "  see(centre) & N = 2 + 2 ~> move(N)",
+        (
+            5,
+            35,
+            "move expects a num as its 1st argument, not N = 2 + 2 ('=' does not evaluate: "
+            "did you mean 'N is 2 + 2'?)",
+        ),
+    ),
+    (
+        "  see(centre) & D = right ~> face(D)",
+        (5, 35, "face expects a dir as its 1st argument, not D = right"),
+    ),
+    (
+        "  battery(B) & D is B * 2 ~> face(D)",
+        (5, 35, "face expects a dir as its 1st argument, not D, a number"),
+    ),
+]
+
+
+@pytest.mark.parametrize("rules, expected", NEW_CHECKS, ids=[m for _, (_, _, m) in NEW_CHECKS])
+def test_new_check_error(rules: str, expected: tuple[int, int, str]) -> None:
+    assert number_diags(rules) == [expected]
+
+
+def test_a_head_variable_may_be_bound_by_the_call_so_a_clause_may_compute_with_it() -> None:
+    source = (
+        NUMBERS
+        + "rel half(num, num)\nhalf(X, Y) <= Y is X / 2\n"
+        + ("proc p {\n  battery(B) & half(B, H) ~> move(H)\n  true ~> wait\n}\ntask main = p\n")
+    )
+    assert diagnostics(source) == []
+    assert [d for d in diagnostics(source, "warning") if "never used" not in d[2]] == []
+
+
+def test_equals_with_arithmetic_warns_did_you_mean_is() -> None:
+    assert number_diags("  battery(B) & N = B + 2 ~> move(N)", "warning") == [
+        (5, 16, "'=' does not evaluate: N = B + 2 binds N to a term; did you mean 'N is B + 2'?")
+    ]
+
+
+def test_singleton_variables_warn_unless_their_name_starts_with_an_underscore() -> None:
+    assert number_diags("  battery(B) & see(D) ~> move(B)", "warning") == [
+        (5, 20, "singleton variable D: it occurs only once (write _ or _D if that is meant)")
+    ]
+    assert number_diags("  battery(B) & see(_D) ~> move(B)", "warning") == []
+    clause = (
+        NUMBERS
+        + "rel low\nlow <= battery(B) & battery(C) & C < 5\n"
+        + ("proc p {\n  low ~> wait\n  true ~> wait\n}\ntask main = p\n")
+    )
+    assert [d for d in diagnostics(clause, "warning") if "never used" not in d[2]] == [
+        (5, 16, "singleton variable B: it occurs only once (write _ or _B if that is meant)")
+    ]
+
+
+def test_an_atomic_procedure_that_can_hold_no_resource_warns() -> None:
+    source = (
+        "type arm = {left, right}\ntype dir = {up}\nresource arm\naction hold(arm), go\n"
+        "atomic proc grab(A: arm) {\n  true ~> hold(A)\n}\n"
+        "atomic proc idle(D: dir) {\n  true ~> go\n}\n"
+        "proc main {\n  true ~> grab(left)\n}\ntask t = main\ntask u = idle(up)\n"
+    )
+    assert diagnostics(source, "warning") == [
+        (
+            8,
+            13,
+            "atomic procedure 'idle' has no parameter that can hold a resource: it acquires "
+            "nothing, so no other task waits for it",
+        )
+    ]
+
+
+def test_a_program_without_a_task_warns() -> None:
+    assert diagnostics("action go\nproc p {\n  true ~> go\n}\n", "warning") == [
+        (
+            1,
+            1,
+            "no task is declared: the program does nothing unless one is given "
+            "(trc run --task NAME=CALL)",
+        )
+    ]
+
+
+MISSPELT = [
+    (
+        "percepts see(dir)\ntype dir = {a}\n",
+        (
+            1,
+            1,
+            "'percepts' is not a keyword (did you mean 'percept'?): here it is read as a fact, "
+            "and what follows as another",
+        ),
+    ),
+    ("procc p { true ~> () }\n", (1, 1, "'procc' is not a keyword (did you mean 'proc'?)")),
+    (
+        "percept see\naction a\nproc p { see mintime 3 ~> a\n true ~> a }\n",
+        (3, 14, "expected '~>' after the guard, found 'mintime' (did you mean 'min_time'?)"),
+    ),
+    (
+        "percept see\naction a\nproc p { see comit_while see ~> a\n true ~> a }\n",
+        (
+            3,
+            14,
+            "expected '~>' after the guard, found 'comit_while' (did you mean 'commit_while'?)",
+        ),
+    ),
+    (
+        "percept see\naction a(int), b(int)\nproc p { see ~> a(1)\n                b(2)\n"
+        "  true ~> a(2) }\n",
+        (
+            4,
+            17,
+            "missing ',' before 'b'? Without one, 'b' begins a new rule after the actions of "
+            "the rule at line 3, and keyword 'true' follows where its '~>' should be",
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize("source, expected", MISSPELT, ids=[m for _, (_, _, m) in MISSPELT])
+def test_misspelt_keywords_and_missing_commas(source: str, expected: tuple) -> None:
+    try:
+        found = diagnostics(source)  # (the checker's, for a program that parses)
+    except TRSyntaxError as e:
+        found = [(d.span.line, d.span.col, d.message) for d in e.diagnostics]
+    assert found[0] == expected

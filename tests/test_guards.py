@@ -222,7 +222,7 @@ rel     left(int), late(int), open(int, int)
 left(1)
 left(X)    <= left(X)                 # a left recursion: only its first answer is ever asked for
 late(X)    <= p(X)
-late(X)    <= Y is nope + 1 & X = Y    # an error the first answer never reaches
+late(X)    <= Y is X + 1 & X = Y       # an error the first answer never reaches
 open(X, _) <= p(X)                    # an answer with a variable in it
 proc main {
     left(X) & late(Y) & open(Y, Z) & Z = 7 ~> act(X)

@@ -40,6 +40,35 @@ _KIND_WORDS = {
 _GUARD_KINDS = frozenset({PERCEPT, BELIEF, REL, FACT})
 _ARITHMETIC = frozenset({"+", "-", "*", "/", "//", "mod", "abs", "min", "max", "sqrt"})
 _TERM = ast.TypeRef("term")
+#: the arithmetic functions and the numbers of arguments each takes
+_ARITY = {
+    **{op: {2} for op in ("+", "*", "/", "//", "mod", "min", "max")},
+    "-": {1, 2},
+    "abs": {1},
+    "sqrt": {1},
+}
+#: the keywords that begin a top-level declaration
+_DECLARATIONS = frozenset("type percept belief action rel resource task proc atomic".split())
+#: what ``X is E`` binds ``X`` to, as far as the checker knows
+NUMBER = "a number"
+
+
+def _is_arithmetic(node: ast.TermNode) -> bool:
+    return isinstance(node, ast.Compound) and node.functor in _ARITHMETIC
+
+
+def _node_vars(node: object) -> Iterator[ast.Var]:
+    """Every variable in any part of a rule (a term, guard, action or
+    update), left to right."""
+    if isinstance(node, ast.Var):
+        yield node
+    elif isinstance(node, ast.Node):
+        for value in vars(node).values():
+            if isinstance(value, list):
+                for item in value:
+                    yield from _node_vars(item)
+            elif isinstance(value, ast.Node):
+                yield from _node_vars(value)
 
 
 def check(program: ast.Program) -> tuple[Symbols, list[Diagnostic]]:
@@ -164,6 +193,10 @@ class _Checker:
         self.task_names: dict[str, Span] = {}
         self.while_vars: set[str] = set()  # of the rule being checked
         self.while_kind: str | None = None
+        #: what the guard of the rule being checked binds each variable to,
+        #: where it is sure: a term (``X = T``) or ``NUMBER`` (``X is E``)
+        self.values: dict[str, ast.TermNode | str] = {}
+        self.unbound_reported: set[str] = set()
 
     def error(self, message: str, span: Span) -> None:
         self.diags.append(Diagnostic("error", message, span))
@@ -177,6 +210,13 @@ class _Checker:
         for item in items:
             self.check_item(item)
         self.warn_unused(items)
+        self.warn_misspelt_keywords(items)
+        if not any(isinstance(item, ast.TaskDecl) for item in items):
+            self.warning(
+                "no task is declared: the program does nothing unless one is given "
+                "(trc run --task NAME=CALL)",
+                Span(self.program.file, 1, 1, 1, 1),
+            )
 
     # ------------------------------------------------------------ declarations
 
@@ -290,12 +330,16 @@ class _Checker:
         elif isinstance(texpr, ast.RangeType) and texpr.low > texpr.high:
             self.error(f"the range {texpr.low}..{texpr.high} is empty", texpr.span)
 
-    def fits(self, term: ast.TermNode, texpr: ast.TypeExpr, depth: int = 0) -> bool:
+    def fits(
+        self, term: ast.TermNode, texpr: ast.TypeExpr, depth: int = 0, evaluated: bool = True
+    ) -> bool:
         """False only when a constant is certainly not of the type; variables
-        and computed values are left to the runtime."""
+        and computed values are left to the runtime. (``evaluated``: whether
+        an arithmetic term stands for its value, as in a guard's argument,
+        or is a term, as where '=' has bound it.)"""
         if isinstance(term, ast.Var) or depth > 50:
             return True
-        if isinstance(term, ast.Compound) and term.functor in _ARITHMETIC:
+        if isinstance(term, ast.Compound) and term.functor in _ARITHMETIC and evaluated:
             return self.numeric(texpr) is not False
         if isinstance(texpr, ast.EnumType):
             return isinstance(term, ast.Atom) and any(m.name == term.name for m in texpr.members)
@@ -306,12 +350,12 @@ class _Checker:
                 and texpr.low <= term.value <= texpr.high
             )
         if isinstance(texpr, ast.UnionType):
-            return any(self.fits(term, m, depth + 1) for m in texpr.members)
+            return any(self.fits(term, m, depth + 1, evaluated) for m in texpr.members)
         if not isinstance(texpr, ast.TypeRef):
             return True
         name = texpr.name
         if name in self.symbols.types:
-            return self.fits(term, self.symbols.types[name], depth + 1)
+            return self.fits(term, self.symbols.types[name], depth + 1, evaluated)
         if name == "int":
             return isinstance(term, ast.Num) and isinstance(term.value, int)
         if name in ("float", "num"):
@@ -418,27 +462,61 @@ class _Checker:
             return
         self.check_args(term, sig)
 
-    def guard(self, guard: ast.GuardNode | None, bound: set[str]) -> None:
+    def guard(self, guard: ast.GuardNode | None, bound: set[str], top: bool = True) -> None:
         """Check a guard's calls and add to ``bound`` the variables it binds:
-        left to right, by calls, '=' and 'is', outside 'not' and 'forall'."""
+        left to right, by calls, '=' and 'is', outside 'not' and 'forall'
+        (``top``: not inside them)."""
         if isinstance(guard, ast.CallGuard):
             self.check_guard_call(guard.term)
             bound.update(v.name for v in _vars(guard.term))
         elif isinstance(guard, ast.AndGuard):
             for part in guard.parts:
-                self.guard(part, bound)
+                self.guard(part, bound, top)
         elif isinstance(guard, ast.NotGuard):
-            self.guard(guard.guard, set(bound))
+            self.guard(guard.guard, set(bound), False)
         elif isinstance(guard, ast.ForallGuard):
             inner = set(bound)
-            self.guard(guard.cond, inner)
-            self.guard(guard.then, inner)
+            self.guard(guard.cond, inner, False)
+            self.guard(guard.then, inner, False)
         elif isinstance(guard, ast.CompareGuard):
-            if guard.op == "=":
-                bound.update(v.name for v in _vars(guard.left))
-                bound.update(v.name for v in _vars(guard.right))
-            elif guard.op == "is":
-                bound.update(v.name for v in _vars(guard.left))
+            op, left, right = guard.op, guard.left, guard.right
+            if op == "=":
+                for var, other in ((left, right), (right, left)):
+                    if isinstance(var, ast.Var) and var.name not in bound and var.name != "_":
+                        if _is_arithmetic(other):
+                            self.warning(
+                                f"'=' does not evaluate: {show_term(var)} = {show_term(other)} "
+                                f"binds {show_term(var)} to a term; did you mean "
+                                f"'{show_term(var)} is {show_term(other)}'?",
+                                guard.span,
+                            )
+                        if top and not isinstance(other, ast.Var):
+                            self.values[var.name] = other
+                bound.update(v.name for v in _vars(left))
+                bound.update(v.name for v in _vars(right))
+            elif op == "is":
+                self.need_evaluable(right, bound)
+                if top and isinstance(left, ast.Var) and left.name not in bound:
+                    self.values[left.name] = NUMBER
+                bound.update(v.name for v in _vars(left))
+            elif op != "\\=":
+                self.need_evaluable(left, bound)
+                self.need_evaluable(right, bound)
+
+    def need_evaluable(self, node: ast.TermNode, bound: set[str]) -> None:
+        """Arithmetic needs its variables bound where it is reached: one that
+        nothing before it in the guard can bind is a sure run-time error. So
+        is a constant that is not a number, or an unknown function."""
+        self.check_arithmetic(node)
+        for var in _vars(node):
+            if var.name == "_":
+                self.error("an anonymous variable '_' cannot be used in arithmetic", var.span)
+            elif var.name not in bound and var.name not in self.unbound_reported:
+                self.unbound_reported.add(var.name)
+                self.error(
+                    f"variable {var.name} is used in arithmetic before the guard binds it",
+                    var.span,
+                )
 
     def need_bound(self, node: ast.TermNode | None, bound: set[str], where: str) -> None:
         reported: set[str] = set()
@@ -454,6 +532,28 @@ class _Checker:
                 self.error(
                     f"variable {var.name} in {where} is not bound by the guard{hint}", var.span
                 )
+
+    def check_arithmetic(self, node: ast.TermNode, depth: int = 0) -> None:
+        if depth > 50 or isinstance(node, ast.Num | ast.Var):
+            return
+        if isinstance(node, ast.Compound) and node.functor in _ARITY:
+            if len(node.args) in _ARITY[node.functor]:
+                for arg in node.args:
+                    self.check_arithmetic(arg, depth + 1)
+                return
+            arities = " or ".join(str(n) for n in sorted(_ARITY[node.functor]))
+            self.error(
+                f"the arithmetic function '{node.functor}' takes {arities} "
+                f"argument{'s' if arities != '1' else ''}, not {len(node.args)}",
+                _name_span(node.span, node.functor),
+            )
+        elif isinstance(node, ast.Compound):
+            self.error(
+                f"'{node.functor}' is not an arithmetic function{_suggest(node.functor, _ARITY)}",
+                _name_span(node.span, node.functor),
+            )
+        else:
+            self.error(f"arithmetic on {show_term(node)}, which is not a number", node.span)
 
     # ------------------------------------------------------------ items
 
@@ -521,7 +621,10 @@ class _Checker:
             )
         else:
             self.check_args(clause.head, sig)
-        self.guard(clause.body, set())
+        # (a head's variables may be bound by the call: arithmetic on them is the caller's care)
+        self.values, self.unbound_reported = {}, set()
+        self.guard(clause.body, {v.name for v in _vars(clause.head)})
+        self.warn_singletons([clause.head, clause.body], set(), [clause.head, clause.body])
 
     def check_task(self, task: ast.TaskDecl) -> None:
         span = task.name_span
@@ -568,6 +671,12 @@ class _Checker:
         if not proc.rules:
             self.error(f"procedure '{proc.name}' has no rules", proc.name_span)
             return
+        if proc.atomic and not any(self.may_hold_resource(p.type) for p in proc.params):
+            self.warning(
+                f"atomic procedure '{proc.name}' has no parameter that can hold a resource: "
+                "it acquires nothing, so no other task waits for it",
+                proc.name_span,
+            )
         for rule in proc.rules:
             self.check_rule(proc, rule, params)
         true_rules = [i for i, r in enumerate(proc.rules) if isinstance(r.guard, ast.TrueGuard)]
@@ -588,6 +697,7 @@ class _Checker:
 
     def check_rule(self, proc: ast.Proc, rule: ast.Rule, params: set[str]) -> None:
         bound = set(params)
+        self.values, self.unbound_reported = {}, set()
         self.guard(rule.guard, bound)
         self.while_vars, self.while_kind = set(), rule.while_kind
         if rule.while_cond is not None:
@@ -598,6 +708,8 @@ class _Checker:
         self.check_action(proc, rule.action, bound)
         for update in rule.updates:
             self.check_update(update, bound)
+        parts: list[ast.Node | None] = [rule.guard, rule.while_cond, rule.min_time, rule.action]
+        self.warn_singletons([*parts, *rule.updates], params, [rule.guard, rule.while_cond])
 
     def check_action(self, proc: ast.Proc, action: ast.ActionNode, bound: set[str]) -> None:
         if isinstance(action, ast.NoAction):
@@ -661,6 +773,29 @@ class _Checker:
             )
             return
         self.check_args(call, sig)
+        self.check_bound_args(call, sig)
+
+    def check_bound_args(self, call: ast.Atom | ast.Compound, sig: Signature) -> None:
+        """An action's variable that the guard surely binds to a value of the
+        wrong type: a term from ``X = T`` (``N = 2 + 2`` is the term, not 4)
+        or the number of ``X is E``."""
+        for i, (arg, texpr) in enumerate(zip(_args(call), sig.arg_types, strict=False), 1):
+            if not isinstance(arg, ast.Var) or arg.name not in self.values:
+                continue
+            value = self.values[arg.name]
+            if value is NUMBER:
+                if self.numeric(texpr) is False:
+                    self.error(misfit(sig, i, texpr, f"{arg.name}, a number"), arg.span)
+            elif isinstance(value, ast.TermNode) and not self.fits(value, texpr, evaluated=False):
+                hint = ""
+                if _is_arithmetic(value):
+                    hint = (
+                        f" ('=' does not evaluate: did you mean "
+                        f"'{arg.name} is {show_term(value)}'?)"
+                    )
+                self.error(
+                    misfit(sig, i, texpr, f"{arg.name} = {show_term(value)}") + hint, arg.span
+                )
 
     def check_nested_atomic(
         self, outer: ast.Proc, call: ast.Atom | ast.Compound, sig: Signature
@@ -716,6 +851,54 @@ class _Checker:
         self.check_args(fact, sig)
 
     # ------------------------------------------------------------ warnings
+
+    def may_hold_resource(self, texpr: ast.TypeExpr) -> bool:
+        """Whether a parameter of this type can carry a resource (a resource
+        is a value of a resource type, whatever the parameter's type)."""
+        if not self.symbols.resource_types:
+            return False
+        members = self.symbols.members(texpr)
+        return members is None or any(self.symbols.is_resource(m) for m in members)
+
+    def warn_singletons(self, parts: list, params: set[str], guards: list[ast.Node | None]) -> None:
+        """A named variable that occurs once in a rule or clause, in its
+        guard or head: it ties nothing together (as Prolog warns; ``_`` or a
+        name starting with ``_`` says it is meant)."""
+        counts: dict[str, int] = {}
+        for part in parts:
+            for var in _node_vars(part):
+                counts[var.name] = counts.get(var.name, 0) + 1
+        for part in guards:
+            for var in _node_vars(part):
+                name = var.name
+                if (
+                    counts.get(name) == 1
+                    and not name.startswith("_")
+                    and name not in params
+                    and name not in self.unbound_reported  # (an error says more)
+                ):
+                    self.warning(
+                        f"singleton variable {name}: it occurs only once "
+                        f"(write _ or _{name} if that is meant)",
+                        var.span,
+                    )
+
+    def warn_misspelt_keywords(self, items: list[ast.Item]) -> None:
+        """A bare name at top level followed on its line by more is read as
+        two facts; when the name is close to a keyword, it was meant as one
+        (``percepts see(dir)``)."""
+        for item, after in zip(items, items[1:], strict=False):
+            if not (isinstance(item, ast.Fact) and isinstance(item.term, ast.Atom)):
+                continue
+            if after.span.line != item.span.end_line:
+                continue
+            close = difflib.get_close_matches(item.term.name, sorted(_DECLARATIONS), 1, 0.7)
+            if close:
+                self.error(
+                    f"'{item.term.name}' is not a keyword (did you mean '{close[0]}'?): "
+                    "here it is read as a fact, and what follows as another",
+                    item.term.span,
+                )
 
     def warn_unused(self, items: list[ast.Item]) -> None:
         for item in items:

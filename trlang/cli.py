@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from trlang.errors import CompileError, Report, TermSyntaxError
+from trlang.errors import CompileError, Diagnostic, Report, Span, TermSyntaxError
 from trlang.program import Program, load_program
 
 
@@ -20,8 +20,13 @@ def _err(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def load_or_report(path: str) -> Program | None:
-    """Load and check a program; print its diagnostics; ``None`` on error."""
+#: the checker's warning that ``trc run`` without ``--task`` makes an error
+NO_TASK = "no task is declared"
+
+
+def load_or_report(path: str, quiet: tuple[str, ...] = ()) -> Program | None:
+    """Load and check a program; print its diagnostics (but the warnings that
+    begin with one of ``quiet``); ``None`` on error."""
     try:
         program = load_program(path)
     except OSError as e:
@@ -33,7 +38,8 @@ def load_or_report(path: str) -> Program | None:
         _err(f"{errors} error{'s' if errors != 1 else ''}")
         return None
     for w in program.warnings:
-        _err(w.format(program.source))
+        if not w.message.startswith(quiet):
+            _err(w.format(program.source))
     return program
 
 
@@ -63,8 +69,14 @@ def parse_tasks(program: Program, specs: list[str]) -> list[tuple[str, object]]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    program = load_or_report(args.program)
+    no_task_given = not args.task and not args.world  # (a world's scenario gives its tasks)
+    program = load_or_report(args.program, quiet=(NO_TASK,))  # (an error below, if it matters)
     if program is None:
+        return 1
+    if no_task_given and not program.tasks:
+        where = Span(args.program, 1, 1, 1, 1)
+        message = "no task to run: declare one ('task NAME = CALL') or give --task NAME=CALL"
+        _err(Diagnostic("error", message, where).format(program.source))
         return 1
     try:
         tasks = parse_tasks(program, args.task) if args.task else None

@@ -10,6 +10,7 @@ own, reported here. Nothing but ``TRSyntaxError`` leaves this module.
 
 from __future__ import annotations
 
+import difflib
 import functools
 import re
 from collections.abc import Callable
@@ -352,6 +353,15 @@ class _Driver:
             expected = set()
         message = self.explain(tok, prev, expected)
         span = _span_of(tok, self.file)
+        joined = None
+        if "ARROW" in expected and self.proc_brace is not None:
+            joined = self._missing_comma(i)
+        if joined is None and self.proc_brace is None:
+            joined = self._misspelt_declaration(i)
+        if joined is not None:
+            message, span = joined
+        elif tok.type in _NAME_TOKENS:
+            message += _keyword_hint(str(tok), expected)
         if tok.type == "$END":
             line, column = tok.line or 0, tok.column or 0
             span = Span(self.file, line, column, line, column + 1)
@@ -423,6 +433,49 @@ class _Driver:
             return f"unexpected {found}"
         return f"expected {wanted}, found {found}"
 
+    def _missing_comma(self, i: int) -> tuple[str, Span] | None:
+        """Where '~>' is wanted after a guard that is one call right after a
+        rule's actions (``~> a(1) b(2)``), a ',' was left out: the call was
+        meant as another action, not as the guard of a new rule."""
+        tokens = self.tokens
+        arrow = i - 1
+        while arrow >= 0 and tokens[arrow].type not in ("ARROW", "LBRACE"):
+            arrow -= 1
+        if arrow < 0 or tokens[arrow].type != "ARROW":
+            return None
+        end = _skip_calls(tokens, arrow + 1)  # (the rule's actions)
+        if end is None or end >= i or tokens[end].type not in _NAME_TOKENS:
+            return None
+        if _skip_calls(tokens, end, one=True) != i:
+            return None
+        name = tokens[end]
+        return (
+            f"missing ',' before '{name}'? Without one, '{name}' begins a new rule after "
+            f"the actions of the rule at line {tokens[arrow].line}, and {_show(tokens[i])} "
+            "follows where its '~>' should be",
+            _span_of(name, self.file),
+        )
+
+    def _misspelt_declaration(self, i: int) -> tuple[str, Span] | None:
+        """An error at top level on a line that begins with a name close to a
+        declaration keyword (``procc p {``): the keyword was misspelt."""
+        tokens = self.tokens
+        line = tokens[i].line if i < len(tokens) else None
+        j = i
+        while j > 0 and tokens[j - 1].line == line:
+            j -= 1
+        first = tokens[j] if j < i else None
+        if first is None or first.column != 1 or first.type not in _NAME_TOKENS:
+            return None
+        words = sorted(k.lower() for k in _TOP_KEYWORDS)
+        close = difflib.get_close_matches(str(first), words, n=1, cutoff=0.7)
+        if not close:
+            return None
+        return (
+            f"'{first}' is not a keyword (did you mean '{close[0]}'?)",
+            _span_of(first, self.file),
+        )
+
     @staticmethod
     def _unclosed(opener: Token, found: str) -> str:
         closer = _WORDS[_OPENERS[opener.type]]
@@ -465,6 +518,33 @@ class _Driver:
         while j < len(self.tokens) and (self.tokens[j].line or 0) <= line:
             j += 1
         return j
+
+
+def _skip_calls(tokens: list[Token], j: int, one: bool = False) -> int | None:
+    """The index after the call (``one``) or comma-separated calls from
+    ``tokens[j]``; None if there is no call there."""
+    while True:
+        if j >= len(tokens) or tokens[j].type not in _NAME_TOKENS:
+            return None
+        j += 1
+        if j < len(tokens) and tokens[j].type == "LPAR" and tokens[j - 1].type.endswith("FUNCTOR"):
+            depth = 0
+            while j < len(tokens):
+                depth += {"LPAR": 1, "RPAR": -1}.get(tokens[j].type, 0)
+                j += 1
+                if depth == 0:
+                    break
+        if one or j >= len(tokens) or tokens[j].type != "COMMA":
+            return j
+        j += 1
+
+
+def _keyword_hint(name: str, expected: set[str]) -> str:
+    """ " (did you mean 'min_time'?)" for a name close to a keyword the
+    parser would have taken here."""
+    keywords = sorted(k.lower() for k in expected if k in _KEYWORD_TOKENS)
+    close = difflib.get_close_matches(name, keywords, n=1, cutoff=0.7)
+    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 def _describe(expected: set[str]) -> str:

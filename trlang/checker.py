@@ -84,6 +84,16 @@ def check(program: ast.Program) -> tuple[Symbols, list[Diagnostic]]:
     return checker.symbols, diags
 
 
+def check_guard(symbols: Symbols, guard: ast.GuardNode) -> list[Diagnostic]:
+    """The diagnostics of ``guard`` as a rule's guard in a program of these
+    symbols (the REPL's queries: an undeclared or misspelt name, a wrong
+    arity, a constant of the wrong type, arithmetic nothing binds)."""
+    checker = _Checker(ast.Program([], file="<query>"))
+    checker.symbols = symbols
+    checker.guard(guard, set())
+    return checker.diags
+
+
 def _name_span(span: Span, name: str) -> Span:
     """The span of the name at the start of ``span`` (a call or signature)."""
     width = len(name) if re.fullmatch(r"[a-z][A-Za-z0-9_]*", name) else len(name) + 2
@@ -321,7 +331,7 @@ class _Checker:
             else:
                 names = list(BUILTIN_TYPES) + list(self.symbols.types)
                 self.error(
-                    f"unknown type '{texpr.name}'{_suggest(texpr.name, names)}",
+                    f"unknown type '{texpr.name}'{suggest(texpr.name, names)}",
                     _name_span(texpr.span, texpr.name),
                 )
         elif isinstance(texpr, ast.UnionType):
@@ -429,7 +439,7 @@ class _Checker:
         names = {s.name for s in self.symbols.sigs.values() if s.kind in kinds}
         if kinds & _GUARD_KINDS:
             names |= set(self.symbols.types) | {n for n, _ in BUILTIN_RELATIONS}
-        self.error(f"undeclared {what} '{name}'{_suggest(name, names)}", span)
+        self.error(f"undeclared {what} '{name}'{suggest(name, names)}", span)
         return None
 
     def check_guard_call(self, term: ast.Atom | ast.Compound) -> None:
@@ -549,7 +559,7 @@ class _Checker:
             )
         elif isinstance(node, ast.Compound):
             self.error(
-                f"'{node.functor}' is not an arithmetic function{_suggest(node.functor, _ARITY)}",
+                f"'{node.functor}' is not an arithmetic function{suggest(node.functor, _ARITY)}",
                 _name_span(node.span, node.functor),
             )
         else:
@@ -609,7 +619,7 @@ class _Checker:
         if sig is None:
             rels = [s.name for s in self.symbols.sigs.values() if s.kind == REL]
             self.error(
-                f"'{name}' is not declared as a relation{_suggest(name, rels)}: declare it "
+                f"'{name}' is not declared as a relation{suggest(name, rels)}: declare it "
                 "with 'rel' to define it by clauses",
                 span,
             )
@@ -920,6 +930,6 @@ def _a(text: str) -> str:
     return f"{article} {text}" if re.fullmatch(r"[a-z]\w*", text) else text
 
 
-def _suggest(name: str, candidates: Iterable[str]) -> str:
+def suggest(name: str, candidates: Iterable[str]) -> str:
     close = difflib.get_close_matches(name, sorted(set(candidates)), n=1, cutoff=0.7)
     return f" (did you mean '{close[0]}'?)" if close else ""

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from trlang import ast
-from trlang.checker import _Checker, _suggest
+from trlang.checker import check_guard, suggest
 from trlang.compiler import guard_vars
 from trlang.errors import CheckError, CompileError, TRError, TRRuntimeError
 from trlang.grammar.parser import parse_guard, parse_program
@@ -276,7 +276,7 @@ class Repl:
             and not any(name == word for name, _ in self.program.symbols.sigs)
             and word not in self.program.symbols.types
         ):
-            hint = _suggest(word, COMMANDS)
+            hint = suggest(word, COMMANDS)
             if word == line or hint:
                 return f"error: unknown command {word}{hint}; help lists the commands"
         return self.cmd_query(typed)
@@ -723,7 +723,7 @@ class Repl:
             return f"{name} is {what}, with no rules or clauses{facts}"
         if name in symbols.types:
             return f"{name} is a type, with no rules or clauses"
-        hint = _suggest(name, [n for n, _ in listable])
+        hint = suggest(name, [n for n, _ in listable])
         return f"no procedure or relation is named {name}{hint}"
 
     def cmd_help(self, rest: str) -> str:
@@ -771,12 +771,8 @@ def error_line(e: TRError) -> str:
 
 def check_query(program: Program, guard: ast.GuardNode) -> list:
     """The errors the checker would find in ``guard`` as a guard of the
-    program (an undeclared or misspelt name, a wrong arity, a constant of
-    the wrong type): a query is checked as a rule's guard is."""
-    checker = _Checker(ast.Program([], file="<query>"))
-    checker.symbols = program.symbols
-    checker.guard(guard, set())
-    return [d for d in checker.diags if d.severity == "error"]
+    program: a query is checked as a rule's guard is."""
+    return [d for d in check_guard(program.symbols, guard) if d.severity == "error"]
 
 
 def _count(n: int, noun: str) -> str:

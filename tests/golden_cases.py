@@ -31,12 +31,12 @@ def _program_of(case: str) -> Path:
     return PROGRAMS / f"{case.split('.')[0]}.tr"
 
 
-def run_case(name: str) -> tuple[str, str, str]:
+def run_case(name: str, engine: str = "fast") -> tuple[str, str, str]:
     """(action lines, trace lines, stderr) of a case, as text."""
     program = load_program(_program_of(name))
     trace = Trace(keep=True)
     errors: list[str] = []
-    agent = Agent(program, trace=trace, on_report=lambda r: errors.append(str(r)))
+    agent = Agent(program, trace=trace, on_report=lambda r: errors.append(str(r)), engine=engine)
     out = io.StringIO()
     script = PROGRAMS / f"{name}.jsonl"
     with script.open(encoding="utf-8") as lines:

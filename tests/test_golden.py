@@ -6,9 +6,10 @@ import pytest
 from tests.golden_cases import GOLDEN, cases, run_case
 
 
+@pytest.mark.parametrize("engine", ["fast", "reference"])
 @pytest.mark.parametrize("name", cases())
-def test_golden(name: str) -> None:
-    actions, trace, errors = run_case(name)
+def test_golden(name: str, engine: str) -> None:
+    actions, trace, errors = run_case(name, engine)
     assert actions == (GOLDEN / f"{name}.actions.jsonl").read_text(encoding="utf-8")
     assert trace == (GOLDEN / f"{name}.trace.jsonl").read_text(encoding="utf-8")
     assert errors == (GOLDEN / f"{name}.stderr.txt").read_text(encoding="utf-8")

@@ -99,3 +99,26 @@ def test_scheduler_state_is_readable() -> None:
     assert "do(a, left, left_table): rule 3 (line 11)  holds left, left_table" in text
     assert "task b (waiting): worker(b)" in text
     assert "1. b waits for left, right_table" in text
+
+
+def test_a_task_whose_own_call_is_atomic_acquires_for_its_whole_life() -> None:
+    # (the root call is on the task's stack: it is admitted as any atomic call
+    # is, and holds its resources until the task ends)
+    trace = Trace(keep=True)
+    program = compile_source(SOURCE, "tasks.tr")
+    agent = Agent(
+        program,
+        tasks=[("x", ("do", "x", "left", "left_table")), ("y", ("do", "y", "left", "right_table"))],
+        trace=trace,
+        engine=ENGINE,
+    )
+    sense(agent, 0)
+    assert events(trace, "acquire") == [("x", ("left", "left_table"))]
+    assert events(trace, "wait") == [("y", ("left", "right_table"))]
+    assert [format_term(a) for a in agent.actions] == ["work(x, left)"]
+    sense(agent, 1, "done(x)")  # x's goal holds, but its call stays on its stack
+    assert agent.resources.holder == {"left": "x", "left_table": "x"}
+    agent.kill_task("x")
+    sense(agent, 2)
+    assert events(trace, "acquire")[-1] == ("y", ("left", "right_table"))
+    assert [format_term(a) for a in agent.actions] == ["work(y, left)"]

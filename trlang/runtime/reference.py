@@ -322,6 +322,12 @@ class ReferenceAgent(Agent):
         stack = task.stack
         depth = 0
         outer: tuple | None = None  # the resources of the enclosing atomic call
+        root = stack[0]
+        if root.proc.atomic:  # (a task's own call is on its stack too)
+            self._walking = root
+            if not self._admit(task, root, 0, self._resources_of(root)):
+                return
+            outer = root.held
         while True:
             frame = self._walking = stack[depth]
             found = self._choose(task, frame)
@@ -373,6 +379,8 @@ class ReferenceAgent(Agent):
             queue.leave(task.name)  # (it waited at another call: that place is lost)
         if not queue.can_admit(task.name, need):
             self._discard(task, depth)
+            if depth == 0:  # (a task's root call stays, to be chosen afresh once admitted)
+                task.stack.append(self._frame(frame.proc, frame.call))
             task.actions = ()
             self._waiting_at[task.name] = frame.call
             if queue.wait(task.name, need):

@@ -135,12 +135,14 @@ def test_tasks_start_kill(fair):
     out = fair.handle("start d=worker(d)")
     assert out.startswith("started d = worker(d)\nt=0.0: start work(d, left, left_table)")
     assert "task d (running): worker(d)" in fair.handle("tasks")
-    assert fair.handle("start d=worker(d)") == "error: a task named d is already running"
+    assert (
+        fair.handle("start d=worker(d)") == "error: a task named d is already running (at time 0)"
+    )
     assert fair.handle("start e=nope(1)").startswith("error: nope(1) is not a call")
     assert fair.handle("kill d") == (
         "killed d\nt=0.0: stop work(d, left, left_table)\nactions: (none)"
     )
-    assert fair.handle("kill d") == "error: no running task is named d"
+    assert fair.handle("kill d") == "error: no running task is named d (at time 0)"
     assert "task d" not in fair.handle("tasks")
 
 

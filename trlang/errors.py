@@ -121,7 +121,7 @@ class Report:
             return f"log: {self.task}: {self.message}"
         where = f"{self.span}: " if self.span is not None else ""
         if self.task is None:
-            return f"{where}error: {self.message}"
+            return f"{where}error: {self.message} (at time {self.time:g})"
         context = [f"task {self.task}"]
         if self.call is not None:
             context.append(f"in {self.call}")

@@ -40,6 +40,7 @@ from trlang.program import Program
 from trlang.runtime.agent import CycleOutput, action_text
 from trlang.runtime.reference import (
     CONTINUED,
+    Asker,
     Choice,
     Frame,
     ReferenceAgent,
@@ -198,8 +199,8 @@ class FastAgent(ReferenceAgent):
     def _frame(self, proc, call: object) -> Frame:
         return FastFrame(proc, call, tuple(call[1:]) if type(call) is tuple else ())
 
-    def start_task(self, name: str, call: object) -> Task | None:
-        task = cast(FastTask | None, super().start_task(name, call))
+    def start_task(self, name: str, call: object, by: Asker = None) -> Task | None:
+        task = cast(FastTask | None, super().start_task(name, call, by))
         if task is not None:
             self._by_name[name] = task
             self._fresh.append(task)

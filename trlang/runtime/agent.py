@@ -272,13 +272,15 @@ class Agent:
         """One evaluation cycle at the current time; its action change, if any."""
         raise NotImplementedError
 
-    def start_task(self, name: str, call: object) -> Any:
+    def start_task(self, name: str, call: object, by: Any = None) -> Any:
         """Start a task (a procedure call, ground), evaluated in the next
-        cycle; the task, or ``None`` if it cannot be started (reported)."""
+        cycle; the task, or ``None`` if it cannot be started (reported;
+        ``by``: the ``start_task`` update that asked, where it is placed)."""
         raise NotImplementedError
 
-    def kill_task(self, name: str, reason: str = "killed") -> bool:
-        """End a running task; ``False`` if there is none of that name (reported)."""
+    def kill_task(self, name: str, reason: str = "killed", by: Any = None) -> bool:
+        """End a running task; ``False`` if there is none of that name
+        (reported; ``by`` as for ``start_task``)."""
         raise NotImplementedError
 
     def running_tasks(self) -> list[tuple[str, object]]:

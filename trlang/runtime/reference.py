@@ -32,6 +32,9 @@ FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
 TOO_DEEP = "the evaluation recursed too deeply (an endless recursion?)"
 
+#: who asked for a task to start or end: a running task and its update's place
+Asker = tuple[str, Span] | None
+
 #: cycles at one instant before the agent decides the program does not settle
 MAX_CYCLES_PER_INSTANT = 1000
 
@@ -194,19 +197,19 @@ class ReferenceAgent(Agent):
         for name, call in self._initial:
             self.start_task(name, call)
 
-    def start_task(self, name: str, call: object) -> Task | None:
+    def start_task(self, name: str, call: object, by: Asker = None) -> Task | None:
         """Start a task (it is evaluated in the next cycle); ``None`` if it
-        cannot be (reported)."""
+        cannot be (reported; ``by``: the running task and the place of the
+        update that asked, where the report is placed)."""
         if any(t.name == name for t in self.tasks):
-            self._report(
-                Report("task_refused", f"a task named {name} is already running", self.now)
-            )
+            self._refuse(f"a task named {name} is already running", by)
             return None
         key = functor_of(call)
         proc = self.program.procs.get(key) if key else None
         if proc is None:
-            message = f"cannot start task {name}: {format_term(call)} is not a procedure call"
-            self._report(Report("task_refused", message, self.now))
+            self._refuse(
+                f"cannot start task {name}: {format_term(call)} is not a procedure call", by
+            )
             return None
         self._task_seq += 1
         task = self._new_task(name, call, self._task_seq, [self._frame(proc, call)])
@@ -215,13 +218,19 @@ class ReferenceAgent(Agent):
         self._due = True
         return task
 
-    def kill_task(self, name: str, reason: str = "killed") -> bool:
+    def kill_task(self, name: str, reason: str = "killed", by: Asker = None) -> bool:
         for task in self.tasks:
             if task.name == name:
                 self._end_task(task, reason)
                 return True
-        self._report(Report("task_refused", f"no running task is named {name}", self.now))
+        self._refuse(f"no running task is named {name}", by)
         return False
+
+    def _refuse(self, message: str, by: Asker) -> None:
+        """Report a ``start_task`` or ``kill_task`` that cannot be done: at the
+        update that asked for it, in the task that ran it, if one did."""
+        task, span = by if by is not None else (None, None)
+        self._report(Report("task_refused", message, self.now, task, span=span))
 
     def running_tasks(self) -> list[tuple[str, object]]:
         """``task(Name, Call)``: the tasks running when the cycle began (one that
@@ -587,9 +596,11 @@ class ReferenceAgent(Agent):
                 self._due = True
         elif kind == "start_task":
             name = ground_value(args[0], "the task name")
-            self.start_task(format_term(name), ground_value(args[1], "the task call"))
+            asker = (task.name, update.span)
+            self.start_task(format_term(name), ground_value(args[1], "the task call"), asker)
         elif kind == "kill_task":
-            self.kill_task(format_term(ground_value(args[0], "the task name")))
+            asker = (task.name, update.span)
+            self.kill_task(format_term(ground_value(args[0], "the task name")), by=asker)
         elif kind == "log":
             text = format_term(resolve(args[0]))
             self._emit("log", task=task.name, message=text)

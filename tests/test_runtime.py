@@ -304,7 +304,13 @@ task two = steady
     assert [t.name for t in agent.tasks] == ["two"]
     # reported where it arose: the procedure with no rule, called at the root
     assert [(r.kind, r.task, r.call, r.message, str(r.span)) for r in errors] == [
-        ("task_error", "one", "fragile(3)", "no rule of fragile applies to fragile(3)", "t.tr:4:1")
+        (
+            "task_error",
+            "one",
+            "fragile(3)",
+            "no rule of fragile applies: its guard does not hold for fragile(3)",
+            "t.tr:4:1",
+        )
     ]
     ends = [e for e in trace.events if e["event"] == "task_end"]
     assert ends[0]["task"] == "one" and "fragile(3)" in ends[0]["error"]

@@ -612,7 +612,9 @@ def no_rule(stack: list[Frame], depth: int) -> TRRuntimeError:
     frame = stack[depth]
     caller = stack[depth - 1].choice if depth else None
     span = caller.rule.span if caller is not None else frame.proc.span
-    message = f"no rule of {frame.proc.name} applies to {format_term(frame.call)}"
+    n, call = len(frame.proc.rules), format_term(frame.call)
+    why = "its guard does not hold" if n == 1 else f"none of its {n} guards holds"
+    message = f"no rule of {frame.proc.name} applies: {why} for {call}"
     return TRRuntimeError(message, span)
 
 

@@ -150,6 +150,12 @@ def cmd_repl(args: argparse.Namespace) -> int:
     return run_repl(program, args)
 
 
+def cmd_lsp(args: argparse.Namespace) -> int:
+    from trlang.lsp import main as serve_lsp  # (pygls, the lsp extra, loads only here)
+
+    return serve_lsp()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="trc", description="The trlang toolchain.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -211,6 +217,18 @@ def build_parser() -> argparse.ArgumentParser:
     repl.add_argument("--task", action="append", default=[], metavar="NAME=CALL")
     repl.add_argument("--engine", choices=["fast", "reference"], default="fast")
     repl.set_defaults(func=cmd_repl)
+
+    lsp = sub.add_parser(
+        "lsp",
+        help="serve the Language Server Protocol on stdin and stdout",
+        description="A language server for editors (docs/editors.md): diagnostics, hover, "
+        "go to definition, completion and document symbols. Needs pygls: "
+        "pip install 'trlang[lsp]'.",
+    )
+    lsp.add_argument(
+        "--stdio", action="store_true", help="talk over stdin and stdout (the only transport)"
+    )
+    lsp.set_defaults(func=cmd_lsp)
     return parser
 
 

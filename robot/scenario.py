@@ -38,10 +38,15 @@ clear block that no arm is engaged with), else skipped and reported.
 
 from __future__ import annotations
 
-import tomllib
+import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # (the robot extra brings tomli before Python 3.11)
+    import tomli as tomllib
 
 from robot.blocks import (
     KINDS,

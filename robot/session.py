@@ -98,6 +98,8 @@ class WorldSession:
     """
 
     kind = ""
+    run_limit = RUN_LIMIT
+    """The longest ``run()`` without a time (what the REPL says it stopped after)."""
     scenario: Scenario
     tasks: list[tuple[str, object]]
     goals: tuple[GoalTower, ...]

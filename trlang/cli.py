@@ -84,9 +84,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         _err(f"trc: {e}")
         return 2
     if args.world:
-        from robot.run import run_world  # the robot backends load only when asked for
+        from trlang.worlds import WorldError, find_world  # (the worlds' entry points)
 
-        return run_world(program, tasks, args)
+        try:
+            world = find_world(args.world)
+        except WorldError as e:
+            _err(f"trc run: {e}")
+            return 2
+        return world.run(program, tasks, args)
     if args.percepts is None:
         _err("trc run: give --percepts FILE (or - for standard input), or --world")
         return 2

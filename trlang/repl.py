@@ -6,10 +6,10 @@ prompt_toolkit session with completion and a history file.
 
 Without ``--world`` the REPL is the agent's only driver: the user injects
 percepts with ``+fact`` / ``-fact`` and moves the virtual clock with ``step``
-and ``run``. With ``--world symbolic|pybullet`` it drives a
-``robot.session.WorldSession`` instead: ``step`` and ``run`` step the world's
-hierarchy, the percepts come from the world alone, and ``move BLOCK PLACE`` is
-the person's hand.
+and ``run``. With ``--world symbolic|pybullet`` it drives that world's
+session (found through ``trlang.worlds``: the robot's ``WorldSession``)
+instead: ``step`` and ``run`` step the world's hierarchy, the percepts come
+from the world alone, and ``move BLOCK PLACE`` is the person's hand.
 
 ``reload`` reads the program's file again and goes on with the new program
 (``Repl.cmd_reload`` says what is kept); ``listing`` shows its procedures and
@@ -127,9 +127,11 @@ def _t(time: float) -> str:
 class Repl:
     """The REPL's state and commands; ``handle`` is all a terminal needs.
 
-    With ``world`` (``"symbolic"`` or ``"pybullet"``) the agent runs on that
-    world in ``scenario`` (see ``robot.session.WorldSession.open``; it raises
-    ``ScenarioError`` for a bad scenario). ``live``, when set, receives each
+    With ``world`` (``"symbolic"`` or ``"pybullet"``, or another world of the
+    ``trlang.worlds`` entry points) the agent runs on that world in
+    ``scenario`` (see ``trlang.worlds``; ``WorldError`` if it is not
+    installed, the world's own error for a bad scenario: the robot's
+    ``ScenarioError``). ``live``, when set, receives each
     line said while a command runs (a world's events, trace lines) at once,
     instead of with the command's output; ``run_repl`` sets it to print.
     """
@@ -169,11 +171,10 @@ class Repl:
             self.help = HELP
             self.startup = self._format_outputs(self.agent.sense(0.0), quiet=True)
         else:
-            from robot.session import WorldSession  # the robot worlds load only when asked for
+            from trlang.worlds import find_world  # (a world loads only when asked for)
 
-            self.session = WorldSession.open(
+            self.session = find_world(world).open_session(
                 program,
-                world,
                 scenario,
                 self.declared,
                 trace=self.trace,
@@ -450,10 +451,9 @@ class Repl:
         return "\n".join(lines)
 
     def _world_run(self, seconds: float | None) -> str:
-        from robot.session import RUN_LIMIT
-
         session = self.session
         assert session is not None
+        limit = session.run_limit
         start = session.time
         with self._ctrl_c_stops():
             whole = session.run(seconds, should_stop=self._stop_requested)
@@ -464,8 +464,8 @@ class Repl:
         elif seconds is None:
             if session.finished():
                 lines.append(f"t={now}: all is quiet")
-            elif session.time >= start + RUN_LIMIT - 1e-9:
-                lines.append(f"t={now}: stopped after {RUN_LIMIT:g} s; {session.goal_text()}")
+            elif session.time >= start + limit - 1e-9:
+                lines.append(f"t={now}: stopped after {limit:g} s; {session.goal_text()}")
             else:
                 lines.append(f"t={now}: nothing changes any more; {session.goal_text()}")
         lines.append(f"actions: {self._actions_text()}")

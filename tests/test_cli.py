@@ -201,3 +201,115 @@ def test_runtime_errors_name_the_place_the_variable_and_the_bindings(tmp_path: P
         "    late(X) <= X > 1\n"
         "               ^~~~~\n"
     )
+
+
+# ---------------------------------------------------------------- the command line itself
+
+
+def test_version_is_the_package_version() -> None:
+    import trlang
+
+    done = trc("--version")
+    assert done.returncode == 0 and done.stdout == f"trc {trlang.__version__}\n"
+
+
+def test_every_option_and_argument_has_help() -> None:
+    import argparse
+
+    from trlang.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    parsers = {"trc": parser, **{f"trc {name}": p for name, p in sub.choices.items()}}
+    assert {"trc check", "trc run", "trc repl"} <= set(parsers)
+    bare = [
+        f"{where}: {action.dest}"
+        for where, p in parsers.items()
+        for action in p._actions
+        if not isinstance(action, argparse._SubParsersAction)
+        and (action.help is None or not action.help.strip())
+    ]
+    assert bare == []
+    for name in sub.choices:  # (each command in trc --help says what it is)
+        assert any(c.dest == name and c.help for c in sub._choices_actions), name
+
+
+def test_run_help_groups_its_options() -> None:
+    text = trc("run", "--help").stdout
+    groups = ["the agent protocol:", "a simulated world:", "recording and output:", "the engine:"]
+    at = [text.index(f"\n{g}\n") for g in groups]
+    assert at == sorted(at)
+    ends = [*at[1:], len(text)]
+    sections = {g: text[a:b] for g, a, b in zip(groups, at, ends, strict=True)}
+    assert "--percepts FILE" in sections["the agent protocol:"]
+    assert "--ack" in sections["the agent protocol:"]
+    assert "--world WORLD" in sections["a simulated world:"]
+    assert "--scenario FILE" in sections["a simulated world:"]
+    assert "--trace FILE" in sections["recording and output:"]
+    assert "--record FILE.mp4" in sections["recording and output:"]
+    assert "--engine {fast,reference}" in sections["the engine:"]
+
+
+def test_quiet_and_verbose(tmp_path: Path) -> None:
+    prog = tmp_path / "warn.tr"
+    prog.write_text("percept p\naction a\nproc main {\n    p ~> a\n}\n")
+    plain = trc("check", str(prog))
+    assert f"{prog}:4:5: warning:" in plain.stderr
+    quiet = trc("-q", "check", str(prog))
+    assert quiet.returncode == 0 and quiet.stderr == ""  # errors only
+    bad = tmp_path / "bad.tr"
+    bad.write_text("proc p { true ~> nothing_declared }\ntask t = p\n")
+    assert trc("-q", "check", str(bad)).stderr == trc("check", str(bad)).stderr != ""
+    assert trc("-qq", "check", str(bad)).stderr == ""
+    loud = trc("-v", "check", "programs/seeker.tr")
+    assert loud.returncode == 0
+    assert loud.stderr.startswith("trc: programs/seeker.tr: 1 procedure, 0 relations, 1 task")
+    assert trc("-v", "-q", "check", "programs/seeker.tr").returncode == 2  # one or the other
+
+
+def test_messages_go_through_logging_an_embedder_can_filter(tmp_path: Path, capsys) -> None:
+    import logging
+
+    from trlang import cli
+
+    prog = tmp_path / "warn.tr"
+    prog.write_text("percept p\naction a\nproc main {\n    p ~> a\n}\n")
+    assert cli.main(["check", str(prog)]) == 0
+    warned = capsys.readouterr().err
+    assert f"{prog}:4:5: warning:" in warned
+    seen: list[logging.LogRecord] = []
+
+    def keep(record: logging.LogRecord) -> bool:
+        seen.append(record)
+        return False  # (said nowhere)
+
+    checks = logging.getLogger("trlang.check")
+    checks.addFilter(keep)
+    try:
+        assert cli.main(["check", str(prog)]) == 0
+    finally:
+        checks.removeFilter(keep)
+    assert capsys.readouterr().err == ""
+    assert {(r.name, r.levelname) for r in seen} == {("trlang.check", "WARNING")}
+    assert "".join(r.getMessage() + "\n" for r in seen) == warned
+    assert cli.main(["run", "programs/seeker.tr", "--percepts", str(tmp_path / "none")]) == 2
+    assert (
+        capsys.readouterr().err
+        == f"trc: cannot read {tmp_path / 'none'}: No such file or directory\n"
+    )
+
+
+def test_a_world_not_installed_says_what_to_install(monkeypatch, capsys) -> None:
+    import robot.worlds
+    from trlang import cli
+
+    installed = robot.worlds._installed
+    monkeypatch.setattr(robot.worlds, "_installed", lambda m: m != "pybullet" and installed(m))
+    assert cli.main(["run", "programs/towers.tr", "--world", "pybullet"]) == 2
+    assert capsys.readouterr().err == (
+        "trc run: the pybullet world needs the robot extra: pip install 'trlang[robot]'\n"
+    )
+    assert cli.main(["run", "programs/towers.tr", "--world", "moon"]) == 2
+    assert capsys.readouterr().err.startswith(
+        "trc run: no world 'moon' is installed (the worlds installed: pybullet, symbolic"
+    )

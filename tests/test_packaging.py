@@ -268,6 +268,9 @@ def check_bare_install(bin_dir: Path, cwd: Path, version: tuple[int, int]) -> No
     assert robot.returncode == 2 and robot.stdout == ""
     extra = "pip install 'trlang[robot]'"
     assert robot.stderr == f"trc run: the pybullet world needs the robot extra: {extra}\n"
+    in_repl = in_venv(bin_dir, "trc", "repl", towers, "--world", "pybullet", cwd=cwd)
+    assert in_repl.returncode == 2  # (the REPL says its errors on standard output)
+    assert in_repl.stdout == f"trc repl: the pybullet world needs the robot extra: {extra}\n"
     symbolic = ["trc", "run", towers, "--world", "symbolic", "--scenario", "two_small", "--quiet"]
     sym = in_venv(bin_dir, *symbolic, cwd=cwd)
     if version >= (3, 11):  # (the symbolic world is pure Python: it needs no extra)

@@ -529,5 +529,5 @@ def test_an_endless_or_long_recursion_ends_as_the_reference_ends_it(monkeypatch)
 
     outputs, events = assert_all_agree(program, drive)
     (end,) = [e for e in events if e["event"] == "task_end"]
-    assert end["task"] == "main" and "recursed too deeply" in end["error"]
+    assert end["task"] == "main" and "recurse" in end["error"]
     assert outputs[-1]["actions"] == ["go(tall)"]

@@ -27,6 +27,7 @@ from typing import Any
 from trlang import ast
 from trlang.checker import misfit
 from trlang.errors import Span, TRRuntimeError
+from trlang.limits import MAX_INT_BITS, MAX_INT_DIGITS
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -226,11 +227,11 @@ def apply_op(op: str, args: list) -> int | float:
         if len(args) == 2:
             a, b = args
             if op == "+":
-                return a + b
+                return sized(a + b, op)
             if op == "-":
-                return a - b
+                return sized(a - b, op)
             if op == "*":
-                return a * b
+                return sized(a * b, op)
             if op == "/":
                 if type(a) is int and type(b) is int and b != 0 and a % b == 0:
                     return a // b
@@ -263,6 +264,14 @@ def apply_op(op: str, args: list) -> int | float:
     except ValueError as e:
         raise TRRuntimeError(f"bad arithmetic: {e}") from None
     raise TRRuntimeError(f"unknown arithmetic function {op}/{len(args)}")
+
+
+def sized(value: int | float, op: str) -> int | float:
+    """An integer result held to ``MAX_INT_DIGITS`` (an integer squared each
+    cycle would grow past what can be printed)."""
+    if type(value) is int and value.bit_length() > MAX_INT_BITS:
+        raise TRRuntimeError(f"the result of {op} has more than {MAX_INT_DIGITS} digits")
+    return value
 
 
 def compile_expr(node: ast.TermNode, scope: Scope) -> Expr:
@@ -544,12 +553,18 @@ def _relation_call(rel: Relation, builders: list[Builder]) -> Solver:
     solution per proof of its clauses, in order."""
 
     def relation(ctx, env, trail):
-        args = [b(env) for b in builders]
-        if all(is_ground(a) for a in args):
-            if relation_holds(ctx, rel, args):
-                yield
-            return
-        yield from clause_solutions(ctx, rel, args, trail)
+        try:
+            args = [b(env) for b in builders]
+            if all(is_ground(a) for a in args):
+                if relation_holds(ctx, rel, args):
+                    yield
+                return
+            yield from clause_solutions(ctx, rel, args, trail)
+        except RecursionError:  # (caught where Python's stack ran out: that relation is named)
+            raise TRRuntimeError(
+                f"the relation {rel.name}/{rel.arity} recurses too deeply "
+                "(an endless recursion?)"
+            ) from None
 
     return relation
 

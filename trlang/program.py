@@ -20,7 +20,7 @@ from trlang.compiler import (
     compile_relation,
     constant_value,
 )
-from trlang.errors import CheckError, Diagnostic, TermSyntaxError
+from trlang.errors import CheckError, Diagnostic, Span, TermSyntaxError, TRSyntaxError
 from trlang.grammar.parser import parse_program
 from trlang.symbols import BELIEF, PERCEPT, PROC, REL, Signature, Symbols
 from trlang.terms import format_term, functor_of, is_ground, parse_term
@@ -150,8 +150,20 @@ def relation_items(tree: ast.Program, symbols: Symbols) -> dict[tuple[str, int],
 
 
 def load_program(path: str | Path) -> Program:
+    """Read, parse, check and compile a program file (``OSError`` if it
+    cannot be read; ``CompileError`` with our diagnostics otherwise, a file
+    that is not UTF-8 text included)."""
     path = Path(path)
-    source = path.read_text(encoding="utf-8")
+    data = path.read_bytes()
+    try:
+        source = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        before = data[: e.start]
+        line = before.count(b"\n") + 1
+        col = len(before) - (before.rfind(b"\n") + 1) + 1
+        message = f"the file is not UTF-8 text: byte 0x{data[e.start]:02x} cannot be read"
+        span = Span(str(path), line, col, line, col + 1)
+        raise TRSyntaxError(diagnostics=[Diagnostic("error", message, span)]) from None
     return compile_source(source, str(path))
 
 

@@ -19,11 +19,13 @@ tuples and atoms.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 from typing import Any
 
 from trlang.errors import TermSyntaxError
+from trlang.limits import MAX_TERM_DEPTH, digits_problem, ensure_recursion_limit
 
 NIL = "[]"
 CONS = "."
@@ -395,6 +397,7 @@ def parse_term(text: str, allow_vars: bool = False) -> Term:
     Raises ``TermSyntaxError`` with a column on bad input. With ``allow_vars``,
     variables become fresh ``Var`` objects (``_`` fresh at each occurrence,
     named ones shared)."""
+    ensure_recursion_limit()
     tokens: list[tuple[str, str, int]] = []
     pos = 0
     n = len(text)
@@ -427,16 +430,26 @@ def parse_term(text: str, allow_vars: bool = False) -> Term:
             raise fail(f"expected '{punct}'")
         index += 1
 
-    def term() -> Term:
+    def term(depth: int = 1) -> Term:
         nonlocal index
         tok = peek()
         if tok is None:
             raise fail("expected a term")
+        if depth > MAX_TERM_DEPTH:
+            raise fail(f"the term nests more than {MAX_TERM_DEPTH} deep")
         kind, value, _col = tok
         index += 1
         if kind == "num":
             if any(c in value for c in ".eE"):
-                return float(value)
+                number = float(value)
+                if number == math.inf:
+                    index -= 1
+                    raise fail(f"the number {value} is too large for a float")
+                return number
+            problem = digits_problem(value)
+            if problem is not None:
+                index -= 1
+                raise fail(problem)
             return int(value)
         if kind == "str":
             return String(_unescape(value[1:-1]))
@@ -458,12 +471,12 @@ def parse_term(text: str, allow_vars: bool = False) -> Term:
                 and nxt[2] == _col + len(value)
             ):
                 index += 1
-                args = [term()]
+                args = [term(depth + 1)]
                 while True:
                     nxt = peek()
                     if nxt is not None and nxt[1] == ",":
                         index += 1
-                        args.append(term())
+                        args.append(term(depth + 1))
                         continue
                     break
                 expect(")")
@@ -476,19 +489,19 @@ def parse_term(text: str, allow_vars: bool = False) -> Term:
             if nxt is not None and nxt[1] == "]":
                 index += 1
                 return NIL
-            items = [term()]
+            items = [term(depth + 1)]
             tail: Term = NIL
             while True:
                 nxt = peek()
                 if nxt is not None and nxt[1] == ",":
                     index += 1
-                    items.append(term())
+                    items.append(term(depth + 1))
                     continue
                 break
             nxt = peek()
             if nxt is not None and nxt[1] == "|":
                 index += 1
-                tail = term()
+                tail = term(depth + 1)
             expect("]")
             return make_list(items, tail)
         index -= 1

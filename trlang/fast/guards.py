@@ -18,6 +18,7 @@ number of agents.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -30,6 +31,7 @@ from trlang.compiler import (
     evaluate,
     ground_value,
     guard_vars,
+    sized,
     term_vars,
     type_call,
 )
@@ -53,6 +55,7 @@ from trlang.fast.codegen import (
     type_emit,
 )
 from trlang.fast.reads import NOW_READ, TASKS_READ
+from trlang.limits import MAX_INT_BITS
 from trlang.runtime.store import fact_key
 from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
@@ -193,6 +196,26 @@ def compile_term(node: ast.TermNode, slots: Slots) -> Builder:
 # ---------------------------------------------------------------- arithmetic
 
 
+_INLINE_OPS = {"+": operator.add, "-": operator.sub, "*": operator.mul}
+
+
+def _inline_op(fn: Callable, op: str, p0: Callable, p1: Callable) -> Callable[[Env], int | float]:
+    """``apply_op`` of ``+``, ``-`` or ``*`` inline: an integer too large, or
+    a float overflow, is an error as the meaning has it (which then says
+    what and where: the fast engine hands any error to it)."""
+
+    def value(f: Env) -> int | float:
+        try:
+            result = fn(p0(f), p1(f))
+        except OverflowError:
+            raise TRRuntimeError(f"the result of {op} is too large for a number") from None
+        if type(result) is int and result.bit_length() > MAX_INT_BITS:
+            return sized(result, op)
+        return result
+
+    return value
+
+
 def compile_expr(node: ast.TermNode, slots: Slots) -> Callable[[Env], int | float]:
     """A closure evaluating an arithmetic expression from a env."""
     if isinstance(node, ast.Num):
@@ -206,12 +229,8 @@ def compile_expr(node: ast.TermNode, slots: Slots) -> Callable[[Env], int | floa
         parts = [compile_expr(a, slots) for a in node.args]
         if len(parts) == 2:
             p0, p1 = parts
-            if op == "+":
-                return lambda f: p0(f) + p1(f)
-            if op == "-":
-                return lambda f: p0(f) - p1(f)
-            if op == "*":
-                return lambda f: p0(f) * p1(f)
+            if op in _INLINE_OPS:  # (the meaning's apply_op, without its call)
+                return _inline_op(_INLINE_OPS[op], op, p0, p1)
             return lambda f: apply_op(op, [p0(f), p1(f)])
         return lambda f: apply_op(op, [p(f) for p in parts])
     build = compile_term(node, slots)

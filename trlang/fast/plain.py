@@ -18,8 +18,17 @@ from typing import TYPE_CHECKING
 
 from trlang.errors import TRRuntimeError
 from trlang.fast.reads import NOW_READ, TASKS_READ
+from trlang.limits import MAX_CALL_DEPTH
 from trlang.runtime.agent import CycleOutput
-from trlang.runtime.reference import CONTINUED, FIRED, REFIRED, TOO_DEEP, Choice, no_rule
+from trlang.runtime.reference import (
+    CONTINUED,
+    FIRED,
+    REFIRED,
+    TOO_DEEP,
+    Choice,
+    no_rule,
+    stack_too_deep,
+)
 from trlang.terms import equal_exactly, identical, key_of
 
 if TYPE_CHECKING:
@@ -141,6 +150,8 @@ def walk_plain(agent: FastAgent, task, exact: bool, tracing: object) -> bool:
                 return moved
             depth += 1
             if depth == len(stack):
+                if depth >= MAX_CALL_DEPTH:
+                    raise stack_too_deep(choice)
                 stack.append(agent._frame(agent.program.procs[key_of(call)], call))
     except (TRRuntimeError, RecursionError):
         agent._walking = frame  # (where it arose, for its report)

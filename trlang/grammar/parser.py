@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import difflib
 import functools
+import math
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +23,7 @@ from lark.exceptions import LarkError, UnexpectedInput
 
 from trlang import ast
 from trlang.errors import Diagnostic, Span, TRSyntaxError
+from trlang.limits import digits_problem
 from trlang.terms import CONS, cons_arity_problem
 
 _GRAMMAR = Path(__file__).with_name("tr.lark")
@@ -589,8 +591,17 @@ def _name(tok: Token | Tree) -> str:
 
 def _number(text: str) -> int | float:
     if re.fullmatch(r"\d+", text):
+        if digits_problem(text) is not None:
+            raise _TooLong(digits_problem(text))
         return int(text)
-    return float(text)
+    value = float(text)
+    if value == math.inf:
+        raise _TooLong(f"the number {text} is too large for a float")
+    return value
+
+
+class _TooLong(ValueError):
+    """A number literal past ``MAX_INT_DIGITS`` (reported at the literal)."""
 
 
 _NOT_A_TERM = {
@@ -646,7 +657,11 @@ class _Builder:
         if kind == "atom":
             return ast.Atom(_name(kids[0]), span=span)
         if kind == "number":
-            return ast.Num(_number(str(kids[0])), span=span)
+            try:
+                return ast.Num(_number(str(kids[0])), span=span)
+            except _TooLong as e:
+                self.error(str(e), span)
+                return ast.Num(0, span=span)
         if kind == "string":
             return ast.Str(_unquote(str(kids[0])), span=span)
         if kind == "compound":

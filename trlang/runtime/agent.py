@@ -12,13 +12,14 @@ the reports of a running program, and a readable view of the tasks.
 
 from __future__ import annotations
 
-import sys
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from trlang.errors import PerceptError, Report, TermSyntaxError
+from trlang.limits import RECURSION_LIMIT as _RECURSION_LIMIT
+from trlang.limits import ensure_recursion_limit
 from trlang.runtime.resources import ResourceQueue
 from trlang.runtime.store import BeliefStore
 from trlang.runtime.trace import Trace
@@ -29,9 +30,8 @@ if TYPE_CHECKING:
 
 ENGINES = ("fast", "reference")
 
-#: Python's recursion limit while agents run: a relation recurses in Python,
-#: a few frames a level, and a tower may be hundreds of blocks tall
-RECURSION_LIMIT = 10_000
+#: (re-exported: Python's recursion limit while agents run, trlang.limits)
+RECURSION_LIMIT = _RECURSION_LIMIT
 
 #: reports an agent keeps (the newest; ``on_report`` sees every one)
 KEPT_REPORTS = 1000
@@ -168,8 +168,7 @@ class Agent:
         engine: str = "fast",
         **options: Any,
     ) -> None:
-        if sys.getrecursionlimit() < RECURSION_LIMIT:
-            sys.setrecursionlimit(RECURSION_LIMIT)
+        ensure_recursion_limit()
         self.program = program
         self.trace = trace if trace is not None else Trace()
         self.on_report = on_report

@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable
 from typing import IO
 
 from trlang.errors import TermSyntaxError
+from trlang.limits import MAX_INT_DIGITS, MAX_LINE, MAX_TERM_DEPTH, nesting
 from trlang.runtime.agent import Agent, CycleOutput, action_text, kept_text
 from trlang.terms import parse_term
 
@@ -31,7 +32,6 @@ class PerceptReader:
         self.agent = agent
         self.report = report
         self._cache: dict[str, object] = {}
-        self._bad: dict[str, str] = {}
 
     def read(self, texts: Iterable[object], where: str) -> list[object]:
         facts = []
@@ -42,12 +42,7 @@ class PerceptReader:
                 continue
             fact, problem = self._read_one(text)
             if problem is not None:
-                key = text if type(text) is str else json.dumps(text)
-                if key not in self._bad:  # each bad fact is reported once
-                    self._bad[key] = problem
-                    self.report(
-                        f"{where}: error: bad percept {json.dumps(text)}: {problem}; ignored"
-                    )
+                self.report(f"{where}: error: bad percept {_shown(text)}: {problem}; ignored")
                 continue
             facts.append(fact)
         return facts
@@ -65,6 +60,12 @@ class PerceptReader:
             return None, why
         self._cache[text] = fact
         return fact, None
+
+
+def _shown(text: object, most: int = 200) -> str:
+    """A bad fact as JSON, cut short if it is long."""
+    shown = json.dumps(text)
+    return shown if len(shown) <= most else shown[:most] + "..."
 
 
 def run_protocol(
@@ -178,10 +179,20 @@ def run_realtime(
 
 
 def _apply_line(agent, reader, line, where, write, now: float | None = None) -> str | None:
+    if len(line) > MAX_LINE:
+        return f"a line of {len(line)} characters: the limit is {MAX_LINE}"
+    if (line.count("[") > MAX_TERM_DEPTH or line.count("{") > MAX_TERM_DEPTH) and nesting(
+        line
+    ) > MAX_TERM_DEPTH:
+        return f"the JSON nests more than {MAX_TERM_DEPTH} deep"
     try:
         update = json.loads(line)
     except json.JSONDecodeError as e:
         return f"not a JSON object ({e.msg})"
+    except ValueError:  # (an integer past Python's 4,300 digits)
+        return f"a number of more than {MAX_INT_DIGITS} digits"
+    except RecursionError:
+        return f"the JSON nests more than {MAX_TERM_DEPTH} deep"
     if not isinstance(update, dict):
         return "not a JSON object"
     if not _KEYS.issuperset(update):
@@ -192,6 +203,8 @@ def _apply_line(agent, reader, line, where, write, now: float | None = None) -> 
     time = update.get("time")
     if not isinstance(time, (int, float)) or isinstance(time, bool):
         return 'every update needs a numeric "time"'
+    if isinstance(time, float) and not math.isfinite(time):
+        return f'"time" must be a finite number, not {time}'
     if agent.started and time < agent.now:  # before the first line, any time will do
         return f"time {time} is earlier than the clock ({agent.now})"
     if "percepts" in update and ("add" in update or "remove" in update):
@@ -199,7 +212,13 @@ def _apply_line(agent, reader, line, where, write, now: float | None = None) -> 
     for key in ("percepts", "add", "remove"):
         if key in update and not isinstance(update[key], list):
             return f'"{key}" must be a list of facts'
-    at = float(time)  # (a number: checked above)
+    try:
+        at = float(time)  # (a number: checked above)
+    except OverflowError:  # (an integer too large for a float)
+        return '"time" must be a finite number'
+    if at == math.inf:
+        return '"time" must be a finite number'
+
     if "percepts" in update:  # (the reader checked each fact: the agent need not)
         facts = reader.read(update["percepts"], where)
         write(agent.sense_facts(at, percepts=facts))

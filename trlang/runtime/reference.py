@@ -21,6 +21,7 @@ from typing import Any
 
 from trlang.compiler import Proc, Rule, ground_value
 from trlang.errors import Report, Span, TRRuntimeError
+from trlang.limits import MAX_CALL_DEPTH, MAX_TERM_DEPTH, MIN_PERIOD, deeper_than
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput, action_text
 from trlang.runtime.resources import ResourceQueue
@@ -358,6 +359,8 @@ class ReferenceAgent(Agent):
                 self._leave_queue(task)
                 return
             if depth + 1 == len(stack):
+                if len(stack) >= MAX_CALL_DEPTH:
+                    raise stack_too_deep(choice)
                 stack.append(self._frame(self.program.procs[key_of(call)], call))
             child = stack[depth + 1]
             if child.proc.atomic:
@@ -522,8 +525,11 @@ class ReferenceAgent(Agent):
                     if seconds is not None and not (0 <= seconds < math.inf):
                         raise TRRuntimeError(f"a timed step lasts {seconds} seconds")
                     steps.append((actions, seconds))
-                if steps[-1][1] is not None and sum(s or 0 for _, s in steps) <= 0:
-                    raise TRRuntimeError("a repeating timed sequence must last more than 0 seconds")
+                if steps[-1][1] is not None and sum(s or 0 for _, s in steps) < MIN_PERIOD:
+                    raise TRRuntimeError(
+                        f"a repeating timed sequence lasts {sum(s or 0 for _, s in steps):g} "
+                        f"seconds: the shortest is {MIN_PERIOD:g}"
+                    )
                 choice.steps = tuple(steps)
             if rule.min_time is not None:
                 seconds = rule.min_time(values)
@@ -587,12 +593,16 @@ class ReferenceAgent(Agent):
         args = [build(values) for build in update.args]
         if kind == "remember":
             fact = ground_value(args[0], "the fact to remember")
+            if deeper_than(fact):
+                raise TRRuntimeError(f"the fact to remember nests more than {MAX_TERM_DEPTH} deep")
             if self.store.remember(fact):
-                self._emit("remember", task=task.name, fact=format_term(fact))
+                if self.trace.active:
+                    self._emit("remember", task=task.name, fact=format_term(fact))
                 self._due = True
         elif kind == "forget":
             for fact in self.store.forget(resolve(args[0])):
-                self._emit("forget", task=task.name, fact=format_term(fact))
+                if self.trace.active:
+                    self._emit("forget", task=task.name, fact=format_term(fact))
                 self._due = True
         elif kind == "start_task":
             name = ground_value(args[0], "the task name")
@@ -605,6 +615,16 @@ class ReferenceAgent(Agent):
             text = format_term(resolve(args[0]))
             self._emit("log", task=task.name, message=text)
             self._report(Report("log", text, self.now, task.name, span=update.span))
+
+
+def stack_too_deep(choice: Choice) -> TRRuntimeError:
+    """The error of a call that would put the task's stack past
+    ``MAX_CALL_DEPTH``, placed at the rule that makes it."""
+    message = (
+        f"the task's stack is {MAX_CALL_DEPTH} calls deep at the call "
+        f"{format_term(choice.call)}: a procedure that calls itself without end?"
+    )
+    return TRRuntimeError(message, choice.rule.span)
 
 
 def no_rule(stack: list[Frame], depth: int) -> TRRuntimeError:

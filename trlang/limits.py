@@ -1,0 +1,74 @@
+"""The limits trlang sets on what it takes and what a program may do: ours,
+documented (docs/language.md, "Limits"), and checked before Python's own
+limits (the recursion limit, the 4,300-digit integer conversion limit) are
+reached, so that a user sees our error at a place, never a traceback."""
+
+import sys
+
+#: Python's recursion limit while trlang reads or runs a program: the limits
+#: below are checked well before it is reached (deep terms, deep relations)
+RECURSION_LIMIT = 10_000
+
+
+def ensure_recursion_limit() -> None:
+    """Raise Python's recursion limit to ``RECURSION_LIMIT`` if it is lower."""
+    if sys.getrecursionlimit() < RECURSION_LIMIT:
+        sys.setrecursionlimit(RECURSION_LIMIT)
+
+
+#: digits of an integer written in a program, a percept or a query (Python's
+#: own limit of conversion from text; a computed integer is held to it too)
+MAX_INT_DIGITS = 4300
+#: bits of a computed integer: about ``MAX_INT_DIGITS`` decimal digits
+MAX_INT_BITS = 14_285
+
+#: nesting of a term (a percept, a fact remembered, a query) and of a JSON line
+MAX_TERM_DEPTH = 1000
+
+#: calls on a task's stack: deeper is a procedure that calls itself without end
+MAX_CALL_DEPTH = 1000
+
+#: the shortest period of a repeating timed sequence, in seconds
+MIN_PERIOD = 0.001
+
+#: characters of one line of the agent protocol
+MAX_LINE = 1 << 20
+
+
+def digits_problem(text: str) -> str | None:
+    """Why an integer's text is too long, or ``None``."""
+    digits = len(text.lstrip("+-"))
+    if digits > MAX_INT_DIGITS:
+        return f"an integer of {digits} digits: the limit is {MAX_INT_DIGITS}"
+    return None
+
+
+def nesting(text: str) -> int:
+    """How deep brackets nest in ``text`` (strings not skipped: an over-count
+    at worst, which only matters past ``MAX_TERM_DEPTH``)."""
+    depth = deepest = 0
+    for ch in text:
+        if ch in "([{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+        elif ch in ")]}":
+            depth -= 1
+    return deepest
+
+
+def deeper_than(term: object, limit: int = MAX_TERM_DEPTH) -> bool:
+    """Whether a run-time term nests deeper than ``limit``, as it is written
+    (a list's items one level in, however long the list), without recursion."""
+    stack = [(term, 1)]
+    while stack:
+        t, depth = stack.pop()
+        if type(t) is tuple:
+            if depth > limit:
+                return True
+            if t[0] == "." and len(t) == 3:  # (a list cell: its tail is the same list)
+                stack.append((t[1], depth + 1))
+                stack.append((t[2], depth))
+            else:
+                stack.extend((a, depth + 1) for a in t[1:])
+    return False

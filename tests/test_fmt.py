@@ -322,12 +322,18 @@ def test_the_while_parts_line_up_too() -> None:
     )
 
 
-def test_a_long_guard_keeps_its_rule_on_one_line_with_one_space() -> None:
+def test_a_guard_too_long_to_line_up_has_its_arrow_on_the_next_line() -> None:
     long_guard = "on(X, Y) & on(Y, Z) & on(Z, W) & on(W, V) & not holding(_, _) & X \\= Y"
     source = f"proc p {{\n    true ~> ()\n    {long_guard} ~> go(X)\n    q ~> stop\n}}\n"
     assert fmt(source) == (
-        f"proc p {{\n    true ~> ()\n    {long_guard} ~> go(X)\n    q    ~> stop\n}}\n"
+        f"proc p {{\n    true ~> ()\n    {long_guard}\n         ~> go(X)\n    q    ~> stop\n}}\n"
     )
+
+
+def test_no_guard_short_enough_to_line_up_then_one_space() -> None:
+    long_guard = "on(X, Y) & on(Y, Z) & on(Z, W) & on(W, V) & not holding(_, _) & X \\= Y"
+    source = f"proc p {{\n    {long_guard} ~> go(X)\n}}\n"
+    assert fmt(source) == source
 
 
 def test_a_rule_too_long_for_a_line_breaks_before_an_and() -> None:
@@ -337,7 +343,7 @@ def test_a_rule_too_long_for_a_line_breaks_before_an_and() -> None:
         "proc p {\n"
         "    on(block_0, place_0) & on(block_1, place_1) & on(block_2, place_2) & on(block_3, place_3)\n"
         "        & on(block_4, place_4) & on(block_5, place_5) ~> go\n"
-        "    true ~> ()\n"
+        "    true                                              ~> ()\n"
         "}\n"
     )
 
@@ -369,7 +375,7 @@ def test_a_long_commit_while_goes_on_a_line_of_its_own() -> None:
     )
     assert fmt(source) == (
         "proc unpile(Y: block) {\n"
-        "    clear(Y) ~> ()\n"
+        "    clear(Y)                                 ~> ()\n"
         "    rests_on(Z, Y) & away(Z, T, A, P, F, D)\n"
         "        commit_while holding(A, Z) & free(P) ~> move(A, Z, P, F, D)\n"
         "}\n"

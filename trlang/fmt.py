@@ -10,24 +10,29 @@ between tokens changes:
 - a space after each comma and around each operator (``&``, ``=``, ``is``,
   ``+``, ``<=``, ``~>``, ``++``, ``|``...), none inside brackets, none after a
   unary minus, ``X: type`` in parameters, ``step : T`` in timed sequences;
-- the ``~>`` of a procedure's rules in one column (the ``or_while``,
-  ``commit_while`` or ``min_time`` of the rules that have one in a column of
-  their own); the ``<=`` of a run of clauses, the ``=`` of a run of ``type``
-  or ``task`` declarations, and what follows the keyword of a run of
-  ``percept``/``belief``/``action``/``rel`` declarations each in one column
-  (a run: the same kind of item on consecutive lines, comments allowed
-  between them, no blank line). A rule whose guard is too long to line up
-  (over 60 characters) keeps a single space before its ``~>``; so does a
-  clause whose head is over 32 characters;
+- the ``~>`` of a procedure's rules in one column, past the end of the
+  longest guard (of its last line, if it is broken) that is at most 60
+  characters long; a rule whose guard is longer has its ``~>`` on the next
+  line, in the column. The ``or_while``, ``commit_while`` or ``min_time`` of
+  the rules that have one are in a column of their own (past guards of at
+  most 40 characters). The ``<=`` of a run of clauses (past heads of at most
+  32 characters; a longer head keeps one space), the ``=`` of a run of
+  ``type`` or ``task`` declarations, and what follows the keyword of a run of
+  ``percept``/``belief``/``action``/``rel`` declarations are each in one
+  column too (a run: items of one kind on consecutive lines, comments allowed
+  between them, no blank line);
 - a line that would be longer than 100 characters is broken before an ``&``
-  of a rule's guard or a clause's body, before ``or_while``,
-  ``commit_while``, ``min_time``, ``~>`` (then put in its column) or ``++``,
-  or after a comma of a declaration's list; nothing else is broken, so a
-  line may still be longer;
+  of a rule's guard or a clause's body (the continuation of a guard indented
+  by eight spaces, of a clause's body under its start), before ``or_while``,
+  ``commit_while``, ``min_time`` or ``++``, before a clause's ``<=``, or
+  after a comma of a declaration's list; nothing else is broken, so a line
+  may still be longer (so a rule is on one line unless it is too long or
+  its guard too long to line up);
 - a comment on a line of its own stays on a line of its own above what it
   was above (indented as that is); a comment at the end of a line stays at
   the end of the line of the token it followed; end-of-line comments of
-  consecutive lines are lined up, two spaces after the longest line;
+  consecutive lines are lined up, two spaces after the longest of the lines
+  that have one;
 - blank lines between items and between rules are kept, several as one;
   none at the start or end of the file or of a procedure's body; trailing
   spaces go; the file ends with one newline.
@@ -97,6 +102,7 @@ class _Out:
     align: int | None = None  # pad the line to this column, then a space, then it
     anchor: bool = False  # the unit's later lines start at its column
     reach: int | None = None  # break before it unless all up to outs[reach] fits
+    own_line: bool = False  # (with align) past the column, go to the next line
 
 
 @dataclass
@@ -243,7 +249,8 @@ class _Formatter:
             return self._piece(outs, k)
         return self._width(outs, k, reach)
 
-    def _fill(self, unit: _Unit) -> list[_Line]:
+    def _fill(self, unit: _Unit, stop: int | None = None) -> list[_Line]:
+        """The unit's lines (up to ``outs[stop]``, without it, if given)."""
         outs = unit.outs
         lines: list[_Line] = []
         cur = " " * unit.indent
@@ -251,6 +258,8 @@ class _Formatter:
         cont = unit.cont
         last = len(outs) - 1
         for k, o in enumerate(outs):
+            if k == stop:
+                return [*lines, _Line(cur)]
             if k > 0 and o.idx in self.leading:
                 if not fresh:
                     lines.append(_Line(cur))
@@ -264,7 +273,7 @@ class _Formatter:
                     sp = " "
                 elif fresh:
                     sp = ""
-                elif len(cur) + 1 + self._piece(outs, k) <= WIDTH:
+                elif not o.own_line and len(cur) + 1 + self._piece(outs, k) <= WIDTH:
                     sp = " "
                 else:
                     lines.append(_Line(cur))
@@ -340,23 +349,19 @@ class _Formatter:
             for u, w in guards:
                 if w <= column:
                     u.outs[u.extra["while"]].sp = " " * (column - w + 1)
-        # the ~> column
-        lhs: list[tuple[int, int]] = []  # (guard's width, width of '~> action')
+        # the ~> column: past the end of the longest guard (its last line, if it
+        # is broken) that is short enough
+        widths = []
         for u in rules:
             arrow = u.extra["arrow"]
-            if self._interior_comments(u.outs, 0, arrow + 1):
-                continue
-            end = u.extra.get("updates", len(u.outs))
-            lhs.append((self._width(u.outs, 0, arrow), self._width(u.outs, arrow, end)))
-        for column in sorted({w for w, _ in lhs if w <= RULE_ALIGN_MAX}, reverse=True):
-            if all(
-                INDENT + column + 1 + rhs <= WIDTH
-                for w, rhs in lhs
-                if w <= column and INDENT + w + 1 + rhs <= WIDTH
-            ):
-                for u in rules:
-                    u.outs[u.extra["arrow"]].align = INDENT + column
-                return
+            if not self._interior_comments(u.outs, 0, arrow + 1):
+                last = self._fill(u, stop=arrow)[-1].code
+                widths.append(len(last) - INDENT)
+        fitting = [w for w in widths if w <= RULE_ALIGN_MAX]
+        if fitting:
+            for u in rules:
+                u.outs[u.extra["arrow"]].align = INDENT + max(fitting)
+                u.outs[u.extra["arrow"]].own_line = True
 
     # ------------------------------------------------------------ procedures
 

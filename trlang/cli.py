@@ -388,9 +388,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     lsp.set_defaults(func=cmd_lsp)
 
-    from trlang import fmt  # (each adds its subcommand, with its arguments and help)
+    from trlang import fmt, graph  # (each adds its subcommand, with its arguments and help)
 
     fmt.add_subcommand(sub)
+    graph.add_subcommand(sub)
     return parser
 
 

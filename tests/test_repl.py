@@ -286,7 +286,7 @@ def test_listing_all_and_one(seeker):
     assert seeker.handle("listing seek") == expected
     assert seeker.handle("listing seek/0") == expected
     assert seeker.handle("listing seek").splitlines()[1] == (
-        "12      holding              ~> ()           # the goal: nothing more to do"
+        "12      holding     ~> ()          # the goal: nothing more to do"
     )
     assert seeker.handle("listing sek") == (
         "error: no procedure or relation is named sek (did you mean 'seek'?)"
@@ -340,7 +340,7 @@ def test_reload_keeps_what_fits(counter_file):
             "belief  seen(int), count(int), mode(atom)\nmode(slow)",
         )
         .replace(
-            "    true                                    ~> wait\n",
+            "    true                                            ~> wait\n",
             "    light & mode(slow) ~> wait\n    true ~> wait\n",
         )
     )
@@ -377,9 +377,9 @@ def test_reload_with_errors_keeps_the_old_program(counter_file):
         f"{counter_file}:6:9: warning: action 'ring' is declared but never used",
         "    action  ring, wait",
         "            ^~~~",
-        f"{counter_file}:9:48: error: undeclared action or procedure 'rign' (did you mean 'ring'?)",
-        "        count(N) & N >= 3                       ~> rign",
-        "                                                   ^~~~",
+        f"{counter_file}:9:56: error: undeclared action or procedure 'rign' (did you mean 'ring'?)",
+        "        count(N) & N >= 3                               ~> rign",
+        "                                                           ^~~~",
         "1 error: not reloaded; the old program runs on unchanged",
     ]
     assert (repl.program, repl.agent, repl.handle("beliefs")) == before
@@ -402,7 +402,7 @@ def test_reload_keeps_the_clock_and_drops_percepts(tmp_path):
     path.write_text(
         path.read_text()
         .replace("percept alarm, door_open", "percept door_open")
-        .replace("    alarm      ~> [(beep, stop_all) : 1, stop_all]", "")
+        .replace("    alarm     ~> [(beep, stop_all) : 1, stop_all]", "")
     )
     assert repl.handle("reload").splitlines() == [
         f"reloaded {path} at t=5.0",

@@ -435,3 +435,30 @@ def test_an_output_line_is_the_json_of_its_cycle(time, cycle, start, stop, actio
     out = CycleOutput(time, cycle, start, stop, tuple(actions))
     assert json_line(out) == json.dumps(out.as_dict()) + "\n"
     assert json.loads(json_line(out))["actions"] == [format_term(a) for a in actions]
+
+
+def test_an_action_whose_argument_does_not_fit_its_type_is_an_error_at_the_argument() -> None:
+    # (a relation's answers are not checked against its declared types as
+    # percepts are: the built action is, at run time)
+    agent, _, errors = make(
+        "percept go\nrel level(term)\nlevel(high)\naction move(num), idle\n"
+        "proc p {\n    go & level(L) ~> move(L)\n    true ~> idle\n}\n"
+        "proc q {\n    true ~> idle\n}\ntask main = p\ntask other = q\n"
+    )
+    sense(agent, 0, "go")
+    assert [(r.kind, r.task, r.message, str(r.span)) for r in errors] == [
+        ("task_error", "main", "move expects a num as its 1st argument, not high", "t.tr:6:27")
+    ]
+    assert [t.name for t in agent.tasks] == ["other"] and actions(agent) == ["idle"]
+
+
+def test_a_percept_argument_is_not_checked_again_in_an_action() -> None:
+    # (it was checked as it arrived: the check is left out, and the action is built)
+    agent, _, errors = make(
+        "type dir = {left, right}\npercept see(dir)\naction turn(dir), idle\n"
+        "proc p {\n    see(D) ~> turn(D)\n    true ~> idle\n}\ntask main = p\n"
+    )
+    rule = agent.program.procs[("p", 0)].rules[0]
+    assert rule.check_actions is None
+    sense(agent, 0, "see(left)")
+    assert actions(agent) == ["turn(left)"] and errors == []

@@ -28,7 +28,7 @@ from trlang import ast
 from trlang.checker import misfit
 from trlang.errors import Span, TRRuntimeError
 from trlang.limits import MAX_INT_BITS, MAX_INT_DIGITS
-from trlang.symbols import BELIEF, FACT, PERCEPT, PROC, REL, Symbols
+from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
     NIL,
@@ -562,8 +562,7 @@ def _relation_call(rel: Relation, builders: list[Builder]) -> Solver:
             yield from clause_solutions(ctx, rel, args, trail)
         except RecursionError:  # (caught where Python's stack ran out: that relation is named)
             raise TRRuntimeError(
-                f"the relation {rel.name}/{rel.arity} recurses too deeply "
-                "(an endless recursion?)"
+                f"the relation {rel.name}/{rel.arity} recurses too deeply (an endless recursion?)"
             ) from None
 
     return relation
@@ -810,12 +809,12 @@ def compile_rule(
     ]
     symbols = gc.symbols
     if isinstance(action, ast.ActionList):
-        check_actions = action_check(symbols, action.calls)
+        check_actions = action_check(symbols, action.calls, percept_typed(symbols, rule.guard))
         check_steps: list[ActionCheck | None] = []
     else:
         check_actions = None
         check_steps = [
-            action_check(symbols, step.actions)
+            action_check(symbols, step.actions, percept_typed(symbols, rule.guard))
             for step in getattr(action, "steps", ())  # (a timed sequence)
         ]
     return Rule(
@@ -843,23 +842,64 @@ def compile_rule(
 ActionCheck = Callable[[tuple], tuple]
 
 
-def action_check(symbols: Symbols, calls: list[ast.Atom | ast.Compound]) -> ActionCheck | None:
+def percept_typed(symbols: Symbols, guard: ast.GuardNode) -> dict[str, ast.TypeExpr]:
+    """The variables of a guard's percept calls (outside ``not`` and
+    ``forall``), with their arguments' declared types: a percept's facts are
+    checked against their types as they arrive, so once the guard holds such
+    a variable surely has the type."""
+    typed: dict[str, ast.TypeExpr] = {}
+    parts = guard.parts if isinstance(guard, ast.AndGuard) else [guard]
+    for part in parts:  # (a variable in a percept call that holds has that argument's value)
+        if not isinstance(part, ast.CallGuard) or not isinstance(part.term, ast.Compound):
+            continue
+        sig = symbols.lookup(part.term.functor, len(part.term.args))
+        if sig is None or sig.kind != PERCEPT:
+            continue
+        for arg, texpr in zip(part.term.args, sig.arg_types, strict=True):
+            if isinstance(arg, ast.Var) and arg.name != "_":
+                typed.setdefault(arg.name, texpr)
+    return typed
+
+
+def _within(symbols: Symbols, inner: ast.TypeExpr, outer: ast.TypeExpr) -> bool:
+    """Whether every value of type ``inner`` is of type ``outer`` (where that
+    is plain to see: the same type, or finite types one inside the other)."""
+    if inner == outer:
+        return True
+    small, big = symbols.members(inner), symbols.members(outer)
+    if small is None or big is None:
+        return False
+    fits = symbols.type_test(outer)
+    return all(fits(m) for m in small)
+
+
+def action_check(
+    symbols: Symbols,
+    calls: list[ast.Atom | ast.Compound],
+    sure: dict[str, ast.TypeExpr] | None = None,
+) -> ActionCheck | None:
     """The run-time type test of a rule's built actions: an action's argument
     computed by the guard may not fit its declared type (``N = 2 + 2`` makes
     the term ``'+'(2, 2)``), and the action is then an error at that
-    argument. Constants are left out (the checker has seen them), and
-    arguments of type ``term``; None when nothing is left to test."""
+    argument. Constants are left out (the checker has seen them), arguments
+    of type ``term``, and variables ``sure`` to be of the type (bound from a
+    percept: ``percept_typed``); None when nothing is left to test."""
     tests = []
     for position, call in enumerate(calls):
         args = call.args if isinstance(call, ast.Compound) else []
         sig = symbols.lookup(call.name if isinstance(call, ast.Atom) else call.functor, len(args))
-        if sig is None:
+        if sig is None or sig.kind != ACTION:  # (a procedure's parameters are its own affair)
             continue
         checks = [
-            (i, texpr, arg.span)
+            (i, texpr, symbols.type_test(texpr), arg.span)
             for i, (arg, texpr) in enumerate(zip(args, sig.arg_types, strict=True), 1)
             if not constant_value(arg)[0]
             and not (isinstance(texpr, ast.TypeRef) and texpr.name == "term")
+            and not (
+                isinstance(arg, ast.Var)
+                and arg.name in (sure or {})
+                and _within(symbols, (sure or {})[arg.name], texpr)
+            )
         ]
         if checks:
             tests.append((position, sig, checks))
@@ -869,8 +909,8 @@ def action_check(symbols: Symbols, calls: list[ast.Atom | ast.Compound]) -> Acti
     def check(actions: tuple) -> tuple:
         for position, sig, checks in tests:
             term = actions[position]
-            for i, texpr, span in checks:
-                if not symbols.has_type(term[i], texpr):
+            for i, texpr, fits, span in checks:
+                if not fits(term[i]):
                     raise TRRuntimeError(misfit(sig, i, texpr, format_term(term[i])), span)
         return actions
 

@@ -4,6 +4,7 @@ resource values)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from trlang import ast
@@ -89,6 +90,20 @@ class Symbols:
                 return self.members(self.types[texpr.name])
             return None
         return None
+
+    def type_test(self, texpr: ast.TypeExpr) -> Callable[[object], bool]:
+        """``has_type`` of one type as a function of a ground value, made
+        once: a finite type of atoms and integers is a set lookup."""
+        members = self.members(texpr)
+        if members is None:
+            return lambda value: self.has_type(value, texpr)
+        atoms = frozenset(m for m in members if type(m) is str)
+        ints = frozenset(m for m in members if type(m) is int)
+        if not ints:
+            return lambda value: type(value) is str and value in atoms
+        return lambda value: (
+            (type(value) is str and value in atoms) or (type(value) is int and value in ints)
+        )
 
     def has_type(self, value: object, texpr: ast.TypeExpr) -> bool:
         """Whether a ground run-time term belongs to a type."""

@@ -560,12 +560,29 @@ def _relation_call(rel: Relation, builders: list[Builder]) -> Solver:
                     yield
                 return
             yield from clause_solutions(ctx, rel, args, trail)
-        except RecursionError:  # (caught where Python's stack ran out: that relation is named)
-            raise TRRuntimeError(
-                f"the relation {rel.name}/{rel.arity} recurses too deeply (an endless recursion?)"
-            ) from None
+        except RecursionError:  # (where Python's stack ran out)
+            raise RelationTooDeep(rel) from None
+        except RelationTooDeep as error:  # (on the way out: the outermost call is named)
+            error.name(rel)
+            raise
 
     return relation
+
+
+class RelationTooDeep(TRRuntimeError):
+    """A relation's proof recursed past Python's stack: named by the
+    outermost relation call of the recursion (the one the guard made), so
+    that the message does not depend on where the stack ran out."""
+
+    def __init__(self, rel: Relation) -> None:
+        super().__init__("")
+        self.name(rel)
+
+    def name(self, rel: Relation) -> None:
+        self.message = (
+            f"the relation {rel.name}/{rel.arity} recurses too deeply (an endless recursion?)"
+        )
+        self.args = (self.message,)
 
 
 def type_call(symbols: Symbols, texpr: ast.TypeExpr, builder: Builder) -> Solver:

@@ -77,6 +77,11 @@ def test_deeply_nested_guards_and_terms_compile_and_run(engine: str) -> None:
 
 RUNAWAY = [
     (
+        "percept go\naction a\nproc p { go min_time " + "9" * 400 + " ~> a\n  true ~> () }\n"
+        "task m = p\n",
+        ["3:10: a duration too large for a number of seconds"],
+    ),
+    (
         "percept go\naction x(num)\nproc p { go & X is " + "9" * 400 + " * 1.0 ~> x(X)\n"
         "  true ~> x(0) }\ntask m = p\n",
         ["3:15: the result of * is too large for a number"],

@@ -521,7 +521,7 @@ class ReferenceAgent(Agent):
                     actions = tuple(ground_value(b(values), "the action") for b in builders)
                     if check is not None:
                         check(actions)
-                    seconds = None if duration is None else duration(values)
+                    seconds = None if duration is None else _seconds(duration(values))
                     if seconds is not None and not (0 <= seconds < math.inf):
                         raise TRRuntimeError(f"a timed step lasts {seconds} seconds")
                     steps.append((actions, seconds))
@@ -532,7 +532,7 @@ class ReferenceAgent(Agent):
                     )
                 choice.steps = tuple(steps)
             if rule.min_time is not None:
-                seconds = rule.min_time(values)
+                seconds = _seconds(rule.min_time(values))
                 if not -math.inf < seconds < math.inf:
                     raise TRRuntimeError(f"min_time of {seconds} seconds")
                 choice.min_until = self.now + seconds
@@ -636,6 +636,14 @@ def no_rule(stack: list[Frame], depth: int) -> TRRuntimeError:
     why = "its guard does not hold" if n == 1 else f"none of its {n} guards holds"
     message = f"no rule of {frame.proc.name} applies: {why} for {call}"
     return TRRuntimeError(message, span)
+
+
+def _seconds(value: int | float) -> float:
+    """A duration as a float (an integer too large for one is an error)."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise TRRuntimeError("a duration too large for a number of seconds") from None
 
 
 def _at(error: TRRuntimeError, span: Span) -> TRRuntimeError:

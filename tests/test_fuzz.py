@@ -1,0 +1,1713 @@
+"""Fuzzing every input path (issue 25): nothing a user types or sends crashes
+or hangs trlang, and every error it gives is ours.
+
+Four fuzzers, each with a small deterministic run for CI and a long one
+under ``-m slow``:
+
+a. **mutated programs**: the programs of ``programs/`` and ``examples/``,
+   their text edited (characters and tokens deleted, duplicated, swapped;
+   keywords, operators, brackets, deep nesting, huge numbers and non-ASCII
+   text inserted), compiled, and when they compile run a little on both
+   engines, which must agree;
+b. **percept lines**: JSON lines for the seeker, good ones, bad ones of every
+   kind and mutated ones, through ``run_protocol``: each bad line is
+   reported once at its number, bad facts once each, and the good lines give
+   the output that they give alone;
+c. **REPL lines**: commands, mutated commands and garbage through
+   ``Repl.handle``: no exception, no Python in the output, and the REPL
+   still answers afterwards;
+d. **runaway programs**: endless recursion in procedures and relations,
+   terms and integers that grow, tiny timers, remember/forget loops and task
+   bombs: the run ends, and the task ends with our error at its place.
+
+Every example runs under a deadline (``DEADLINE`` seconds, ``SIGALRM``). A
+failure that is known and not yet fixed is listed in ``KNOWN``: the fuzzers
+pass over it, and ``test_known_failure`` holds its reproducer as a strict
+``xfail``, so that the fix is noticed (the test then passes, and fails as
+strict: take the entry out of ``KNOWN``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import re
+import resource
+import signal
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from trlang.errors import CompileError, TRError
+from trlang.limits import MAX_LINE
+from trlang.program import Program, compile_source, load_program
+from trlang.repl import Repl
+from trlang.runtime.agent import Agent
+from trlang.runtime.protocol import run_protocol
+from trlang.symbols import PERCEPT
+
+ROOT = Path(__file__).resolve().parent.parent
+#: the programs mutated: the small ones first (hypothesis shrinks towards them)
+SOURCES = sorted(
+    [*ROOT.glob("programs/*.tr"), *ROOT.glob("examples/**/*.tr")],
+    key=lambda p: (p.stat().st_size, p.name),
+)
+TEXTS = {p.name: p.read_text(encoding="utf-8") for p in SOURCES}
+
+#: seconds an example may take: compiling, a smoke run, a REPL line
+DEADLINE = 5.0
+#: bytes of memory an example may add to the process
+MEMORY = 2 << 30
+
+CI = settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    print_blob=True,
+    suppress_health_check=list(HealthCheck),
+)
+SLOW = settings(CI, max_examples=3000, derandomize=False)
+
+#: what our own messages never hold: Python's exception names, tracebacks,
+#: the internal errors that are bugs
+PYTHON = re.compile(
+    r"Traceback|\b(?:Recursion|Memory|Overflow|Value|Type|Key|Index|Attribute|Assertion"
+    r"|ZeroDivision|Unicode\w*|Syntax|Name|Lookup|Runtime|OS|Unbound\w*|NotImplemented)Error\b"
+    r"|StopIteration|internal (?:parser )?error|<function |<object |object at 0x"
+)
+#: a place in a program: ``file:line:col``
+PLACE = re.compile(r"^\S+\.tr:\d+:\d+: ")
+
+
+class Hang(BaseException):
+    """Raised by the deadline's alarm (a BaseException: no ``except
+    Exception`` of the code under test keeps it)."""
+
+
+def _address_space() -> int | None:
+    """This process's virtual memory in bytes (Linux), or ``None``."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+@contextlib.contextmanager
+def deadline(seconds: float = DEADLINE) -> Iterator[None]:
+    """Raise ``Hang`` if the block takes over ``seconds``; meanwhile the
+    process may grow by ``MEMORY`` bytes at most (``MemoryError`` past that),
+    so that a runaway cannot take the machine's memory before the alarm.
+
+    The alarm rings again every 50 ms until the block is left: a ``Hang``
+    raised where it is swallowed (a garbage collector's callback) or in
+    hypothesis's own code is raised again in the code under test."""
+    active = [True]
+
+    def ring(signum, frame) -> None:
+        if active[0] and "hypothesis" not in frame.f_code.co_filename:
+            raise Hang(f"over {seconds} s")
+
+    limits = resource.getrlimit(resource.RLIMIT_AS)
+    size = _address_space()
+    if size is not None:
+        cap = size + MEMORY
+        if limits[1] != resource.RLIM_INFINITY:
+            cap = min(cap, limits[1])
+        if limits[0] == resource.RLIM_INFINITY or cap < limits[0]:
+            resource.setrlimit(resource.RLIMIT_AS, (cap, limits[1]))
+    previous = signal.signal(signal.SIGALRM, ring)
+    signal.setitimer(signal.ITIMER_REAL, seconds, 0.05)
+    start = time.monotonic()
+    try:
+        yield
+    finally:
+        while True:  # (an alarm may ring while the alarm is put away)
+            try:
+                active[0] = False
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                break
+            except Hang:
+                continue
+        signal.signal(signal.SIGALRM, previous)
+        resource.setrlimit(resource.RLIMIT_AS, limits)
+    if time.monotonic() - start > seconds:  # (an alarm swallowed all along)
+        raise Hang(f"over {seconds} s")
+
+
+def pythonism(text: str) -> str | None:
+    """The Python in a message meant for a user, or ``None``."""
+    m = PYTHON.search(text)
+    return None if m is None else m.group(0)
+
+
+# ---------------------------------------------------------------- known failures
+
+
+@dataclass(frozen=True)
+class Known:
+    """A failure found and not yet fixed. An example is taken for it when
+    its failure's description matches ``failure`` and its input (the repr of
+    what was fed in) matches ``given``; where ``skip`` is set, an input that
+    matches ``given`` is not even run (it hangs, or takes memory). ``reproduce``
+    raises while the failure stands."""
+
+    name: str
+    reason: str
+    reproduce: Callable[[], None]
+    given: str = ""  # a regular expression on the input
+    failure: str = ""  # a regular expression on the failure's description
+    skip: bool = False
+
+
+KNOWN: list[Known] = []
+
+
+def skipped(given: str) -> Known | None:
+    """The known failure that an input is not run for, if any."""
+    return next((k for k in KNOWN if k.skip and re.search(k.given, given)), None)
+
+
+def unknown(failure: str | None, given: str) -> str | None:
+    """``failure``, unless it is a known one."""
+    if failure is None:
+        return None
+    for k in KNOWN:
+        if not k.skip and re.search(k.failure, failure) and re.search(k.given, given):
+            return None
+    return failure
+
+
+def settle(failure: str | None) -> None:
+    """Fail with the failure's description (its reproducer)."""
+    if failure is not None:
+        pytest.fail(failure, pytrace=False)
+
+
+def shorten(shown: str, most: int = 3000) -> str:
+    if len(shown) <= most:
+        return shown
+    return f"{shown[: most // 2]}...({len(shown)} characters)...{shown[-most // 2 :]}"
+
+
+def where(e: BaseException) -> str:
+    """The innermost frame of trlang in an exception's traceback."""
+    frames = [
+        f
+        for f in traceback.extract_tb(e.__traceback__)
+        if "/trlang/" in f.filename and not f.name.startswith("<")
+    ]
+    if not frames:
+        return ""
+    f = frames[-1]
+    return f" (at {f.filename[f.filename.rindex('/trlang/') + 1 :]}:{f.lineno} in {f.name})"
+
+
+# ---------------------------------------------------------------- mutations
+
+KEYWORDS = (
+    "type proc atomic percept belief action rel resource task not forall true is "
+    "or_while commit_while min_time mod abs min max sqrt remember forget start_task "
+    "kill_task log member append length now list int float num atom string term"
+).split()
+OPERATORS = (
+    "~> ++ <= => .. = \\= =< >= =:= =\\= < > + - * / // & | : , . ; ! ? @ $ % ^ ` ~ \\"
+).split()
+BRACKETS = list("()[]{}") + ["()", "[]", "{}", "[|]", "(,)", "'", '"', "#"]
+NON_ASCII = [
+    "é",
+    "λx",
+    "Ünïcødé",
+    "\u00a0",
+    "\u200b",
+    "\ufeff",
+    "\u202e",
+    "\U0001d538",
+    "\U0001f600",
+    "\x00",
+    "\x1b[31m",
+    "\t",
+    "\r",
+    "\r\n",
+    "\x0c",
+    "\x85",
+    "\u2028",
+    "\ud800",
+    "'é'",
+    '"ß"',
+]
+
+
+def _numbers() -> list[str]:
+    return [
+        "9" * 4301,
+        "-" + "9" * 5000,
+        "9" * 400,
+        "1" + "0" * 4299,
+        "1e400",
+        "-1e400",
+        "1e-400",
+        "1e308",
+        "1.7976931348623157e308",
+        "0." + "0" * 400 + "1",
+        "9" * 400 + ".5",
+        "inf",
+        "nan",
+        "0x10",
+        "1_000",
+        "00",
+        "-0",
+        "0.0",
+        "1e",
+        "1.",
+        ".5",
+    ]
+
+
+NUMBERS = _numbers()
+
+
+def nesting(kind: str, depth: int) -> str:
+    """Deep nesting of one kind, ``depth`` levels."""
+    if kind == "parens":
+        return "(" * depth + "a" + ")" * depth
+    if kind == "list":
+        return "[" * depth + "]" * depth
+    if kind == "compound":
+        return "f(" * depth + "a" + ")" * depth
+    if kind == "not":
+        return "not " * depth + "true"
+    if kind == "notp":
+        return "not (" * depth + "true" + ")" * depth
+    if kind == "arith":
+        return "1 + " * depth + "1"
+    if kind == "conj":
+        return " & ".join(["true"] * depth)
+    if kind == "open":
+        return "(" * depth
+    if kind == "cons":
+        return "[a | " * depth + "[]" + "]" * depth
+    return "[a, " * depth + "b" + "]" * depth
+
+
+NESTING_KINDS = [
+    "parens",
+    "list",
+    "compound",
+    "not",
+    "notp",
+    "arith",
+    "conj",
+    "open",
+    "cons",
+    "items",
+]
+
+BIG = "9" * 400
+HUGE = "9" * 4300
+#: guards that are well formed but extreme: conjoined to a rule's guard
+#: (``& G``) they often compile, and reach the compiler, the code generator
+#: and the run (``Zq``: a variable no rule has)
+FLAT_GUARDS = [
+    f"Zq is {BIG} * 1.0",
+    f"Zq is {BIG} * {BIG}",
+    f"Zq is {HUGE} * {HUGE}",
+    f"Zq is {HUGE} + {HUGE}",
+    f"Zq = {HUGE}9",
+    "Zq is 1e308 * 10 & Zq > 0",
+    "Zq is -(1e308 * 10) & Zq < 0",
+    "Zq is 1e308 * 10 - 1e308 * 10",
+    "Zq is sqrt(-1)",
+    "Zq is 1 / 0",
+    "Zq is 1 mod 0",
+    "Zq is 0 // 0",
+    f"Zq is abs(-{BIG})",
+    f"Zq is min(1, {BIG}) + 0.5",
+    "Zq is 2 ** 3",
+    "Zq = 'é\\u0000'",
+    'Zq = "\\x00é"',
+    "now(Zq) & Zq > 1e308",
+    "length(Zq, 100000)",
+    f"length(Zq, {BIG})",
+    "length(Zq, Zn) & Zn < 0",
+    "append(Zq, Zw, Zv) & 1 > 2",
+    "member(Zq, Zl) & 1 > 2",
+    "Zq = f(Zq)",
+    "Zq = f(Zq) & Zq = Zq",
+    "Zq = f(Zq, Zw) & Zw = g(Zw) & Zq \\= Zw",
+    "task(Zn, Zc) & Zc = f(Zc)",
+]
+NESTED_GUARDS = {
+    "not": lambda n: "not " * n + "true",
+    "notp": lambda n: "not (" * n + "true" + ")" * n,
+    "list": lambda n: "Zq = " + "[" * n + "]" * n,
+    "compound": lambda n: "Zq = " + "f(" * n + "a" + ")" * n,
+    "cons": lambda n: "Zq = " + "[a | " * n + "[]" + "]" * n,
+    "items": lambda n: "Zq = " + "[a, " * n + "b" + "]" * n,
+    "long_list": lambda n: "member(Zq, [" + ", ".join(map(str, range(n))) + "])",
+    "sum": lambda n: "Zq is " + "1 + " * n + "1",
+    "product": lambda n: "Zq is " + "3 * " * n + "1",
+    "parens": lambda n: "Zq is " + "(" * n + "1" + ")" * n,
+    "minus": lambda n: "Zq is " + "-(" * n + "1" + ")" * n,
+    "abs": lambda n: "Zq is " + "abs(" * n + "1" + ")" * n,
+    "forall": lambda n: "forall(" + "forall(true => " * n + "true" + ")" * n + " => true)",
+    "conj": lambda n: " & ".join(["true"] * n),
+    "unify": lambda n: " & ".join(f"Zq{i} = Zq{i + 1}" for i in range(n)),
+}
+DEPTHS = [20, 200, 1000, 3000, 6000]
+guards = st.one_of(
+    st.sampled_from(FLAT_GUARDS),
+    st.builds(
+        lambda kind, n: NESTED_GUARDS[kind](n),
+        st.sampled_from(sorted(NESTED_GUARDS)),
+        st.sampled_from(DEPTHS),
+    ),
+)
+#: durations for ``min_time`` and timed steps
+DURATIONS = ["0", "0.0", "1e-300", "1e-9", "0.0004", "0.001", "-1", "1e308", "1e308 * 10", f"{BIG}"]
+
+#: the programs' tokens, roughly: what token edits act on
+TOKEN = re.compile(
+    r"#[^\n]*|\w+|'[^'\n]*'|\"[^\"\n]*\"|~>|\+\+|<=|=>|\.\.|\\=|=<|>=|=:=|=\\=|//|\S"
+)
+
+
+@st.composite
+def snippets(draw: st.DrawFn) -> str:
+    """Something to insert: a keyword, operator, bracket, number, nesting,
+    non-ASCII text, or a few random characters."""
+    kind = draw(
+        st.sampled_from(["keyword", "operator", "bracket", "number", "nest", "unicode", "text"])
+    )
+    if kind == "keyword":
+        return " " + draw(st.sampled_from(KEYWORDS)) + " "
+    if kind == "operator":
+        return draw(st.sampled_from(OPERATORS))
+    if kind == "bracket":
+        return draw(st.sampled_from(BRACKETS))
+    if kind == "number":
+        return draw(st.sampled_from(NUMBERS))
+    if kind == "nest":
+        depth = draw(st.sampled_from([3, 20, 60, 200, 1000, 3000]))
+        return nesting(draw(st.sampled_from(NESTING_KINDS)), depth)
+    if kind == "unicode":
+        return draw(st.sampled_from(NON_ASCII))
+    return draw(st.text(max_size=6))
+
+
+ARROW = re.compile(r"~>\s*(\[[^\]\n]*\]|[^\n#]*?)\s*(?=\+\+|#|\n|$)")
+
+
+@st.composite
+def mutated(
+    draw: st.DrawFn, text: str, most: int = 4, newlines: bool = True, rules: bool = False
+) -> str:
+    """``text`` with 1 to ``most`` random edits, character or token-wise;
+    with ``rules``, also edits that keep a rule well formed: an extreme
+    guard conjoined to its guard, a ``min_time``, its action made a timed
+    sequence of extreme steps."""
+    for _ in range(draw(st.integers(1, most))):
+        arrows = list(ARROW.finditer(text)) if rules else []
+        if arrows and draw(st.booleans()):
+            m = arrows[draw(st.integers(0, len(arrows) - 1))]
+            kind = draw(st.sampled_from(["guard", "guard", "min_time", "timed"]))
+            if kind == "guard":
+                text = text[: m.start()] + f"& {draw(guards)} " + text[m.start() :]
+            elif kind == "min_time":
+                text = (
+                    text[: m.start()]
+                    + f"min_time {draw(st.sampled_from(DURATIONS))} "
+                    + text[m.start() :]
+                )
+            else:
+                action = m.group(1) or "()"
+                one, two = draw(st.sampled_from(DURATIONS)), draw(st.sampled_from(DURATIONS))
+                last = draw(st.sampled_from([f" : {two}", ""]))
+                steps = f"[{action} : {one}, {action}{last}]"
+                text = text[: m.start(1)] + steps + text[m.end(1) :]
+            continue
+        op = draw(
+            st.sampled_from(
+                [
+                    "del_chars",
+                    "dup_chars",
+                    "swap_chars",
+                    "del_token",
+                    "dup_token",
+                    "swap_tokens",
+                    "insert",
+                    "replace_token",
+                ]
+            )
+        )
+        tokens = [m.span() for m in TOKEN.finditer(text)]
+        if op in ("del_chars", "dup_chars", "swap_chars") or not tokens:
+            i = draw(st.integers(0, len(text)))
+            j = draw(st.integers(i, min(len(text), i + 10)))
+            if op == "del_chars":
+                text = text[:i] + text[j:]
+            elif op == "dup_chars":
+                text = text[:j] + text[i:j] + text[j:]
+            elif op == "swap_chars" and j - i >= 2:
+                text = text[:i] + text[j - 1] + text[i + 1 : j - 1] + text[i] + text[j:]
+            else:
+                text = text[:i] + draw(snippets()) + text[i:]
+            continue
+        k = draw(st.integers(0, len(tokens) - 1))
+        a, b = tokens[k]
+        if op == "del_token":
+            text = text[:a] + text[b:]
+        elif op == "dup_token":
+            text = text[:b] + " " + text[a:b] + text[b:]
+        elif op == "swap_tokens":
+            k2 = draw(st.integers(0, len(tokens) - 1))
+            c, d = tokens[k2]
+            if (a, b) > (c, d):
+                a, b, c, d = c, d, a, b
+            if b <= c:
+                text = text[:a] + text[c:d] + text[b:c] + text[a:b] + text[d:]
+        elif op == "insert":
+            text = text[:b] + " " + draw(snippets()) + " " + text[b:]
+        else:
+            text = text[:a] + draw(snippets()) + text[b:]
+    if not newlines:
+        text = text.replace("\n", " ").replace("\r", " ")
+    return text
+
+
+# ---------------------------------------------------------------- a. mutated programs
+
+
+def percept_pool(program: Program, most: int = 24) -> list[object]:
+    """Facts that fit the program's declared percepts: the first members of
+    finite types, small numbers, an atom, lists."""
+    symbols = program.symbols
+    samples: dict[str, list[object]] = {
+        "int": [0, 1, 3],
+        "float": [0.5, 2.0],
+        "num": [1, 2.5],
+        "atom": ["a", "b"],
+        "term": ["a", ("f", 1)],
+    }
+    pool: list[object] = []
+    for sig in symbols.sigs.values():
+        if sig.kind != PERCEPT:
+            continue
+        choices: list[list[object]] = []
+        for texpr in sig.arg_types:
+            members = symbols.members(texpr)
+            name = getattr(texpr, "name", None)
+            if members is not None:
+                values = members[:3]
+            elif name == "list":
+                values = ["[]"]
+            else:
+                values = samples.get(name, ["a"])
+            choices.append(values or ["a"])
+        facts: list[object] = [()]
+        for values in choices:
+            facts = [(*f, v) for f in facts for v in values][:6]
+        for args in facts:
+            fact = (sig.name, *args) if args else sig.name
+            if program.check_percept(fact) is None:
+                pool.append(fact)
+    return pool[:most]
+
+
+#: the smoke run: (time, indices of the pool's facts in the snapshot)
+Schedule = list[tuple[float, list[int]]]
+TIMES = [0.0, 0.5, 1.5, 3.0, 4.0]
+
+
+def smoke(program: Program, engine: str, schedule: Schedule) -> tuple[list, list[str]]:
+    """A few sensing updates and an advance of the clock: the outputs of
+    each, and the reports."""
+    pool = percept_pool(program)
+    agent = Agent(program, engine=engine)
+    outputs = []
+    for at, picks in schedule:
+        facts = [pool[i % len(pool)] for i in picks] if pool else []
+        outputs.append([o.as_dict() for o in agent.sense(at, percepts=facts)])
+    outputs.append([o.as_dict() for o in agent.advance(TIMES[-1])])
+    return outputs, [str(r) for r in agent.reports]
+
+
+def check_program(source: str, schedule: Schedule, file: str = "fuzz.tr") -> str | None:
+    """Compile ``source`` and, if it compiles, run it on both engines: what
+    went wrong (unless it is known), or ``None``."""
+    given = f"source={source!r}"
+    if skipped(given):
+        return None
+    return unknown(_check_program(source, schedule, file, shorten(given)), given)
+
+
+def _check_program(
+    source: str,
+    schedule: Schedule,
+    file: str = "fuzz.tr",
+    shown: str = "",
+    seconds: float = DEADLINE,
+) -> str | None:
+    try:
+        with deadline(seconds):
+            program = compile_source(source, file)
+    except Hang as e:
+        return f"compile hangs ({e}); {shown}"
+    except CompileError as e:
+        text = str(e)
+        if not e.diagnostics:
+            return f"a CompileError with no diagnostic; {shown}"
+        if (python := pythonism(text)) is not None:
+            return f"compile error shows {python!r}: {text[:400]!r}; {shown}"
+        return None
+    except TRError as e:
+        if (python := pythonism(str(e))) is not None:
+            return f"compile error shows {python!r}: {str(e)[:400]!r}; {shown}"
+        return None
+    except Exception as e:
+        return f"compile raises {type(e).__name__}{where(e)}: {str(e)[:300]}; {shown}"
+    results = {}
+    for engine in ("fast", "reference"):
+        try:
+            with deadline(seconds):
+                results[engine] = smoke(program, engine, schedule)
+        except Hang as e:
+            return f"the {engine} run hangs ({e}); schedule={schedule!r}; {shown}"
+        except Exception as e:
+            return (
+                f"the {engine} run raises {type(e).__name__}{where(e)}: {str(e)[:300]}; "
+                f"schedule={schedule!r}; {shown}"
+            )
+        for report in results[engine][1]:
+            if (python := pythonism(report)) is not None:
+                return f"a {engine} report shows {python!r}: {report[:300]!r}; {shown}"
+    if results["fast"] != results["reference"]:
+        fast, ref = results["fast"], results["reference"]
+        which = "outputs" if fast[0] != ref[0] else "reports"
+        return (
+            f"the engines' {which} differ: fast {fast[which == 'reports']!r:.600} "
+            f"reference {ref[which == 'reports']!r:.600}; schedule={schedule!r}; {shown}"
+        )
+    return None
+
+
+schedules = st.lists(
+    st.lists(st.integers(0, 23), max_size=4), min_size=len(TIMES) - 1, max_size=len(TIMES) - 1
+).map(lambda picks: list(zip(TIMES, picks, strict=False)))
+
+
+@st.composite
+def mutated_programs(draw: st.DrawFn) -> str:
+    name = draw(st.sampled_from(sorted(TEXTS, key=lambda n: len(TEXTS[n]))))
+    return draw(mutated(TEXTS[name], rules=True))
+
+
+def _fuzz_programs(source: str, schedule: Schedule) -> None:
+    settle(check_program(source, schedule))
+
+
+@CI
+@given(mutated_programs(), schedules)
+def test_mutated_programs(source: str, schedule: Schedule) -> None:
+    _fuzz_programs(source, schedule)
+
+
+@pytest.mark.slow
+@SLOW
+@given(mutated_programs(), schedules)
+def test_mutated_programs_slow(source: str, schedule: Schedule) -> None:
+    _fuzz_programs(source, schedule)
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_programs_unmutated_run_alike(path: Path) -> None:
+    """The fuzzer's smoke run on the programs as they are: they compile and
+    the engines agree (else every mutant would fail the same way)."""
+    assert check_program(path.read_text(encoding="utf-8"), [(0.0, [0, 1]), (1.0, [2])]) is None
+
+
+def test_program_not_utf8(tmp_path: Path) -> None:
+    """A program file with bytes that are not UTF-8 (a mutation compile_source
+    cannot see): our error at its line and column."""
+    path = tmp_path / "bad.tr"
+    data = TEXTS["seeker.tr"].encode("utf-8")
+    for cut in (0, 100, len(data) // 2, len(data)):
+        path.write_bytes(data[:cut] + b"\xff\xfe\xc3" + data[cut:])
+        with pytest.raises(CompileError) as info:
+            load_program(path)
+        assert "not UTF-8" in str(info.value) and str(path) in str(info.value)
+
+
+# ---------------------------------------------------------------- b. percept lines
+
+SEEKER = ROOT / "programs" / "seeker.tr"
+SOURCE = "fuzz.jsonl"
+GOOD_FACTS = [
+    "see(left)",
+    "see(centre)",
+    "see(right)",
+    "touching",
+    "holding",
+    " see( right ) ",
+    "'see'(left)",
+    "see('centre')",
+]
+BAD_FACTS: list[object] = [
+    "see(up)",
+    "see(left",
+    "see(left))",
+    "see(X)",
+    "see(_)",
+    "look(left)",
+    "touching(1)",
+    "see(left, right)",
+    "see (left)",
+    "",
+    " ",
+    "see(é)",
+    "sée(left)",
+    "see(\ud800)",
+    "see(\x00)",
+    "see(" + "9" * 5000 + ")",
+    "see(" + "9" * 400 + ")",
+    "see(1e400)",
+    "see(" + "f(" * 1200 + "a" + ")" * 1200 + ")",
+    "see(" + "[" * 2000 + "]" * 2000 + ")",
+    "see(" + "f(" * 30000,
+    "see(left) & touching",
+    "not see(left)",
+    "[see(left)]",
+    "'see(left)'",
+    '"see(left)"',
+    "3",
+    "X",
+    'see("left")',
+    "see(3)",
+    3,
+    2.5,
+    None,
+    True,
+    [],
+    ["see(left)"],
+    {"see": "left"},
+]
+
+
+@dataclass
+class Line:
+    """One generated input line, what the agent should make of it, and the
+    line that means the same to an agent that rejects nothing."""
+
+    text: str
+    rejected: bool  # the whole line is skipped
+    bad_facts: int  # facts reported and left out
+    clean: str  # the line with its bad facts taken out ("" if rejected)
+
+
+def _dump(update: dict) -> str:
+    return json.dumps(update, ensure_ascii=False)
+
+
+@st.composite
+def percept_scripts(draw: st.DrawFn, most: int = 12) -> list[Line]:
+    """A script of lines, good and bad, with the clock they leave."""
+    clock: float | None = None  # the agent's clock; None before the first good line
+    lines: list[Line] = []
+    for _ in range(draw(st.integers(1, most))):
+        kind = draw(
+            st.sampled_from(["good", "good", "good", "bad_facts", "bad_facts", "bad_line", "blank"])
+        )
+        if kind == "blank":
+            lines.append(Line(draw(st.sampled_from(["", " ", "\t", "\r"])), False, 0, ""))
+            continue
+        if clock is None:
+            at: float = draw(st.sampled_from([0, 0.0, -5, 3.5, 1e300, 2**53, 10**20]))
+        else:
+            step = draw(st.sampled_from([0, 0.5, 1, 2.5, 1e-9, 1e6, 1e300]))
+            at = clock + step
+            if not math.isfinite(float(at)):
+                at = clock
+        form = draw(st.sampled_from(["percepts", "add", "remove", "add_remove", "time"]))
+        update: dict = {"time": at}
+        good = draw(st.lists(st.sampled_from(GOOD_FACTS), max_size=4))
+        if form == "percepts":
+            update["percepts"] = good
+        elif form == "add":
+            update["add"] = good
+        elif form == "remove":
+            update["remove"] = good
+        elif form == "add_remove":
+            update["add"], update["remove"] = good[:2], good[2:]
+        if kind == "bad_facts" and form != "time":
+            clean = _dump(update)
+            keys = [k for k in update if k != "time"]
+            bad = draw(st.lists(st.sampled_from(BAD_FACTS), min_size=1, max_size=3))
+            for fact in bad:
+                key = draw(st.sampled_from(keys))
+                update[key].insert(draw(st.integers(0, len(update[key]))), fact)
+            lines.append(Line(_dump(update), False, len(bad), clean))
+            clock = float(at)
+        elif kind in ("good", "bad_facts"):
+            text = _dump(update)
+            lines.append(Line(text, False, 0, text))
+            clock = float(at)
+        else:
+            lines.append(Line(draw(bad_lines(clock, update)), True, 0, ""))
+    return lines
+
+
+@st.composite
+def bad_lines(draw: st.DrawFn, clock: float | None, update: dict) -> str:
+    """A line the agent must report and skip."""
+    body = _dump(update)
+    at = update["time"]
+    rest = body[body.index(",") :] if "," in body else "}"
+    choices = [
+        "not_json",
+        "not_object",
+        "unknown_field",
+        "no_time",
+        "time_type",
+        "non_finite",
+        "huge_time",
+        "both",
+        "not_list",
+        "deep",
+    ]
+    if clock is not None:
+        choices.append("earlier")
+    if draw(st.integers(0, 20)) == 0:
+        choices.append("too_long")
+    kind = draw(st.sampled_from(choices))
+    if kind == "not_json":
+        return draw(
+            st.sampled_from(
+                [
+                    body[:-1],
+                    body + "}",
+                    body + " x",
+                    "{time: 1}",
+                    "{'time': 1}",
+                    '{"time": 1,}',
+                    '{"time": 01}',
+                    '{"time": 1e}',
+                    '{"time": .5}',
+                    '{"time": 1} {"time": 2}',
+                    "hello",
+                    "\x00",
+                    "\ufeff" + body,
+                    body.replace('"', "\u201c", 1),
+                    '{"time": 1, "percepts": ["see(left)]}',
+                    '{"time": 1, "percepts": ["\\ud800\\u"]}',
+                ]
+            )
+        )
+    if kind == "not_object":
+        return draw(
+            st.sampled_from(["[]", "[" + body + "]", "3", '"time"', "null", "true", "1e999"])
+        )
+    if kind == "unknown_field":
+        field = draw(st.sampled_from(["percept", "Time", "adds", "", "é", "time "]))
+        return body[:-1] + f", {json.dumps(field)}: []}}"
+    if kind == "no_time":
+        return "{" + rest[1:].lstrip() if rest != "}" else "{}"
+    if kind == "time_type":
+        value = draw(st.sampled_from(['"1"', "null", "true", "false", "[]", "{}", '"NaN"', "[1]"]))
+        return '{"time": ' + value + rest
+    if kind == "non_finite":
+        value = draw(st.sampled_from(["1e999", "-1e999", "Infinity", "-Infinity", "NaN"]))
+        return '{"time": ' + value + rest
+    if kind == "huge_time":
+        value = draw(st.sampled_from(["9" * 5000, "1" + "0" * 400, "-" + "9" * 4400]))
+        if value.startswith("1") and clock is not None and clock > 1e300:
+            value = "-" + "9" * 4400  # (10**400 would be rejected as infinite anyway)
+        return '{"time": ' + value + rest
+    if kind == "earlier":
+        assert clock is not None
+        before = math.nextafter(clock, -math.inf)
+        return _dump({**update, "time": draw(st.sampled_from([before, clock - 1, -1e300]))})
+    if kind == "both":
+        return _dump({"time": at, "percepts": ["touching"], "add": [], "remove": []})
+    if kind == "not_list":
+        key = draw(st.sampled_from(["percepts", "add", "remove"]))
+        value = draw(st.sampled_from(["see(left)", 3, {}, None, True]))
+        return _dump({"time": at, key: value})
+    if kind == "deep":
+        depth = draw(st.sampled_from([1001, 5000, 100_000]))
+        shape = draw(st.sampled_from(["list", "dict", "mixed"]))
+        if shape == "list":
+            inner = "[" * depth + "]" * depth
+        elif shape == "dict":
+            inner = '{"a": ' * depth + "1" + "}" * depth
+        else:
+            inner = '[{"a": ' * (depth // 2) + "1" + "}]" * (depth // 2)
+        return '{"time": ' + json.dumps(at) + ', "percepts": [' + inner + "]}"
+    # too long: a line just past the limit
+    pad = MAX_LINE + 1 - len('{"time": 0, "percepts": [""]}')
+    return '{"time": 0, "percepts": ["' + "x" * pad + '"]}'
+
+
+def protocol(program: Program, engine: str, lines: list[str]) -> tuple[str, list[str], int]:
+    """stdout, the reports and the count of lines rejected of a run of ``lines``."""
+    out = io.StringIO()
+    errors: list[str] = []
+    agent = Agent(program, engine=engine, on_report=lambda r: errors.append(str(r)))
+    rejected = run_protocol(agent, iter(lines), out, errors.append, source=SOURCE)
+    return out.getvalue(), errors, rejected
+
+
+_PROGRAMS: dict[Path, Program] = {}
+
+
+def program_at(path: Path) -> Program:
+    if path not in _PROGRAMS:
+        _PROGRAMS[path] = load_program(path)
+    return _PROGRAMS[path]
+
+
+def check_script(script: list[Line]) -> str | None:
+    """Run a script of known lines on both engines, and the clean script
+    (the good lines alone, bad facts taken out): what went wrong, or ``None``."""
+    texts = [line.text for line in script]
+    given = f"lines={texts!r}"
+    if skipped(given):
+        return None
+    return unknown(_check_script(script, texts, shorten(given)), given)
+
+
+def _check_script(script: list[Line], texts: list[str], shown: str = "") -> str | None:
+    program = program_at(SEEKER)
+    runs = {}
+    for engine in ("fast", "reference"):
+        try:
+            with deadline():
+                runs[engine] = protocol(program, engine, texts)
+                runs[engine + " clean"] = protocol(program, engine, [s.clean for s in script])
+        except Hang as e:
+            return f"the {engine} protocol run hangs ({e}); {shown}"
+        except Exception as e:
+            return f"the {engine} protocol run raises {type(e).__name__}{where(e)}: {str(e)[:300]}; {shown}"
+    out, errors, rejected = runs["fast"]
+    if runs["reference"] != runs["fast"]:
+        return f"the engines differ: fast {runs['fast']!r:.800} reference {runs['reference']!r:.800}; {shown}"
+    clean_out, clean_errors, _ = runs["fast clean"]
+    if clean_errors:
+        return f"the clean lines are reported: {clean_errors!r:.600}; {shown}"
+    if out != clean_out:
+        return f"the good lines' output is not theirs alone: {out!r:.600} against {clean_out!r:.600}; {shown}"
+    for error in errors:
+        if (python := pythonism(error)) is not None:
+            return f"a report shows {python!r}: {error[:300]!r}; {shown}"
+        try:
+            error.encode("utf-8")
+        except UnicodeEncodeError:
+            return f"a report cannot be written as UTF-8: {error[:300]!r}; {shown}"
+    for number, line in enumerate(script, start=1):
+        mine = [e for e in errors if e.startswith(f"{SOURCE}:{number}: error: ")]
+        wanted = 1 if line.rejected else line.bad_facts
+        if len(mine) != wanted:
+            return (
+                f"line {number} ({line.text[:200]!r}) has {len(mine)} reports, not {wanted}: "
+                f"{mine!r:.600}; {shown}"
+            )
+        if line.rejected and not mine[0].endswith("; line skipped"):
+            return f"line {number} is reported but not skipped: {mine[0][:300]!r}; {shown}"
+        if not line.rejected and any(not e.endswith("; ignored") for e in mine):
+            return f"a bad fact of line {number} is not ignored: {mine!r:.600}; {shown}"
+    if len(errors) != sum(1 if s.rejected else s.bad_facts for s in script):
+        return f"reports that name no line: {errors!r:.800}; {shown}"
+    if rejected != sum(s.rejected for s in script):
+        return f"run_protocol counts {rejected} lines rejected; {shown}"
+    return None
+
+
+def _fuzz_percepts(script: list[Line]) -> None:
+    settle(check_script(script))
+
+
+@CI
+@given(percept_scripts())
+def test_percept_lines(script: list[Line]) -> None:
+    _fuzz_percepts(script)
+
+
+@pytest.mark.slow
+@SLOW
+@given(percept_scripts(most=40))
+def test_percept_lines_slow(script: list[Line]) -> None:
+    _fuzz_percepts(script)
+
+
+SEEKER_LINES = [
+    line
+    for name in ("seeker.jsonl", "seeker.bad_input.jsonl")
+    for line in (ROOT / "programs" / name).read_text(encoding="utf-8").splitlines()
+    if line.strip()
+]
+
+
+def check_mutated_lines(lines: list[str]) -> str | None:
+    """Mutated lines, which may be good or bad: no exception, each report at
+    a line, at most one that skips it; then a good line still takes."""
+    given = f"lines={lines!r}"
+    if skipped(given):
+        return None
+    return unknown(_check_mutated_lines(lines, shorten(given)), given)
+
+
+def _check_mutated_lines(lines: list[str], shown: str) -> str | None:
+    program = program_at(SEEKER)
+    runs = {}
+    for engine in ("fast", "reference"):
+        errors: list[str] = []
+        out = io.StringIO()
+        agent = Agent(program, engine=engine, on_report=lambda r, e=errors: e.append(str(r)))
+        try:
+            with deadline():
+                run_protocol(agent, iter(lines), out, errors.append, source=SOURCE)
+                last = json.dumps({"time": agent.now, "percepts": ["touching"]})
+                run_protocol(agent, iter([last]), out, errors.append, source="last.jsonl")
+        except Hang as e:
+            return f"the {engine} protocol run hangs ({e}); {shown}"
+        except Exception as e:
+            return f"the {engine} protocol run raises {type(e).__name__}{where(e)}: {str(e)[:300]}; {shown}"
+        if agent.actions != ("grab",):
+            return f"a good line after the mutants does not take ({engine}): {agent.actions!r}; {shown}"
+        runs[engine] = (out.getvalue(), errors)
+    if runs["fast"] != runs["reference"]:
+        return f"the engines differ: fast {runs['fast']!r:.800} reference {runs['reference']!r:.800}; {shown}"
+    errors = runs["fast"][1]
+    for error in errors:
+        if (python := pythonism(error)) is not None:
+            return f"a report shows {python!r}: {error[:300]!r}; {shown}"
+        if not re.match(rf"{re.escape(SOURCE)}:(\d+): error: ", error):
+            return f"a report names no line: {error[:300]!r}; {shown}"
+        number = int(error.split(":")[1])
+        if not 1 <= number <= len(lines):
+            return f"a report names line {number} of {len(lines)}: {error[:300]!r}; {shown}"
+        try:
+            error.encode("utf-8")
+        except UnicodeEncodeError:
+            return f"a report cannot be written as UTF-8: {error[:300]!r}; {shown}"
+    for number in range(1, len(lines) + 1):
+        skipped = [
+            e for e in errors if e.startswith(f"{SOURCE}:{number}: ") and e.endswith("skipped")
+        ]
+        if len(skipped) > 1:
+            return f"line {number} is skipped {len(skipped)} times: {skipped!r:.600}; {shown}"
+    return None
+
+
+@st.composite
+def mutated_lines(draw: st.DrawFn, most: int = 8) -> list[str]:
+    lines = draw(st.lists(st.sampled_from(SEEKER_LINES), min_size=1, max_size=most))
+    for i in draw(st.lists(st.integers(0, len(lines) - 1), min_size=1, max_size=len(lines))):
+        lines[i] = draw(mutated(lines[i], most=3, newlines=False))
+    return lines
+
+
+@CI
+@given(mutated_lines())
+def test_mutated_percept_lines(lines: list[str]) -> None:
+    settle(check_mutated_lines(lines))
+
+
+@pytest.mark.slow
+@SLOW
+@given(mutated_lines(most=30))
+def test_mutated_percept_lines_slow(lines: list[str]) -> None:
+    settle(check_mutated_lines(lines))
+
+
+# ---------------------------------------------------------------- c. REPL lines
+
+REPL_PROGRAMS = ["seeker.tr", "patrol.tr", "fair.tr", "towers.tr"]
+#: lines that put each program where it has something to do (a timer, a
+#: task at work, resources held), which a session may begin with
+SETUPS = {
+    "seeker.tr": ["+see(right)"],
+    "patrol.tr": ["+door_open"],
+    "fair.tr": ["+job(a, left, shared_table)", "+job(b, left, shared_table)"],
+    "towers.tr": ["+on(a, left_table)", "+on(b, a)", "+on(c, shared_table)"],
+}
+#: a query every program answers the same, whatever state the REPL is in
+KNOWN_QUERY = ("?- X = 1", "X = 1")
+COMMAND_LINES = [
+    "?- true",
+    "?- see(X)",
+    "?- see(X) & X \\= left",
+    "see(X)",
+    "?- dir(X)",
+    "?- job(T, A, P)",
+    "?- on(X, Y)",
+    "?- X is 1 + 2",
+    f"?- X is 1.5 * {BIG}",
+    f"?- X is {BIG} * {BIG}",
+    "?- X is 9" + "9" * 4300,
+    "?- X = f(X)",
+    "?- X = f(X) & Y = X",
+    "?- X is 1 / 0",
+    "?- X is 1 mod 0",
+    "?- X is sqrt(-1)",
+    "?- X is 1e308 * 10",
+    "?- length(L, N)",
+    "?- length(L, 3)",
+    "?- member(X, L)",
+    "?- append(X, Y, [a, b])",
+    "?- now(T)",
+    "?- task(N, C)",
+    "?- forall(see(X) => true)",
+    "?- not see(left)",
+    "?-",
+    "?- ",
+    "?- .",
+    "+see(left)",
+    "+see(centre)",
+    "-see(X)",
+    "-see(_)",
+    "+touching",
+    "+holding",
+    "+alarm",
+    "+door_open",
+    "-door_open",
+    "+job(a, left, shared_table)",
+    "+job(b, right, shared_table)",
+    "+finished(a)",
+    "+on(a, left_table)",
+    "+on(b, a)",
+    "+holding(left, c)",
+    "+lifted(a, b)",
+    f"+carry({BIG})",
+    f"+see({BIG})",
+    "+see(X)",
+    "+",
+    "-",
+    "step",
+    "step 3",
+    "step 0",
+    "step -1",
+    "step 1e9",
+    "step 99999999999999999999",
+    "step x",
+    "run",
+    "run 1",
+    "run 2.5",
+    "run 100",
+    "run 0",
+    "run -1",
+    "run inf",
+    "run -inf",
+    "run nan",
+    "run 1e400",
+    "run 1e300",
+    "run 1e-300",
+    "pause",
+    "tasks",
+    "actions",
+    "beliefs",
+    "beliefs see(X)",
+    "beliefs on(X, Y)",
+    "beliefs f(",
+    "why main",
+    "why guard",
+    "why a",
+    "why lab",
+    "why",
+    "why nobody",
+    "start t2=seek",
+    "start t3=patrol",
+    "start d=worker(d)",
+    "start x=build([a, b], left_table)",
+    "start x=nothing(1)",
+    "start =",
+    "start t2=seek(",
+    "kill main",
+    "kill guard",
+    "kill a",
+    "kill nobody",
+    "kill",
+    "trace on",
+    "trace off",
+    "trace",
+    "listing",
+    "listing seek",
+    "listing patrol",
+    "listing below",
+    "listing nothing",
+    "help",
+    "help run",
+    "help nothing",
+    "world",
+    "move a b",
+    "reload",
+    "quit",
+    "exit",
+    "# a comment",
+    "",
+    "   ",
+    "hello",
+    "seek",
+    "true",
+    "not",
+    "forall",
+]
+
+
+@st.composite
+def repl_lines(draw: st.DrawFn) -> str:
+    kind = draw(st.sampled_from(["command", "command", "mutated", "snippet", "guard", "text"]))
+    if kind == "command":
+        return draw(st.sampled_from(COMMAND_LINES))
+    if kind == "mutated":
+        return draw(mutated(draw(st.sampled_from(COMMAND_LINES)) or "?- true", most=3))
+    if kind == "snippet":
+        return draw(st.sampled_from(["", "?- ", "+", "-", "run ", "step ", "start x="])) + draw(
+            snippets()
+        )
+    if kind == "guard":
+        return "?- " + draw(guards).replace("Zq", "X")
+    return draw(st.text(max_size=30))
+
+
+def check_repl(name: str, lines: list[str]) -> str | None:
+    """Each line through a REPL of program ``name``, then the known query:
+    what went wrong (unless it is known), or ``None``."""
+    given = f"program={name!r} lines={lines!r}"
+    if skipped(given):
+        return None
+    return unknown(_check_repl(name, lines, shorten(given)), given)
+
+
+def _check_repl(
+    name: str, lines: list[str], shown: str = "", seconds: float = DEADLINE
+) -> str | None:
+    repl = Repl(program_at(ROOT / "programs" / name))
+    for number, line in enumerate([*lines, KNOWN_QUERY[0]], start=1):
+        try:
+            with deadline(seconds):
+                out = repl.handle(line)
+        except Hang as e:
+            return f"REPL line {number} ({line[:100]!r}) hangs ({e}); {shown}"
+        except BaseException as e:
+            return (
+                f"REPL line {number} ({line[:100]!r}) raises {type(e).__name__}{where(e)}: "
+                f"{str(e)[:300]}; {shown}"
+            )
+        if not isinstance(out, str):
+            return f"REPL line {number} ({line[:100]!r}) answers {out!r:.200}; {shown}"
+        if (python := pythonism(out)) is not None:
+            return f"REPL line {number} ({line[:100]!r}) shows {python!r}: {out[:300]!r}; {shown}"
+        if re.search(r"^error: [A-Z]\w+: ", out, re.M):
+            return (
+                f"REPL line {number} ({line[:100]!r}) shows a Python error: {out[:300]!r}; {shown}"
+            )
+        try:
+            out.encode("utf-8")
+        except UnicodeEncodeError:
+            return f"REPL line {number} ({line[:100]!r}) cannot be printed as UTF-8: {out[:300]!r}; {shown}"
+    if out != KNOWN_QUERY[1]:
+        return f"the REPL no longer answers {KNOWN_QUERY[0]!r}: {out[:300]!r}; {shown}"
+    return None
+
+
+def _fuzz_repl(name: str, lines: list[str]) -> None:
+    settle(check_repl(name, lines))
+
+
+@st.composite
+def repl_sessions(draw: st.DrawFn, most: int = 8) -> tuple[str, list[str]]:
+    name = draw(st.sampled_from(REPL_PROGRAMS))
+    setup = SETUPS[name] if draw(st.booleans()) else []
+    return name, setup + draw(st.lists(repl_lines(), min_size=1, max_size=most))
+
+
+@CI
+@given(repl_sessions())
+def test_repl_lines(session: tuple[str, list[str]]) -> None:
+    _fuzz_repl(*session)
+
+
+@pytest.mark.slow
+@SLOW
+@given(repl_sessions(most=30))
+def test_repl_lines_slow(session: tuple[str, list[str]]) -> None:
+    _fuzz_repl(*session)
+
+
+# ---------------------------------------------------------------- d. runaway programs
+
+
+@dataclass(frozen=True)
+class Runaway:
+    """A program that runs away, from a template; ``placed``: whether its
+    error must name a place in the program (one of our limits applies at a
+    rule), ``settles``: a report that the program does not settle will do."""
+
+    name: str
+    source: str
+    placed: bool = True
+    message: str = ""  # what the report must say (a regular expression)
+
+
+def _runaway(name: str, n: int, step: str, word: str) -> Runaway:
+    """The template ``name`` with its parameters: ``n`` a size, ``step``
+    an increment or factor, ``word`` a procedure or relation name."""
+    p, q = word, word + "_b"
+    head = "percept go\nbelief  n(int), t(term), flag, k(int)\naction  a, b, c(int), d(term)\n"
+    if name == "proc_self":
+        body = f"proc {p} {{\n    true ~> {p}\n}}\ntask main = {p}\n"
+        return Runaway(name, head + body, message=r"stack is 1000 calls deep")
+    if name == "proc_args":
+        body = f"proc {p}(N: int) {{\n    M is N + {step} ~> {p}(M)\n}}\ntask main = {p}(0)\n"
+        return Runaway(name, head + body, message=r"stack is 1000 calls deep")
+    if name == "proc_mutual":
+        body = (
+            f"proc {p}(N: int) {{\n    M is N + {step} ~> {q}(M)\n}}\n"
+            f"proc {q}(N: int) {{\n    true ~> {p}(N)\n}}\ntask main = {p}(0)\n"
+        )
+        return Runaway(name, head + body, message=r"stack is 1000 calls deep")
+    if name == "proc_grow":
+        body = f"proc {p}(X: term) {{\n    true ~> {p}(f(X, {step}))\n}}\ntask main = {p}(z)\n"
+        return Runaway(name, head + body, message=r"stack is 1000 calls deep")
+    if name == "proc_double":
+        body = f"proc {p}(X: term) {{\n    true ~> {p}(f(X, X))\n}}\ntask main = {p}(z)\n"
+        return Runaway(name, head + body, message=r"")
+    if name == "rel_self":
+        rel = f"rel {p}(int)\n{p}(X) <= {p}(X)\n"
+        return Runaway(name, head + rel + _user(f"{p}(1)"), message=rf"relation {p}/1 recurses")
+    if name == "rel_count":
+        rel = f"rel {p}(int)\n{p}(N) <= M is N + {step} & {p}(M)\n"
+        return Runaway(name, head + rel + _user(f"{p}(0)"), message=rf"relation {p}/1 recurses")
+    if name == "rel_left":
+        rel = f"rel {p}(int)\n{p}(X) <= {p}(Y) & X is Y + {step}\n{p}(0)\n"
+        return Runaway(name, head + rel + _user(f"{p}(-1)"), message=rf"relation {p}/1 recurses")
+    if name == "rel_mutual":
+        rel = f"rel {p}(int), {q}(int)\n{p}(X) <= {q}(X)\n{q}(X) <= {p}(X)\n"
+        return Runaway(name, head + rel + _user(f"{p}(3)"), message=r"relation \w+/1 recurses")
+    if name == "rel_grow":
+        rel = f"rel {p}(term)\n{p}(X) <= {p}(f(X, {step}))\n"
+        return Runaway(name, head + rel + _user(f"{p}(z)"), message=rf"relation {p}/1 recurses")
+    if name == "rel_double":
+        rel = f"rel {p}(term)\n{p}(X) <= {p}(f(X, X))\n"
+        return Runaway(name, head + rel + _user(f"{p}(z)"), message=r"")
+    if name == "subsets":
+        n = 20 + n % 9  # (2**20 subsets and more: fewer are searched in time)
+        guard = " & ".join(f"member(X{i}, [0, 1])" for i in range(n))
+        total = " + ".join(f"X{i}" for i in range(n))
+        return Runaway(name, head + _user(f"{guard} & {total} < 0"), message=r"")
+    if name == "belief_grow":
+        body = (
+            f"t(z)\nproc {p} {{\n    t(X) ~> a ++ forget(t(X)), remember(t(f(X, {step})))\n"
+            f"    true ~> b\n}}\ntask main = {p}\n"
+        )
+        return Runaway(
+            name, head + body, placed=False, message=r"nests more than 1000|does not settle"
+        )
+    if name == "belief_double":
+        body = (
+            f"t(z)\nproc {p} {{\n    t(X) ~> a ++ forget(t(X)), remember(t(f(X, X)))\n"
+            f"    true ~> b\n}}\ntask main = {p}\n"
+        )
+        return Runaway(name, head + body, placed=False, message=r"")
+    if name == "square":
+        body = (
+            f"n({step})\nproc {p} {{\n    n(X) & Y is X * X ~> c(Y) ++ forget(n(X)), remember(n(Y))\n"
+            f"    true ~> b\n}}\ntask main = {p}\n"
+        )
+        return Runaway(name, head + body, message=r"more than 4300 digits")
+    if name == "float_square":
+        body = f"proc {p}(X: num) {{\n    Y is X * X * {step}.5 ~> {p}(Y)\n}}\ntask main = {p}(2)\n"
+        return Runaway(name, head + body, message=r"too large for a number|stack is 1000")
+    if name == "tiny_steps":
+        tiny = f"0.{'0' * n}1"
+        body = f"proc {p} {{\n    true ~> [a : {tiny}, b : {tiny}]\n}}\ntask main = {p}\n"
+        return Runaway(name, head + body, message=r"repeating timed sequence lasts")
+    if name == "tiny_min_time":
+        tiny = f"0.{'0' * n}1"
+        body = (
+            f"k(0)\nproc {p} {{\n    k(N) & M is N + 1 min_time {tiny} ~> c(N) ++ forget(k(N)), remember(k(M))\n"
+            f"    true ~> b\n}}\ntask main = {p}\n"
+        )
+        return Runaway(name, head + body, placed=False, message=r"does not settle")
+    if name == "infinite_time":
+        value = {"1": "1e308 * 10", "2": "1e308 + 1e308", "3": "-(1e308 * 10)"}.get(
+            step, "1e308 * 1e308"
+        )
+        body = f"proc {p} {{\n    T is {value} ~> [a : T, b]\n}}\ntask main = {p}\n"
+        return Runaway(name, head + body, message=r"")
+    if name == "infinite_min_time":
+        body = f"proc {p} {{\n    true min_time 1e308 * {step}0 ~> a\n}}\ntask main = {p}\n"
+        return Runaway(name, head + body, message=r"min_time")
+    if name == "flip":
+        body = (
+            f"proc {p} {{\n    not flag ~> a ++ remember(flag)\n    flag ~> b ++ forget(flag)\n}}\n"
+            f"task main = {p}\n"
+        )
+        return Runaway(name, head + body, placed=False, message=r"does not settle")
+    if name == "counter":
+        body = (
+            f"k(0)\nproc {p} {{\n    k(N) & M is N + {step} ~> c(N) ++ forget(k(N)), remember(k(M))\n"
+            f"    true ~> b\n}}\ntask main = {p}\n"
+        )
+        return Runaway(name, head + body, placed=False, message=r"does not settle")
+    if name == "task_bomb":
+        body = (
+            f"proc {p}(N: int) {{\n    M is N + {step} ~> a ++ start_task(M, {p}(M))\n}}\n"
+            f"task main = {p}(0)\n"
+        )
+        return Runaway(name, head + body, placed=False, message=r"")
+    if name == "task_fork":
+        body = (
+            f"proc {p}(N: int) {{\n    M is N * 2 & K is M + 1 ~> a ++ start_task(M, {p}(M)), "
+            f"start_task(K, {p}(K))\n}}\ntask main = {p}(1)\n"
+        )
+        return Runaway(name, head + body, placed=False, message=r"")
+    raise AssertionError(name)
+
+
+def _user(guard: str) -> str:
+    return f"proc user {{\n    go & {guard} ~> a\n    true ~> b\n}}\ntask main = user\n"
+
+
+TEMPLATES = [
+    "proc_self",
+    "proc_args",
+    "proc_mutual",
+    "proc_grow",
+    "proc_double",
+    "rel_self",
+    "rel_count",
+    "rel_left",
+    "rel_mutual",
+    "rel_grow",
+    "rel_double",
+    "subsets",
+    "belief_grow",
+    "belief_double",
+    "square",
+    "float_square",
+    "tiny_steps",
+    "tiny_min_time",
+    "infinite_time",
+    "infinite_min_time",
+    "flip",
+    "counter",
+    "task_bomb",
+    "task_fork",
+]
+
+runaways = st.builds(
+    _runaway,
+    st.sampled_from(TEMPLATES),
+    st.integers(4, 30),
+    st.sampled_from(["1", "2", "3", "7"]),
+    st.sampled_from(["p", "loop", "count_up", "r2", "deep_one"]),
+)
+
+
+def check_runaway(runaway: Runaway, seconds: float = DEADLINE) -> str | None:
+    """Run a runaway on both engines: what went wrong (unless it is known),
+    or ``None``."""
+    given = f"template={runaway.name!r} source={runaway.source!r}"
+    if skipped(given):
+        return None
+    return unknown(_check_runaway(runaway, given, seconds), given)
+
+
+def _check_runaway(runaway: Runaway, shown: str = "", seconds: float = DEADLINE) -> str | None:
+    file = f"{runaway.name}.tr"
+    try:
+        program = compile_source(runaway.source, file)
+    except CompileError as e:
+        return f"a runaway template does not compile: {e}; {shown}"
+    results = {}
+    for engine in ("fast", "reference"):
+        reports: list[str] = []
+        agent = Agent(program, engine=engine, on_report=lambda r, out=reports: out.append(str(r)))
+        try:
+            with deadline(seconds):
+                outputs = agent.sense(0.0, percepts=[])
+                outputs += agent.sense(1.0, percepts=["go"])
+                outputs += agent.advance(2.0)
+                outputs += agent.sense(3.0, percepts=[])
+        except Hang as e:
+            return f"the {engine} run of a runaway hangs ({e}); {shown}"
+        except Exception as e:
+            return (
+                f"the {engine} run of a runaway raises {type(e).__name__}{where(e)}: "
+                f"{str(e)[:300]}; {shown}"
+            )
+        results[engine] = ([o.as_dict() for o in outputs], reports)
+        if not reports:
+            return f"the {engine} run of a runaway reports nothing; {shown}"
+        for report in reports:
+            if (python := pythonism(report)) is not None:
+                return f"a {engine} report shows {python!r}: {report[:300]!r}; {shown}"
+        if runaway.message and not any(re.search(runaway.message, r) for r in reports):
+            return f"no {engine} report says {runaway.message!r}: {reports!r:.600}; {shown}"
+        if runaway.placed and not any(PLACE.match(r) and file in r for r in reports):
+            return f"no {engine} report names its place: {reports!r:.600}; {shown}"
+    if results["fast"] != results["reference"]:
+        return f"the engines differ: fast {results['fast']!r:.600} reference {results['reference']!r:.600}; {shown}"
+    return None
+
+
+def _fuzz_runaway(runaway: Runaway) -> None:
+    settle(check_runaway(runaway))
+
+
+@CI
+@given(runaways)
+def test_runaway_programs(runaway: Runaway) -> None:
+    _fuzz_runaway(runaway)
+
+
+@pytest.mark.slow
+@SLOW
+@given(runaways)
+def test_runaway_programs_slow(runaway: Runaway) -> None:
+    _fuzz_runaway(runaway)
+
+
+@pytest.mark.parametrize("template", TEMPLATES)
+def test_runaway_template(template: str) -> None:
+    """Every template once (the fuzzer picks them at random)."""
+    settle(check_runaway(_runaway(template, 24, "2", "loop")))
+
+
+# ---------------------------------------------------------------- the known failures
+
+#: seconds a known hang's reproducer may take (fixed, it takes milliseconds)
+REPRO = 1.0
+#: the fuzzers' smoke run of a reproducer
+ONE_RUN: Schedule = [(0.0, [0]), (0.5, [1]), (1.5, [2, 3])]
+
+
+def _in_seeker(guard: str) -> str:
+    """The seeker with ``guard`` conjoined to its rule for ``see(centre)``."""
+    return TEXTS["seeker.tr"].replace("see(centre) ~> move(4)", f"see(centre) & {guard} ~> move(4)")
+
+
+def _holds(failure: str | None) -> None:
+    assert failure is None, failure
+
+
+def _deep_list_in_a_guard() -> None:
+    _holds(_check_program(_in_seeker("Zq = " + "[" * 3000 + "]" * 3000), ONE_RUN))
+
+
+def _long_sum_in_a_guard() -> None:
+    _holds(_check_program(_in_seeker("Zq is " + "1 + " * 6000 + "1"), ONE_RUN))
+
+
+def _length_of_a_huge_list() -> None:
+    _holds(_check_repl("fair.tr", [f"?- length(X, {BIG})"], seconds=REPRO))
+    _holds(_check_program(_in_seeker(f"length(Zq, {BIG})"), ONE_RUN, seconds=REPRO))
+
+
+def _huge_integer_durations() -> None:
+    for rule in (f"alarm min_time {BIG} ~> beep", f"alarm ~> [beep : {BIG}, stop_all]"):
+        source = TEXTS["patrol.tr"].replace("alarm     ~> [(beep, stop_all) : 1, stop_all]", rule)
+        assert source != TEXTS["patrol.tr"]
+        program = compile_source(source, "patrol.tr")
+        for engine in ("fast", "reference"):
+            agent = Agent(program, engine=engine)
+            agent.sense(0.0, percepts=["alarm"])  # OverflowError: int too large to convert to float
+            assert any("seconds" in str(r) for r in agent.reports), list(agent.reports)
+
+
+def _chained_unifications() -> None:
+    chain = " & ".join(f"X{i} = X{i + 1}" for i in range(6000))
+    _holds(_check_repl("seeker.tr", [f"?- {chain}"], seconds=REPRO))
+
+
+def _deep_fact_text_in_a_line() -> None:
+    deep = "see(" + "[" * 1001 + "]" * 1001 + ")"
+    line = json.dumps({"time": 0, "percepts": ["touching", deep]})
+    _holds(check_script_unfiltered([Line(line, False, 1, '{"time": 0, "percepts": ["touching"]}')]))
+
+
+def _mixed_json_nesting() -> None:
+    line = '{"time": 1, "percepts": [' + '[{"a": ' * 500 + "1" + "}]" * 500 + "]}"
+    first = '{"time": 0, "percepts": []}'
+    _holds(check_script_unfiltered([Line(first, False, 0, first), Line(line, True, 0, "")]))
+
+
+def check_script_unfiltered(script: list[Line]) -> str | None:
+    texts = [line.text for line in script]
+    return _check_script(script, texts)
+
+
+def _runaways(*templates: str) -> Callable[[], None]:
+    def reproduce() -> None:
+        for template in templates:
+            _holds(_check_runaway(_runaway(template, 24, "2", "loop"), seconds=REPRO))
+
+    return reproduce
+
+
+def _repl_step_past_every_timer() -> None:
+    _holds(_check_repl("patrol.tr", ["+door_open", "step 99999999999999999999"], seconds=REPRO))
+
+
+def _repl_run_past_its_cap() -> None:
+    _holds(_check_repl("patrol.tr", ["+door_open", "run 1e300"], seconds=REPRO))
+
+
+def _repl_run_all_timers() -> None:
+    _holds(_check_repl("patrol.tr", ["+door_open", "run"], seconds=REPRO))
+
+
+KNOWN.extend(
+    [
+        Known(
+            "deep_term_in_a_guard",
+            "compile_source: RecursionError in trlang/program.py _may_make_float (it recurses "
+            "over the syntax tree): a guard `X = [[[...]]]` 3000 deep (in trc, 6000)",
+            _deep_list_in_a_guard,
+            failure=r"compile raises RecursionError \(at trlang/program\.py:\d+ in _may_make_float\)",
+        ),
+        Known(
+            "long_sum_in_a_guard",
+            "compile_source: RecursionError in trlang/compiler.py compile_term: a guard "
+            "`X is 1 + 1 + ... + 1` of 6000 terms (the parser reads it; the compiler recurses)",
+            _long_sum_in_a_guard,
+            failure=r"compile raises RecursionError \(at trlang/compiler\.py:\d+ in \w+\)",
+        ),
+        Known(
+            "length_of_a_huge_list",
+            "length(L, N) with L unbound and N huge (400 digits) builds the list: the run or "
+            "the REPL's query hangs and takes the memory (MemoryError at 2 GB)",
+            _length_of_a_huge_list,
+            given=r"length\([^,()]*, *[0-9]{7,}",
+            skip=True,
+        ),
+        Known(
+            "chained_unifications",
+            "a guard or query `X0 = X1 & X1 = X2 & ... & X5999 = X6000` takes over 5 s: "
+            "deref (terms.py) walks the whole chain of bound variables every time",
+            _chained_unifications,
+            given=r"(?:Zq|X)5999 = (?:Zq|X)6000",
+            skip=True,
+        ),
+        Known(
+            "deep_fact_text_in_a_line",
+            "protocol: a percept text holding 1001 nested brackets (a bad fact, in a JSON "
+            "string) gets the whole line rejected ('the JSON nests more than 1000 deep') "
+            "instead of the fact reported and the rest of the update applied",
+            _deep_fact_text_in_a_line,
+            given=r"\[{1001}",
+        ),
+        Known(
+            "mixed_json_nesting",
+            "protocol: a line whose JSON nests 1002 deep in alternating [ and { is not "
+            "rejected (each bracket counts under 1000), its deep value reported as a bad percept",
+            _mixed_json_nesting,
+            given=r'(?:\[\{"a": ){500}',
+            failure=r"not skipped|reports, not",
+        ),
+        Known(
+            "terms_doubling",
+            "a term that doubles each call (p(f(X, X)), r(X) <= r(f(X, X)), remember(t(f(X, "
+            "X)))): no limit on a term's size, only its depth: is_ground, format_term, keys "
+            "walk the shared subterms as a tree, 2^depth; the run hangs",
+            _runaways("proc_double", "rel_double", "belief_double"),
+            given=r"template='(?:proc|rel|belief)_double'",
+            skip=True,
+        ),
+        Known(
+            "guard_search",
+            "a guard searching 2^20 and more subsets (member(Xi, [0, 1]) & ... & sum < 0): "
+            "no limit on a guard's search; the run hangs",
+            _runaways("subsets"),
+            given=r"template='subsets'",
+            skip=True,
+        ),
+        Known(
+            "tiny_min_time",
+            "a rule re-fired with min_time 1e-25: no shortest min_time (only repeating "
+            "sequences have one): the clock crawls 1e-25 s a cycle and the run never "
+            "reaches the next update",
+            _runaways("tiny_min_time"),
+            given=r"template='tiny_min_time'",
+            skip=True,
+        ),
+        Known(
+            "task_bombs",
+            "start_task of a new task every cycle: no limit on the number of tasks; 1000 "
+            "tasks an instant, without end (the reference engine takes 10 s for the first "
+            "1000); two a cycle (task_fork) hangs both engines",
+            _runaways("task_bomb", "task_fork"),
+            given=r"template='task_(?:bomb|fork)'",
+            skip=True,
+        ),
+        Known(
+            "belief_growing",
+            "a belief term one level deeper each cycle (remember(t(f(X, 3)))): the 1000 "
+            "cycles to the depth limit take 5.5 s (is_ground, has_float, has_var walk the "
+            "whole term at every update)",
+            _runaways("belief_grow"),
+            given=r"template='belief_grow'",
+            skip=True,
+        ),
+        Known(
+            "relation_on_a_growing_term",
+            "a relation recursing on a growing term (r(X) <= r(f(X, 2))): 15-18 s in the "
+            "fast engine (fast/guards.py _key_term keys each call's whole term), 4 s in "
+            "the reference, before 'recurses too deeply'",
+            _runaways("rel_grow"),
+            given=r"template='rel_grow'",
+            skip=True,
+        ),
+        Known(
+            "repl_step_past_every_timer",
+            "REPL: `step 99999999999999999999` with a repeating timed sequence steps "
+            "through every event: no cap (run has MAX_RUN_EVENTS)",
+            _repl_step_past_every_timer,
+            given=r"'step +\+?\d{6,}",
+            skip=True,
+        ),
+        Known(
+            "repl_run_past_its_cap",
+            "REPL: `run 1e300` (or `run 1000000`) with a repeating timed sequence: after "
+            "MAX_RUN_EVENTS the final agent.advance(end) (repl.py cmd_run) goes through "
+            "every remaining timer to the end: hangs",
+            _repl_run_past_its_cap,
+            given=r"'run +\+?(?:\d{6,}|\d*\.?\d*e\+?\d{2,})",
+            skip=True,
+        ),
+        Known(
+            "repl_run_all_timers",
+            "REPL: `run` with a repeating timed sequence goes through MAX_RUN_EVENTS = "
+            "100,000 events: 5 s and 4 MB (250,000 lines) of output",
+            _repl_run_all_timers,
+            given=r"'run *'",
+            skip=True,
+        ),
+    ]
+)
+
+
+def _known_params() -> list:
+    return [
+        pytest.param(k, id=k.name, marks=pytest.mark.xfail(strict=True, reason=k.reason))
+        for k in KNOWN
+    ]
+
+
+@pytest.mark.parametrize("failure", _known_params())
+def test_known_failure(failure: Known) -> None:
+    """Each known failure's reproducer: an xfail (strict) until it is fixed."""
+    failure.reproduce()

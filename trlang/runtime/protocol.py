@@ -22,6 +22,8 @@ from trlang.runtime.agent import Agent, CycleOutput, action_text, kept_text
 from trlang.terms import parse_term
 
 _KEYS = frozenset({"time", "percepts", "add", "remove"})
+#: parsed facts kept by their text: a long run's fresh facts are let go past this
+READ_CACHE = 10_000
 
 
 class PerceptReader:
@@ -58,6 +60,8 @@ class PerceptReader:
         why = self.agent.program.check_percept(fact)
         if why is not None:
             return None, why
+        if len(self._cache) >= READ_CACHE:  # (facts that never come back must not pile up)
+            self._cache.clear()
         self._cache[text] = fact
         return fact, None
 

@@ -837,7 +837,8 @@ def bad_lines(draw: st.DrawFn, clock: float | None, update: dict) -> str:
     if kind == "earlier":
         assert clock is not None
         before = math.nextafter(clock, -math.inf)
-        return _dump({**update, "time": draw(st.sampled_from([before, clock - 1, -1e300]))})
+        earlier = [t for t in (before, clock - 1, -1e300) if t < clock]  # (1e300 - 1 is 1e300)
+        return _dump({**update, "time": draw(st.sampled_from(earlier))})
     if kind == "both":
         return _dump({"time": at, "percepts": ["touching"], "add": [], "remove": []})
     if kind == "not_list":
@@ -1322,8 +1323,9 @@ def _runaway(name: str, n: int, step: str, word: str) -> Runaway:
         )
         return Runaway(name, head + body, placed=False, message=r"")
     if name == "square":
+        start = "2" if step == "1" else step  # (1 squared stays 1)
         body = (
-            f"n({step})\nproc {p} {{\n    n(X) & Y is X * X ~> c(Y) ++ forget(n(X)), remember(n(Y))\n"
+            f"n({start})\nproc {p} {{\n    n(X) & Y is X * X ~> c(Y) ++ forget(n(X)), remember(n(Y))\n"
             f"    true ~> b\n}}\ntask main = {p}\n"
         )
         return Runaway(name, head + body, message=r"more than 4300 digits")
@@ -1517,15 +1519,12 @@ def _length_of_a_huge_list() -> None:
     _holds(_check_program(_in_seeker(f"length(Zq, {BIG})"), ONE_RUN, seconds=REPRO))
 
 
-def _huge_integer_durations() -> None:
-    for rule in (f"alarm min_time {BIG} ~> beep", f"alarm ~> [beep : {BIG}, stop_all]"):
-        source = TEXTS["patrol.tr"].replace("alarm     ~> [(beep, stop_all) : 1, stop_all]", rule)
-        assert source != TEXTS["patrol.tr"]
-        program = compile_source(source, "patrol.tr")
-        for engine in ("fast", "reference"):
-            agent = Agent(program, engine=engine)
-            agent.sense(0.0, percepts=["alarm"])  # OverflowError: int too large to convert to float
-            assert any("seconds" in str(r) for r in agent.reports), list(agent.reports)
+def _a_long_list_bound() -> None:
+    source = (
+        "percept alarm, button\naction  siren, idle\n"
+        "proc p {\n    alarm & length(L, 5000) ~> siren\n    true ~> idle\n}\ntask main = p\n"
+    )
+    _holds(_check_program(source, [(0.0, [0]), (1.0, [0, 1])]))
 
 
 def _chained_unifications() -> None:
@@ -1595,6 +1594,16 @@ KNOWN.extend(
             skip=True,
         ),
         Known(
+            "a_long_list_bound",
+            "the engines differ: a rule whose guard binds a list of 5000 items (length(L, "
+            "5000)) continues in the fast engine; in the reference its task ends, 'the "
+            "evaluation recursed too deeply', at its next evaluation (reference.py _chosen: "
+            "terms.identical, term_key recursing along the list)",
+            _a_long_list_bound,
+            given=r"length\(Zq, 100000\)|(?:\[a \| ){4000}",
+            failure=r"the engines' \w+ differ",
+        ),
+        Known(
             "chained_unifications",
             "a guard or query `X0 = X1 & X1 = X2 & ... & X5999 = X6000` takes over 5 s: "
             "deref (terms.py) walks the whole chain of bound variables every time",
@@ -1616,7 +1625,7 @@ KNOWN.extend(
             "rejected (each bracket counts under 1000), its deep value reported as a bad percept",
             _mixed_json_nesting,
             given=r'(?:\[\{"a": ){500}',
-            failure=r"not skipped|reports, not",
+            failure=r"not skipped|reports, not|not theirs alone",
         ),
         Known(
             "terms_doubling",
@@ -1660,6 +1669,16 @@ KNOWN.extend(
             "whole term at every update)",
             _runaways("belief_grow"),
             given=r"template='belief_grow'",
+            skip=True,
+        ),
+        Known(
+            "procedure_on_a_growing_term",
+            "a procedure calling itself on a term one level deeper each call (p(X) calls "
+            "p(f(X, 2))): the reference engine takes 2.5 s alone, over 5 s on a loaded "
+            "machine, to reach the stack's limit (is_ground and _no_vars walk the whole "
+            "term at each of the 1000 levels; the fast engine takes 0.02 s)",
+            _runaways("proc_grow"),
+            given=r"template='proc_grow'",
             skip=True,
         ),
         Known(

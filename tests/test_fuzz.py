@@ -1594,16 +1594,6 @@ KNOWN.extend(
             skip=True,
         ),
         Known(
-            "a_long_list_bound",
-            "the engines differ: a rule whose guard binds a list of 5000 items (length(L, "
-            "5000)) continues in the fast engine; in the reference its task ends, 'the "
-            "evaluation recursed too deeply', at its next evaluation (reference.py _chosen: "
-            "terms.identical, term_key recursing along the list)",
-            _a_long_list_bound,
-            given=r"length\(Zq, 100000\)|(?:\[a \| ){4000}",
-            failure=r"the engines' \w+ differ",
-        ),
-        Known(
             "chained_unifications",
             "a guard or query `X0 = X1 & X1 = X2 & ... & X5999 = X6000` takes over 5 s: "
             "deref (terms.py) walks the whole chain of bound variables every time",

@@ -124,3 +124,13 @@ terms = st.recursive(
 @given(terms)
 def test_print_then_read_is_identity(term: object) -> None:
     assert parse_term(format_term(term)) == term
+
+
+def test_the_key_of_a_long_list_of_variables_does_not_recurse_along_it() -> None:
+    # (a guard's length(L, 5000) binds such a list; comparing a rule's bindings
+    # keyed it one Python frame or two a cell, past the recursion limit)
+    from trlang.terms import Var, make_list, term_key
+
+    items = [Var() for _ in range(8_000)]
+    key = term_key(make_list(items))
+    assert key[0] == "." and key[1] == (("var",), 0) and term_key(make_list(items)) == key

@@ -254,6 +254,15 @@ def term_key(t: Term, holes: dict | None = None) -> Term:
     if type(t) is not tuple:
         return t
     holes = {} if holes is None else holes
+    if len(t) == 3 and t[0] == CONS:  # (a list along its tail without recursion: lists are long)
+        items = []
+        while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+            items.append(term_key(t[1], holes))
+            t = deref(t[2])
+        key = term_key(t, holes)
+        for item in reversed(items):
+            key = (CONS, item, key)
+        return key
     return tuple([term_key(x, holes) for x in t])
 
 

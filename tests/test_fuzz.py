@@ -20,11 +20,16 @@ d. **runaway programs**: endless recursion in procedures and relations,
    terms and integers that grow, tiny timers, remember/forget loops and task
    bombs: the run ends, and the task ends with our error at its place.
 
-Every example runs under a deadline (``DEADLINE`` seconds, ``SIGALRM``). A
-failure that is known and not yet fixed is listed in ``KNOWN``: the fuzzers
-pass over it, and ``test_known_failure`` holds its reproducer as a strict
-``xfail``, so that the fix is noticed (the test then passes, and fails as
-strict: take the entry out of ``KNOWN``).
+Every example runs under a deadline (``DEADLINE`` seconds, ``SIGALRM``) and
+may add at most ``MEMORY`` bytes to the process. A failure that is known and
+not yet fixed is listed in ``KNOWN``, with a pattern of the inputs that show
+it: the fuzzers pass over a failure that matches it (and do not even run an
+input that would hang), and ``test_known_failure`` holds its reproducer as a
+strict ``xfail``, so that the fix is noticed (the test then passes, and fails
+as strict: take the entry out of ``KNOWN``).
+
+    pytest tests/test_fuzz.py              # CI: derandomized, about 40 s
+    pytest tests/test_fuzz.py -m slow      # 3,000 random examples a fuzzer
 """
 
 from __future__ import annotations
@@ -339,7 +344,7 @@ FLAT_GUARDS = [
     "Zq = 'é\\u0000'",
     'Zq = "\\x00é"',
     "now(Zq) & Zq > 1e308",
-    "length(Zq, 100000)",
+    "length(Zq, 20000)",  # (100,000 items take a second an engine: a slow example)
     f"length(Zq, {BIG})",
     "length(Zq, Zn) & Zn < 0",
     "append(Zq, Zw, Zv) & 1 > 2",

@@ -1562,16 +1562,22 @@ def _runaways(*templates: str) -> Callable[[], None]:
     return reproduce
 
 
-def _repl_step_past_every_timer() -> None:
-    _holds(_check_repl("patrol.tr", ["+door_open", "step 99999999999999999999"], seconds=REPRO))
-
-
-def _repl_run_past_its_cap() -> None:
-    _holds(_check_repl("patrol.tr", ["+door_open", "run 1e300"], seconds=REPRO))
-
-
-def _repl_run_all_timers() -> None:
-    _holds(_check_repl("patrol.tr", ["+door_open", "run"], seconds=REPRO))
+@pytest.mark.parametrize(
+    "command", ["step 99999999999999999999", "run 1e300", "run 1000000", "run"]
+)
+def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
+    """A repeating timed sequence never runs out of timer events: ``step`` and
+    ``run`` stop after ``MAX_EVENTS`` of them and say where, within a second."""
+    _holds(_check_repl("patrol.tr", ["+door_open", command], seconds=REPRO))
+    repl = Repl(program_at(ROOT / "programs" / "patrol.tr"))
+    repl.handle("+door_open")
+    out = repl.handle(command).splitlines()
+    assert out[-1] == "stopped after 1000 timer events at t=2500.0: run or step again to go on"
+    # a line for each of the 1000 events, then the actions running
+    assert len(out) == 1002 and out[0] == "t=2.0: stop turn(left), start move(1)"
+    assert out[-2] == "actions: turn(left)"
+    # the next command goes on from there
+    assert repl.handle("step").splitlines()[0] == "t=2502.0: stop turn(left), start move(1)"
 
 
 KNOWN.extend(
@@ -1683,31 +1689,6 @@ KNOWN.extend(
             "the reference, before 'recurses too deeply'",
             _runaways("rel_grow"),
             given=r"template='rel_grow'",
-            skip=True,
-        ),
-        Known(
-            "repl_step_past_every_timer",
-            "REPL: `step 99999999999999999999` with a repeating timed sequence steps "
-            "through every event: no cap (run has MAX_RUN_EVENTS)",
-            _repl_step_past_every_timer,
-            given=r"'step +\+?\d{6,}",
-            skip=True,
-        ),
-        Known(
-            "repl_run_past_its_cap",
-            "REPL: `run 1e300` (or `run 1000000`) with a repeating timed sequence: after "
-            "MAX_RUN_EVENTS the final agent.advance(end) (repl.py cmd_run) goes through "
-            "every remaining timer to the end: hangs",
-            _repl_run_past_its_cap,
-            given=r"'run +\+?(?:\d{6,}|\d*\.?\d*e\+?\d{2,})",
-            skip=True,
-        ),
-        Known(
-            "repl_run_all_timers",
-            "REPL: `run` with a repeating timed sequence goes through MAX_RUN_EVENTS = "
-            "100,000 events: 5 s and 4 MB (250,000 lines) of output",
-            _repl_run_all_timers,
-            given=r"'run *'",
             skip=True,
         ),
     ]

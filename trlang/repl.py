@@ -45,8 +45,10 @@ from trlang.runtime.trace import Trace
 from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, REL
 from trlang.terms import Var, format_term, functor_of, parse_term, undo, unify
 
-#: the most timer events one ``run`` goes through (Ctrl-C stops it sooner)
-MAX_RUN_EVENTS = 100_000
+#: the most timer events one ``step`` or ``run`` goes through (Ctrl-C stops
+#: it sooner): a repeating timed sequence has no last event, and a thousand
+#: events already print a few thousand lines; ``run`` again goes on from there
+MAX_EVENTS = 1_000
 
 HELP = {
     "?-": "?- GUARD         every solution of the guard (a bare guard works too)",
@@ -122,6 +124,10 @@ N = TypeVar("N", int, float)
 
 def _t(time: float) -> str:
     return f"{float(time):g}" if float(time) != int(time) else f"{float(time):.1f}"
+
+
+def _capped(now: float) -> str:
+    return f"stopped after {MAX_EVENTS} timer events at t={_t(now)}: run or step again to go on"
 
 
 class Repl:
@@ -392,12 +398,14 @@ class Repl:
             return self._world_step(n)
         outputs: list[CycleOutput] = []
         taken = 0
-        for _ in range(n):
+        for _ in range(min(n, MAX_EVENTS)):
             due = self.agent.next_timer()
             if due is None:
                 break
             outputs.extend(self.agent.advance(due))
             taken += 1
+        if taken == MAX_EVENTS < n:
+            return f"{self._format_outputs(outputs)}\n{_capped(self.agent.now)}"
         note = "" if taken == n else f"no timer pending after {taken} event(s)\n"
         return note + self._format_outputs(outputs)
 
@@ -415,11 +423,13 @@ class Repl:
             return self._world_run(seconds)
         outputs: list[CycleOutput] = []
         try:
-            for _ in range(MAX_RUN_EVENTS):
+            for _ in range(MAX_EVENTS):
                 due = agent.next_timer()
                 if due is None or (end is not None and due > end):
                     break
                 outputs.extend(agent.advance(due))
+            else:
+                return f"{self._format_outputs(outputs)}\n{_capped(agent.now)}".lstrip("\n")
             if end is not None:
                 outputs.extend(agent.advance(end))
         except KeyboardInterrupt:

@@ -1511,14 +1511,6 @@ def _holds(failure: str | None) -> None:
     assert failure is None, failure
 
 
-def _deep_list_in_a_guard() -> None:
-    _holds(_check_program(_in_seeker("Zq = " + "[" * 3000 + "]" * 3000), ONE_RUN))
-
-
-def _long_sum_in_a_guard() -> None:
-    _holds(_check_program(_in_seeker("Zq is " + "1 + " * 6000 + "1"), ONE_RUN))
-
-
 def _length_of_a_huge_list() -> None:
     _holds(_check_repl("fair.tr", [f"?- length(X, {BIG})"], seconds=REPRO))
     _holds(_check_program(_in_seeker(f"length(Zq, {BIG})"), ONE_RUN, seconds=REPRO))
@@ -1582,20 +1574,6 @@ def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
 
 KNOWN.extend(
     [
-        Known(
-            "deep_term_in_a_guard",
-            "compile_source: RecursionError in trlang/program.py _may_make_float (it recurses "
-            "over the syntax tree): a guard `X = [[[...]]]` 3000 deep (in trc, 6000)",
-            _deep_list_in_a_guard,
-            failure=r"compile raises RecursionError \(at trlang/program\.py:\d+ in _may_make_float\)",
-        ),
-        Known(
-            "long_sum_in_a_guard",
-            "compile_source: RecursionError in trlang/compiler.py compile_term: a guard "
-            "`X is 1 + 1 + ... + 1` of 6000 terms (the parser reads it; the compiler recurses)",
-            _long_sum_in_a_guard,
-            failure=r"compile raises RecursionError \(at trlang/compiler\.py:\d+ in \w+\)",
-        ),
         Known(
             "length_of_a_huge_list",
             "length(L, N) with L unbound and N huge (400 digits) builds the list: the run or "

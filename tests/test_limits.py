@@ -15,6 +15,7 @@ from trlang.program import compile_source, load_program
 from trlang.repl import Repl
 from trlang.runtime.agent import Agent
 from trlang.runtime.protocol import run_protocol
+from trlang.terms import format_term
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -70,6 +71,39 @@ def test_deeply_nested_guards_and_terms_compile_and_run(engine: str) -> None:
     for source in (nots, deep):
         reports, agent = run_reports(source, engine, percepts=())
         assert reports == [] and [str(a) for a in agent.actions] == ["x"]
+
+
+DEEP_GUARDS = {
+    # the limit itself: 999 brackets and the procedure's brace, 998 operators
+    "a list 999 deep": ("X = " + "[" * 999 + "]" * 999, "x(X)", None),
+    "a sum of 998 terms": ("X is " + " + ".join(["1"] * 998), "x(X)", "x(998)"),
+    "999 nots": ("not " * 999 + "b", "x(0)", "x(0)"),
+    "1 + (1 + (...)) 499 deep": ("X is " + "(1 + " * 499 + "1" + ")" * 499, "x(X)", "x(500)"),
+    # past it: refused at the place where the 1001st level starts
+    "a list 3000 deep": ("X = " + "[" * 3000 + "]" * 3000, "x(X)", "3:1017"),
+    "a sum of 6000 terms": ("X is " + " + ".join(["1"] * 6000), "x(X)", "3:4017"),
+    "1000 nots": ("not " * 1000 + "b", "x(0)", "3:4010"),
+    "unary minus 1000 times": ("X is " + "-" * 1000 + "1", "x(X)", "3:1018"),
+}
+
+
+@pytest.mark.parametrize("case", DEEP_GUARDS, ids=list(DEEP_GUARDS))
+def test_a_guard_nests_at_most_1000_deep(case: str) -> None:
+    guard, action, expected = DEEP_GUARDS[case]
+    source = f"percept a, b\naction x(term)\nproc p {{ a & {guard} ~> {action}\n"
+    source += "  true ~> x(none) }\ntask m = p\n"
+    if expected is not None and expected[0].isdigit() and ":" in expected:
+        message = (
+            "the text nests more than 1000 deep here (each bracket, operator and 'not' "
+            "is a level): the limit of a term's nesting"
+        )
+        assert compile_errors(source) == [f"{expected}: {message}"]
+        return
+    for engine in ENGINES:
+        reports, agent = run_reports(source, engine, percepts=("a",))
+        assert reports == []
+        (act,) = [format_term(a) for a in agent.actions]
+        assert act.startswith("x(") and (expected is None or act == expected)
 
 
 # ---------------------------------------------------------------- runaway programs

@@ -23,7 +23,7 @@ from lark.exceptions import LarkError, UnexpectedInput
 
 from trlang import ast
 from trlang.errors import Diagnostic, Span, TRSyntaxError
-from trlang.limits import digits_problem
+from trlang.limits import MAX_TERM_DEPTH, digits_problem, ensure_recursion_limit
 from trlang.terms import CONS, cons_arity_problem
 
 _GRAMMAR = Path(__file__).with_name("tr.lark")
@@ -219,7 +219,62 @@ def _tokenize(source: str, file: str, diags: list[Diagnostic]) -> list[Token]:
             )
             kind = "FUNCTOR" if tok.type == "ATOM" else "QFUNCTOR"
             out[k] = Token.new_borrow_pos(kind, str(tok), tok)
+    _check_nesting(out, file, diags)
     return out
+
+
+_OPENING = frozenset({"LPAR", "LSQB", "LBRACE"})
+_CLOSING = frozenset({"RPAR", "RSQB", "RBRACE"})
+#: tokens that each make a level of the syntax tree below the bracket they are in
+_NESTING = frozenset({"PLUS", "MINUS", "STAR", "SLASH", "DSLASH", "MOD", "NOT"})
+#: tokens that end an operand: the operators before them nest no further
+_SEPARATING = frozenset(
+    {"COMMA", "AMP", "BAR", "ARROW", "COLON", "CLAUSE_ARROW", "IMPLIES", "DOTDOT", "PLUSPLUS"}
+    | {"EQ", "NEQ", "IS", "LT", "GT", "LE", "GE", "AEQ", "ANE"}
+)
+
+
+def _check_nesting(tokens: list[Token], file: str, diags: list[Diagnostic]) -> None:
+    """Report the first place where the text nests deeper than ``MAX_TERM_DEPTH``.
+
+    A level is a bracket, or an operator or ``not`` between the bracket and
+    its operand, counted from the last separator (``,``, ``&``, a comparison,
+    ``~>`` ...) of the same bracket: ``[[a]]`` nests 2 deep, ``1 + 2 + 3``
+    and ``not not a`` 2 deep. Every part of trc that walks the program (the
+    builder, the checker, the compiler) recurses over the syntax tree, so a
+    deeper text is refused here, at its place, before any of them runs."""
+    levels: list[int] = []  # per open bracket: the operators since its last separator
+    top = depth = 0  # the operators outside any bracket; the current nesting
+    for tok in tokens:
+        kind = tok.type
+        if kind in _OPENING:
+            levels.append(0)
+            depth += 1
+        elif kind in _CLOSING:
+            if levels:
+                depth -= 1 + levels.pop()
+        elif kind in _NESTING:
+            if levels:
+                levels[-1] += 1
+            else:
+                top += 1
+            depth += 1
+        elif kind in _SEPARATING:
+            if levels:
+                depth -= levels[-1]
+                levels[-1] = 0
+            else:
+                depth -= top
+                top = 0
+        else:
+            continue
+        if depth > MAX_TERM_DEPTH:
+            message = (
+                f"the text nests more than {MAX_TERM_DEPTH} deep here (each bracket, "
+                "operator and 'not' is a level): the limit of a term's nesting"
+            )
+            diags.append(Diagnostic("error", message, _span_of(tok, file)))
+            return
 
 
 def _bad_char_message(ch: str) -> str:
@@ -258,6 +313,7 @@ def _parse(source: str, file: str, start: str) -> Tree:
         raise TRSyntaxError(
             [Diagnostic("error", "the source must be text", Span(file, 1, 1, 1, 1))], None
         )
+    ensure_recursion_limit()  # (the builder recurses over the tree: MAX_TERM_DEPTH deep)
     diags: list[Diagnostic] = []
     if source.startswith("\ufeff"):  # a byte-order mark: keep the columns, drop the mark
         source = " " + source[1:]

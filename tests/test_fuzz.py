@@ -1511,7 +1511,12 @@ def _holds(failure: str | None) -> None:
     assert failure is None, failure
 
 
-def _length_of_a_huge_list() -> None:
+def test_length_of_a_huge_list_is_our_error() -> None:
+    """length(L, N) with N past MAX_LIST_LENGTH: an error, not a list that
+    takes the memory (a REPL query, and a guard of a running program)."""
+    assert Repl(program_at(ROOT / "programs" / "fair.tr")).handle(f"?- length(X, {BIG})") == (
+        "error: length/2 would make a list of more than 100000 items (the limit)"
+    )
     _holds(_check_repl("fair.tr", [f"?- length(X, {BIG})"], seconds=REPRO))
     _holds(_check_program(_in_seeker(f"length(Zq, {BIG})"), ONE_RUN, seconds=REPRO))
 
@@ -1574,14 +1579,6 @@ def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
 
 KNOWN.extend(
     [
-        Known(
-            "length_of_a_huge_list",
-            "length(L, N) with L unbound and N huge (400 digits) builds the list: the run or "
-            "the REPL's query hangs and takes the memory (MemoryError at 2 GB)",
-            _length_of_a_huge_list,
-            given=r"length\([^,()]*, *[0-9]{7,}",
-            skip=True,
-        ),
         Known(
             "chained_unifications",
             "a guard or query `X0 = X1 & X1 = X2 & ... & X5999 = X6000` takes over 5 s: "

@@ -167,6 +167,13 @@ RUNAWAY = [
         "         true ~> x ++ remember(t(a)) }\ntask m = p\n",
         ["4:37: the fact to remember nests more than 1000 deep"],
     ),
+    (
+        "percept go\naction x(int)\nproc p { go & length(L, "
+        + "9" * 400
+        + ") & length(L, N) ~> x(N)\n"
+        "  true ~> x(0) }\ntask m = p\n",
+        ["3:10: length/2 would make a list of more than 100000 items (the limit)"],
+    ),
 ]
 
 

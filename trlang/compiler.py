@@ -27,7 +27,7 @@ from typing import Any
 from trlang import ast
 from trlang.checker import misfit
 from trlang.errors import Span, TRRuntimeError
-from trlang.limits import MAX_INT_BITS, MAX_INT_DIGITS
+from trlang.limits import MAX_INT_BITS, MAX_INT_DIGITS, MAX_LIST_LENGTH
 from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -648,6 +648,10 @@ def length_solutions(lst: object, n: object, trail: list) -> Iterator[None]:
     count = deref(n)
     if type(count) is not int:
         raise TRRuntimeError("length/2 needs a list or an integer length")
+    if count > MAX_LIST_LENGTH:
+        raise TRRuntimeError(
+            f"length/2 would make a list of more than {MAX_LIST_LENGTH} items (the limit)"
+        )
     if count >= 0 and unify(lst, make_list([Var() for _ in range(count)]), trail):
         yield
     undo(trail, mark)

@@ -25,6 +25,9 @@ MAX_INT_BITS = 14_285
 #: nesting of a term (a percept, a fact remembered, a query) and of a JSON line
 MAX_TERM_DEPTH = 1000
 
+#: items of a list that length/2 makes (``length(L, N)`` with ``L`` unbound)
+MAX_LIST_LENGTH = 100_000
+
 #: calls on a task's stack: deeper is a procedure that calls itself without end
 MAX_CALL_DEPTH = 1000
 

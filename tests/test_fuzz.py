@@ -1529,9 +1529,19 @@ def _a_long_list_bound() -> None:
     _holds(_check_program(source, [(0.0, [0]), (1.0, [0, 1])]))
 
 
-def _chained_unifications() -> None:
+def test_a_long_chain_of_unifications_is_answered() -> None:
+    """``X0 = X1 & ... & X5999 = X6000``: each variable is resolved by one walk
+    along the chain (``terms.resolve_all``), the conjunction is a stack of
+    proofs, not 6000 nested generators: linear, not quadratic (it was over
+    5 s), in the REPL and in a running program's guard."""
     chain = " & ".join(f"X{i} = X{i + 1}" for i in range(6000))
-    _holds(_check_repl("seeker.tr", [f"?- {chain}"], seconds=REPRO))
+    _holds(_check_repl("seeker.tr", [f"?- {chain}"]))
+    out = Repl(program_at(ROOT / "programs" / "seeker.tr")).handle(f"?- {chain} & X6000 = 7")
+    assert out == ", ".join(f"X{i} = 7" for i in range(6001))
+    # (in a program, 3000: the fast engine's generated function for the rule
+    # is 3000 lines, which Python's own compiler takes a second to compile)
+    chain = " & ".join(f"Zq{i} = Zq{i + 1}" for i in range(3000))
+    _holds(_check_program(_in_seeker(chain), ONE_RUN))
 
 
 def _deep_fact_text_in_a_line() -> None:
@@ -1579,14 +1589,6 @@ def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
 
 KNOWN.extend(
     [
-        Known(
-            "chained_unifications",
-            "a guard or query `X0 = X1 & X1 = X2 & ... & X5999 = X6000` takes over 5 s: "
-            "deref (terms.py) walks the whole chain of bound variables every time",
-            _chained_unifications,
-            given=r"(?:Zq|X)5999 = (?:Zq|X)6000",
-            skip=True,
-        ),
         Known(
             "deep_fact_text_in_a_line",
             "protocol: a percept text holding 1001 nested brackets (a bad fact, in a JSON "

@@ -41,6 +41,7 @@ from trlang.terms import (
     list_items,
     make_list,
     resolve,
+    resolve_all,
     undo,
     unify,
 )
@@ -85,32 +86,43 @@ def new_env(size: int, params: tuple = ()) -> Env:
 
 
 def term_vars(node: ast.TermNode, out: list[str]) -> list[str]:
-    """The named variables of a term, in order of first occurrence."""
+    """The named variables of a term, in order of first occurrence, after
+    those already in ``out``."""
+    _collect_vars(node, out, set(out))
+    return out
+
+
+def _collect_vars(node: ast.TermNode, out: list[str], seen: set[str]) -> None:
+    # (``seen`` is ``out`` as a set: a guard of thousands of variables is
+    # not quadratic)
     if isinstance(node, ast.Var):
-        if node.name != "_" and node.name not in out:
+        if node.name != "_" and node.name not in seen:
+            seen.add(node.name)
             out.append(node.name)
     elif isinstance(node, ast.Compound):
         for a in node.args:
-            term_vars(a, out)
+            _collect_vars(a, out, seen)
     elif isinstance(node, ast.ListTerm):
         for a in node.items:
-            term_vars(a, out)
+            _collect_vars(a, out, seen)
         if node.tail is not None:
-            term_vars(node.tail, out)
-    return out
+            _collect_vars(node.tail, out, seen)
 
 
 def guard_vars(node: ast.GuardNode, out: list[str]) -> list[str]:
     """The named variables of a guard outside ``not`` and ``forall``, in order
     of first occurrence: what a rule's *bindings* are the values of."""
-    if isinstance(node, ast.AndGuard):
-        for part in node.parts:
-            guard_vars(part, out)
-    elif isinstance(node, ast.CallGuard):
-        term_vars(node.term, out)
-    elif isinstance(node, ast.CompareGuard):
-        term_vars(node.left, out)
-        term_vars(node.right, out)
+    seen = set(out)
+    parts = [node]
+    while parts:  # (left to right: the parts of a conjunction pushed in reverse)
+        part = parts.pop()
+        if isinstance(part, ast.AndGuard):
+            parts.extend(reversed(part.parts))
+        elif isinstance(part, ast.CallGuard):
+            _collect_vars(part.term, out, seen)
+        elif isinstance(part, ast.CompareGuard):
+            _collect_vars(part.left, out, seen)
+            _collect_vars(part.right, out, seen)
     return out
 
 
@@ -463,16 +475,27 @@ class GuardCompiler:
 
 
 def _conjunction(solvers: list[Solver]) -> Solver:
-    """``G1 & G2 & ...``: every proof of the first, then of the rest."""
+    """``G1 & G2 & ...``: every proof of the first, then of the rest, depth
+    first: a stack of the goals' proofs, not a generator nested in each
+    goal's, so a conjunction of thousands of goals costs no Python stack."""
     if not solvers:
         return _true
     if len(solvers) == 1:
         return solvers[0]
-    first, rest = solvers[0], _conjunction(solvers[1:])
+    last = len(solvers) - 1
 
     def conjunction(ctx, env, trail):
-        for _ in first(ctx, env, trail):
-            yield from rest(ctx, env, trail)
+        proofs = [solvers[0](ctx, env, trail)]
+        while proofs:
+            try:
+                next(proofs[-1])
+            except StopIteration:
+                proofs.pop()
+                continue
+            if len(proofs) > last:
+                yield
+            else:
+                proofs.append(solvers[len(proofs)](ctx, env, trail))
 
     return conjunction
 
@@ -764,7 +787,7 @@ class Rule:
         trail: list[Var] = []
         try:
             for _ in self.guard(ctx, env, trail):
-                values = [resolve(x) for x in env]
+                values = resolve_all(env)
                 return values, tuple(values[i] for i in self.binding_slots)
             return None
         finally:

@@ -4,15 +4,16 @@ meaning's closures (``trlang.compiler``)."""
 
 from __future__ import annotations
 
+from trlang import ast
 from trlang.compiler import GuardCompiler, Scope, guard_vars, new_env
 from trlang.grammar.parser import parse_guard
-from trlang.terms import Var, resolve, undo
+from trlang.terms import Var, resolve_all, undo
 
 
-def query(agent, text: str, limit: int | None = None) -> list[dict[str, object]]:
-    """Every solution of the guard ``text`` (in the contract's order), each as
-    the bindings of its named variables."""
-    node = parse_guard(text, "<query>")
+def query(agent, text: str | ast.GuardNode, limit: int | None = None) -> list[dict[str, object]]:
+    """Every solution of the guard ``text`` (or the guard already parsed), in
+    the contract's order, each as the bindings of its named variables."""
+    node = parse_guard(text, "<query>") if isinstance(text, str) else text
     program = agent.program
     scope = Scope()
     solve = GuardCompiler(program.symbols, program.relations).compile(node, scope)
@@ -22,7 +23,8 @@ def query(agent, text: str, limit: int | None = None) -> list[dict[str, object]]
     solutions: list[dict[str, object]] = []
     try:
         for _ in solve(agent, env, trail):
-            solutions.append({n: resolve(env[scope.index[n]]) for n in names})
+            values = resolve_all([env[scope.index[n]] for n in names])
+            solutions.append(dict(zip(names, values, strict=True)))
             if limit is not None and len(solutions) >= limit:
                 break
     finally:

@@ -308,10 +308,11 @@ class Repl:
         text = text.rstrip().rstrip(".").rstrip()
         if not text.strip():
             return "error: ?- needs a guard"
-        problems = check_query(self.program, parse_guard(text, "<query>"))
+        guard = parse_guard(text, "<query>")
+        problems = check_query(self.program, guard)
         if problems:
             raise CheckError(diagnostics=problems, source=text)
-        solutions = query(self.agent, text)
+        solutions = query(self.agent, guard)
         if not solutions:
             return "false."
         return "\n".join(format_solution(s) for s in solutions)

@@ -143,6 +143,32 @@ def resolve(t: Term) -> Term:
     return tuple([t[0], *[resolve(x) for x in t[1:]]])
 
 
+def resolve_all(terms: Iterable[Term]) -> list[Term]:
+    """``[resolve(t) for t in terms]``, walking each chain of bound variables
+    once: the variables of ``X0 = X1 & X1 = X2 & ...`` are a chain, and
+    resolving each of them on its own would take time quadratic in its length."""
+    ends: dict[int, Term] = {}  # id of a variable on a chain walked: its value
+    out = []
+    for t in terms:
+        path = []
+        while type(t) is Var:
+            known = ends.get(id(t), _UNBOUND)
+            if known is not _UNBOUND:
+                t = known
+                break
+            r = t.ref
+            if r is _UNBOUND:
+                break
+            path.append(t)
+            t = r
+        else:
+            t = resolve(t)
+        for v in path:
+            ends[id(v)] = t
+        out.append(t)
+    return out
+
+
 def _no_vars(t: tuple) -> bool:
     """Whether a compound term holds no variable at all (bound or not): then
     it is its own resolved, ground form and need not be copied."""

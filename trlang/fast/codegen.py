@@ -42,7 +42,7 @@ from dataclasses import dataclass
 from trlang import ast
 from trlang.compiler import constant_value
 from trlang.runtime.store import fact_key
-from trlang.terms import CONS, NIL, String, Var, deref, resolve, undo, unify
+from trlang.terms import CONS, NIL, String, Var, deref, resolve, resolve_all, undo, unify
 
 #: writes a part's statements, which do ``Source.fail`` where the part fails
 Emit = Callable[["Source"], None]
@@ -199,6 +199,12 @@ def fuse(parts: list[Emit], what: str) -> Callable:
 #: the reference's does, and a long one be answered as it answers it (the
 #: reference recurses a few Python frames a level, under a limit of 10,000)
 LOOP_LIMIT = 1000
+
+#: slots of a rule past which its values are resolved together
+#: (``resolve_all``: one walk along each chain of bound variables, where
+#: ``X0 = X1 & X1 = X2 & ...`` resolved slot by slot is quadratic), not
+#: one by one (cheaper for the few slots of most rules)
+RESOLVED_ONE_BY_ONE = 32
 
 
 def _write_relation(
@@ -455,12 +461,17 @@ def _write_attempt_as(
     for i in range(rule.n_slots):
         if i < rule.n_params or i in assigned:
             parts.append(src.slot(i))
+        elif rule.n_slots > RESOLVED_ONE_BY_ONE:
+            parts.append(src.slot(i))
         elif i in rule.sure:
             parts.append(f"deref({src.slot(i)})")
         else:
             parts.append(f"resolve({src.slot(i)})")
     src.env_locals = False
-    src.line(f"v = [{', '.join(parts)}]")
+    if rule.n_slots > RESOLVED_ONE_BY_ONE:
+        src.line(f"v = resolve_all([{', '.join(parts)}])")
+    else:
+        src.line(f"v = [{', '.join(parts)}]")
     if undo_first and src.touched:
         src.line("if trail: undo(trail, 0)")
     src.line(f"return {found}v, ({''.join(f'v[{i}], ' for i in rule.binding_slots)})")
@@ -475,6 +486,7 @@ def fuse_attempt(rule: RuleCode, what: str = "rule") -> Callable:
     them. Bindings are left on the trail for the caller to undo."""
     src = Source()
     src.names["resolve"] = resolve
+    src.names["resolve_all"] = resolve_all
     src.fail = "return None"
     _write_attempt(rule, src, "")
     return _define(src, "attempt(ctx, args, trail)", what)
@@ -491,6 +503,7 @@ def fuse_choose(rules: list[RuleCode], what: str, untracked: bool = False) -> Ca
     untracked form (see ``Source.untracked``)."""
     src = Source(untracked)
     src.names["resolve"] = resolve
+    src.names["resolve_all"] = resolve_all
     src.line("trail = []")
     n_params = rules[0].n_params if rules else 0
     if n_params:  # (once: no rule gives a parameter's local another value)

@@ -68,7 +68,7 @@ from trlang.terms import (
     ground_or_none,
     is_ground,
     make_list,
-    resolve,
+    resolve_all,
     undo,
     unify,
 )
@@ -1147,7 +1147,7 @@ def _closure_attempt(guard: Goal, n_slots: int, binding_slots: tuple[int, ...]) 
         env = new_env(n_slots, args)
         if not guard.holds(ctx, env, trail):
             return None
-        values = [resolve(x) for x in env]
+        values = resolve_all(env)
         return values, tuple(values[i] for i in binding_slots)
 
     return attempt

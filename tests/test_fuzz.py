@@ -1544,18 +1544,6 @@ def test_a_long_chain_of_unifications_is_answered() -> None:
     _holds(_check_program(_in_seeker(chain), ONE_RUN))
 
 
-def _deep_fact_text_in_a_line() -> None:
-    deep = "see(" + "[" * 1001 + "]" * 1001 + ")"
-    line = json.dumps({"time": 0, "percepts": ["touching", deep]})
-    _holds(check_script_unfiltered([Line(line, False, 1, '{"time": 0, "percepts": ["touching"]}')]))
-
-
-def _mixed_json_nesting() -> None:
-    line = '{"time": 1, "percepts": [' + '[{"a": ' * 500 + "1" + "}]" * 500 + "]}"
-    first = '{"time": 0, "percepts": []}'
-    _holds(check_script_unfiltered([Line(first, False, 0, first), Line(line, True, 0, "")]))
-
-
 def check_script_unfiltered(script: list[Line]) -> str | None:
     texts = [line.text for line in script]
     return _check_script(script, texts)
@@ -1589,22 +1577,6 @@ def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
 
 KNOWN.extend(
     [
-        Known(
-            "deep_fact_text_in_a_line",
-            "protocol: a percept text holding 1001 nested brackets (a bad fact, in a JSON "
-            "string) gets the whole line rejected ('the JSON nests more than 1000 deep') "
-            "instead of the fact reported and the rest of the update applied",
-            _deep_fact_text_in_a_line,
-            given=r"\[{1001}",
-        ),
-        Known(
-            "mixed_json_nesting",
-            "protocol: a line whose JSON nests 1002 deep in alternating [ and { is not "
-            "rejected (each bracket counts under 1000), its deep value reported as a bad percept",
-            _mixed_json_nesting,
-            given=r'(?:\[\{"a": ){500}',
-            failure=r"not skipped|reports, not|not theirs alone",
-        ),
         Known(
             "terms_doubling",
             "a term that doubles each call (p(f(X, X)), r(X) <= r(f(X, X)), remember(t(f(X, "

@@ -226,6 +226,26 @@ def test_bad_json_lines_are_reported_and_skipped_and_the_run_goes_on() -> None:
     assert [json.loads(line)["time"] for line in out.splitlines()] == [0.0, 3.0, 4.0]
 
 
+def test_nesting_is_counted_in_json_and_in_a_facts_text_apart() -> None:
+    """A fact's text (a JSON string) nested past the limit is that fact's
+    error: the rest of its line is applied. A line nesting arrays and objects
+    past the limit, whatever their mix, is skipped."""
+    deep_fact = "see(" + "[" * 1001 + "]" * 1001 + ")"
+    lines = [
+        json.dumps({"time": 0, "percepts": ["touching", deep_fact]}),
+        '{"time": 1, "percepts": [' + '[{"a": ' * 500 + "1" + "}]" * 500 + "]}",
+        '{"time": 2, "percepts": []}',
+    ]
+    errors, out = protocol_errors(lines)
+    assert errors == [
+        'in.jsonl:1: error: bad percept "see(' + "[" * 195 + "...: it does not parse "
+        "(column 1004: the term nests more than 1000 deep); ignored",
+        "in.jsonl:2: error: the JSON nests more than 1000 deep; line skipped",
+    ]
+    # (touching: grab; then nothing seen at time 2: turn to look)
+    assert [json.loads(line)["actions"] for line in out.splitlines()] == [["grab"], ["turn(left)"]]
+
+
 # ---------------------------------------------------------------- the REPL
 
 

@@ -46,16 +46,27 @@ def digits_problem(text: str) -> str | None:
     return None
 
 
-def nesting(text: str) -> int:
-    """How deep brackets nest in ``text`` (strings not skipped: an over-count
-    at worst, which only matters past ``MAX_TERM_DEPTH``)."""
+def json_nesting(text: str) -> int:
+    """How deep a JSON text's arrays and objects nest, whatever their mix
+    (``[{"a": [{...``), outside its strings: a bracket in a string (a
+    percept's text) is the fact's own nesting, which its parser limits."""
     depth = deepest = 0
+    in_string = escaped = False
     for ch in text:
-        if ch in "([{":
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
             depth += 1
             if depth > deepest:
                 deepest = depth
-        elif ch in ")]}":
+        elif ch in "]}":
             depth -= 1
     return deepest
 

@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable
 from typing import IO
 
 from trlang.errors import TermSyntaxError
-from trlang.limits import MAX_INT_DIGITS, MAX_LINE, MAX_TERM_DEPTH, nesting
+from trlang.limits import MAX_INT_DIGITS, MAX_LINE, MAX_TERM_DEPTH, json_nesting
 from trlang.runtime.agent import Agent, CycleOutput, action_text, kept_text
 from trlang.terms import parse_term
 
@@ -185,9 +185,7 @@ def run_realtime(
 def _apply_line(agent, reader, line, where, write, now: float | None = None) -> str | None:
     if len(line) > MAX_LINE:
         return f"a line of {len(line)} characters: the limit is {MAX_LINE}"
-    if (line.count("[") > MAX_TERM_DEPTH or line.count("{") > MAX_TERM_DEPTH) and nesting(
-        line
-    ) > MAX_TERM_DEPTH:
+    if line.count("[") + line.count("{") > MAX_TERM_DEPTH and json_nesting(line) > MAX_TERM_DEPTH:
         return f"the JSON nests more than {MAX_TERM_DEPTH} deep"
     try:
         update = json.loads(line)

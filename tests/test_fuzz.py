@@ -1347,7 +1347,9 @@ def _runaway(name: str, n: int, step: str, word: str) -> Runaway:
             f"k(0)\nproc {p} {{\n    k(N) & M is N + 1 min_time {tiny} ~> c(N) ++ forget(k(N)), remember(k(M))\n"
             f"    true ~> b\n}}\ntask main = {p}\n"
         )
-        return Runaway(name, head + body, placed=False, message=r"does not settle")
+        return Runaway(
+            name, head + body, message=r"min_time of 1e-\d+ seconds: the shortest is 0.001"
+        )
     if name == "infinite_time":
         value = {"1": "1e308 * 10", "2": "1e308 + 1e308", "3": "-(1e308 * 10)"}.get(
             step, "1e308 * 1e308"
@@ -1592,15 +1594,6 @@ KNOWN.extend(
             "no limit on a guard's search; the run hangs",
             _runaways("subsets"),
             given=r"template='subsets'",
-            skip=True,
-        ),
-        Known(
-            "tiny_min_time",
-            "a rule re-fired with min_time 1e-25: no shortest min_time (only repeating "
-            "sequences have one): the clock crawls 1e-25 s a cycle and the run never "
-            "reaches the next update",
-            _runaways("tiny_min_time"),
-            given=r"template='tiny_min_time'",
             skip=True,
         ),
         Known(

@@ -174,6 +174,12 @@ RUNAWAY = [
         "  true ~> x(0) }\ntask m = p\n",
         ["3:10: length/2 would make a list of more than 100000 items (the limit)"],
     ),
+    (
+        "percept go\nbelief k(int)\naction c(int), b\nk(0)\n"
+        "proc p { k(N) & M is N + 1 min_time 1e-25 ~> c(N) ++ forget(k(N)), remember(k(M))\n"
+        "  true ~> b }\ntask m = p\n",
+        ["5:10: min_time of 1e-25 seconds: the shortest is 0.001"],
+    ),
 ]
 
 

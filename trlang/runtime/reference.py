@@ -535,6 +535,10 @@ class ReferenceAgent(Agent):
                 seconds = _seconds(rule.min_time(values))
                 if not -math.inf < seconds < math.inf:
                     raise TRRuntimeError(f"min_time of {seconds} seconds")
+                if 0 < seconds < MIN_PERIOD:  # (each re-firing would move the clock by it)
+                    raise TRRuntimeError(
+                        f"min_time of {seconds:g} seconds: the shortest is {MIN_PERIOD:g}"
+                    )
                 choice.min_until = self.now + seconds
         except TRRuntimeError as error:
             raise _at(error, rule.span) from None

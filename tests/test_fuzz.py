@@ -1597,15 +1597,6 @@ KNOWN.extend(
             skip=True,
         ),
         Known(
-            "task_bombs",
-            "start_task of a new task every cycle: no limit on the number of tasks; 1000 "
-            "tasks an instant, without end (the reference engine takes 10 s for the first "
-            "1000); two a cycle (task_fork) hangs both engines",
-            _runaways("task_bomb", "task_fork"),
-            given=r"template='task_(?:bomb|fork)'",
-            skip=True,
-        ),
-        Known(
             "belief_growing",
             "a belief term one level deeper each cycle (remember(t(f(X, 3)))): the 1000 "
             "cycles to the depth limit take 5.5 s (is_ground, has_float, has_var walk the "

@@ -180,6 +180,17 @@ RUNAWAY = [
         "  true ~> b }\ntask m = p\n",
         ["5:10: min_time of 1e-25 seconds: the shortest is 0.001"],
     ),
+    (
+        "percept go\naction a\nproc p(N: int) { M is N + 1 ~> a ++ start_task(M, p(M)) }\n"
+        "task m = p(0)\n",
+        ["3:37: cannot start task 256: 256 tasks run already (the limit)"],
+    ),
+    (
+        "percept go\naction a\nproc p(N: int) {\n"
+        "  M is N * 2 & K is M + 1 ~> a ++ start_task(M, p(M)), start_task(K, p(K)) }\n"
+        "task m = p(1)\n",
+        ["4:56: cannot start task 257: 256 tasks run already (the limit)"],
+    ),
 ]
 
 

@@ -28,6 +28,9 @@ MAX_TERM_DEPTH = 1000
 #: items of a list that length/2 makes (``length(L, N)`` with ``L`` unbound)
 MAX_LIST_LENGTH = 100_000
 
+#: tasks running at once: a start_task past it is refused
+MAX_TASKS = 256
+
 #: calls on a task's stack: deeper is a procedure that calls itself without end
 MAX_CALL_DEPTH = 1000
 

@@ -150,6 +150,9 @@ def resolve_all(terms: Iterable[Term]) -> list[Term]:
     ends: dict[int, Term] = {}  # id of a variable on a chain walked: its value
     out = []
     for t in terms:
+        if type(t) is not Var or type(t.ref) is not Var or t.ref.ref is _UNBOUND:
+            out.append(resolve(t))  # (no chain: most variables)
+            continue
         path = []
         while type(t) is Var:
             known = ends.get(id(t), _UNBOUND)

@@ -21,7 +21,7 @@ from typing import Any
 
 from trlang.compiler import Proc, Rule, ground_value
 from trlang.errors import Report, Span, TRRuntimeError
-from trlang.limits import MAX_CALL_DEPTH, MAX_TERM_DEPTH, MIN_PERIOD, deeper_than
+from trlang.limits import MAX_CALL_DEPTH, MAX_TASKS, MAX_TERM_DEPTH, MIN_PERIOD, deeper_than
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput, action_text
 from trlang.runtime.resources import ResourceQueue
@@ -204,6 +204,9 @@ class ReferenceAgent(Agent):
         update that asked, where the report is placed)."""
         if any(t.name == name for t in self.tasks):
             self._refuse(f"a task named {name} is already running", by)
+            return None
+        if len(self.tasks) >= MAX_TASKS:
+            self._refuse(f"cannot start task {name}: {MAX_TASKS} tasks run already (the limit)", by)
             return None
         key = functor_of(call)
         proc = self.program.procs.get(key) if key else None

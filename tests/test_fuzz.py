@@ -1364,13 +1364,13 @@ def _runaway(name: str, n: int, step: str, word: str) -> Runaway:
             f"proc {p} {{\n    not flag ~> a ++ remember(flag)\n    flag ~> b ++ forget(flag)\n}}\n"
             f"task main = {p}\n"
         )
-        return Runaway(name, head + body, placed=False, message=r"does not settle")
+        return Runaway(name, head + body, message=rf"does not settle.*procedure {p}\b")
     if name == "counter":
         body = (
             f"k(0)\nproc {p} {{\n    k(N) & M is N + {step} ~> c(N) ++ forget(k(N)), remember(k(M))\n"
             f"    true ~> b\n}}\ntask main = {p}\n"
         )
-        return Runaway(name, head + body, placed=False, message=r"does not settle")
+        return Runaway(name, head + body, message=rf"does not settle.*procedure {p}\b")
     if name == "task_bomb":
         body = (
             f"proc {p}(N: int) {{\n    M is N + {step} ~> a ++ start_task(M, {p}(M))\n}}\n"

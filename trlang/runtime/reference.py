@@ -109,6 +109,9 @@ class ReferenceAgent(Agent):
         self._waiting_at: dict[str, object] = {}  # a waiting task -> the call it waits at
         self._cycle_tasks: list | None = None  # what task/2 sees during a cycle
         self._walking: Frame | None = None  # the frame the walk is at (for its errors)
+        #: the task, procedure and place of the last update that changed the
+        #: beliefs at this instant (named when the program does not settle)
+        self._changed_by: tuple[str, str, Span] | None = None
         self.evaluations = 0  # task evaluations so far
 
     # ------------------------------------------------------------ driving
@@ -179,12 +182,17 @@ class ReferenceAgent(Agent):
         """Cycle while cycles follow; their outputs appended to ``outputs``."""
         outputs = [] if outputs is None else outputs
         count = 0
+        self._changed_by = None
         while self._due:
             self._due = False
             count += 1
             if count > MAX_CYCLES_PER_INSTANT:
                 message = f"the program does not settle: {MAX_CYCLES_PER_INSTANT} cycles at once"
-                self._report(Report("unsettled", message, self.now))
+                task = span = None
+                if self._changed_by is not None:  # (what keeps it cycling, most often)
+                    task, proc, span = self._changed_by
+                    message += f"; the last belief change was this update of procedure {proc}"
+                self._report(Report("unsettled", message, self.now, task, span=span))
                 break
             output = self.cycle()
             if output is not None:
@@ -589,6 +597,8 @@ class ReferenceAgent(Agent):
                 break
             for update in choice.rule.updates:
                 try:
+                    if update.kind in ("remember", "forget"):
+                        self._changed_by = (task.name, choice.rule.proc, update.span)
                     self._apply_update(task, update, choice.values)
                 except TRRuntimeError as error:
                     self._report(

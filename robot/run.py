@@ -35,7 +35,7 @@ from typing import IO
 from robot.blocks import BlocksWorld, BlocksWorldNode, GoalTower, WorldEvent, goal_reached
 from trlang.program import Program
 from trlang.runtime.agent import Agent
-from trlang.runtime.hierarchy import Connection, Hierarchy
+from trlang.runtime.hierarchy import Connection, Hierarchy, Policy
 from trlang.runtime.tr_node import TRNode, as_text
 from trlang.runtime.trace import Trace, json_writer
 from trlang.terms import format_term, list_items
@@ -56,26 +56,132 @@ finished by then is stuck: the largest scenarios need well under a minute)."""
 # ---------------------------------------------------------------- the hierarchy
 
 
+CLOCK = "$clock"
+"""``'$clock'(T)``: the world's time T, sensed with its percepts by the TR node."""
+WAKE = "$wake"
+"""``'$wake'(T)``: the TR node's next timer T, sent down to the world with its actions."""
+
+
 class _EventWorldNode(BlocksWorldNode):
     """The blocks world as N0, advancing to the next event instead of by a fixed step.
 
-    ``wake`` gives the earliest time after now at which the node above may
-    act by itself (its next timer), so that a ``min_time`` or a timed
-    sequence runs out on time even when the world is quiet.
+    Its task parameters are the program's actions and, as ``'$wake'(T)``, the
+    earliest time T after now at which the node above may act by itself (its
+    next timer), so that a ``min_time`` or a timed sequence runs out on time
+    even when the world is quiet. All the two nodes know of each other thus
+    goes through their connection, which lets them run in two processes.
     """
 
-    def __init__(self, world: BlocksWorld, wake: Callable[[], float | None], limit: float) -> None:
+    def __init__(self, world: BlocksWorld, limit: float) -> None:
         super().__init__(world, step=1.0)
-        self.wake = wake
         self.limit = limit
+        self.wake: float | None = None
+        self.started_at = world.time
+        """The world's time when its last action update began."""
+
+    def select_policy(self, task_parameters: frozenset) -> Policy:
+        wakes = [t[1] for t in task_parameters if _is_marker(t, WAKE)]
+        self.wake = min(wakes, default=None)
+        commanded = frozenset(t for t in task_parameters if not _is_marker(t, WAKE))
+        return lambda world: commanded
 
     def action_update(self, actions: frozenset, belief: BlocksWorld) -> BlocksWorld:
+        self.started_at = belief.time
         belief.set_actions(actions, belief.time)
-        times = [t for t in (belief.next_event_time(), self.wake()) if t is not None]
+        times = [t for t in (belief.next_event_time(), self.wake) if t is not None]
         target = min(times, default=None)
         if target is not None:
             belief.advance(min(max(target, belief.time), self.limit))
         return belief
+
+
+def _is_marker(term: object, name: str) -> bool:
+    return type(term) is tuple and len(term) == 2 and term[0] == name
+
+
+class _WorldClockTRNode(TRNode):
+    """The TR node whose clock is the world's time, sensed as ``'$clock'(T)``,
+    and whose task parameters for the world carry its next timer (``'$wake'(T)``)."""
+
+    def __init__(
+        self,
+        program: Program,
+        tasks: Sequence[tuple[str, object]],
+        trace: Trace | None,
+        report: Callable[[str], None],
+        engine: str,
+        start: float,
+    ) -> None:
+        super().__init__(
+            program,
+            clock=lambda: self.now,
+            tasks=tasks,
+            trace=trace,
+            on_report=as_text(report),
+            engine=engine,
+        )
+        self.now = start
+        self.agent: Agent | None = None
+
+    def initial_belief(self) -> Agent:
+        self.agent = super().initial_belief()
+        return self.agent
+
+    def observation_update(self, observations: frozenset, belief: Agent) -> Agent:
+        clock = [o for o in observations if _is_marker(o, CLOCK)]
+        if clock:
+            self.now = clock[0][1]
+        return super().observation_update(observations.difference(clock), belief)
+
+    def task_parameters(self, actions: frozenset) -> frozenset:
+        """psi from the program to the world: its actions and its next timer."""
+        due = self.agent.next_timer() if self.agent is not None else None
+        return frozenset(actions) if due is None else frozenset(actions) | {(WAKE, due)}
+
+
+@dataclass
+class SymbolicHierarchy:
+    """The two nodes of a symbolic run, wired (``symbolic_hierarchy``)."""
+
+    hierarchy: Hierarchy
+    world_node: _EventWorldNode
+    tr: _WorldClockTRNode
+    sensing: _PerceptFilter
+
+
+def symbolic_hierarchy(
+    program: Program,
+    world: BlocksWorld,
+    tasks: Sequence[tuple[str, object]] | None,
+    *,
+    trace: Trace | None = None,
+    report: Callable[[str], None] | None = None,
+    engine: str = "fast",
+    time_limit: float = TIME_LIMIT,
+) -> SymbolicHierarchy:
+    """The paper's hierarchy on the symbolic world: the world N0 under the TR node.
+
+    phi is the world's percepts (less those the program cannot take) and its
+    clock; psi is the program's actions and its next timer.
+    """
+    report = report or (lambda message: None)
+    sensing = _PerceptFilter(program, report)
+    tr = _WorldClockTRNode(program, tasks, trace, report, engine, world.time)  # type: ignore[arg-type]
+    world_node = _EventWorldNode(world, time_limit)
+
+    def percepts_and_clock(world: BlocksWorld) -> frozenset:
+        return sensing(world) | {(CLOCK, world.time)}
+
+    hierarchy = Hierarchy(
+        [world_node, tr],
+        world="world",
+        connections=[
+            Connection(
+                "world", "tr", sensing=percepts_and_clock, task_parameters=tr.task_parameters
+            )
+        ],
+    )
+    return SymbolicHierarchy(hierarchy, world_node, tr, sensing)
 
 
 class _PerceptFilter:
@@ -222,51 +328,71 @@ def simulate(
 
     ``on_update`` is called after every hierarchy update (for progress output).
     """
-    report = report or (lambda message: None)
-    sensing = _PerceptFilter(program, report)
-    agent: Agent | None = None  # the TR node's belief, once the hierarchy is started
-
-    def wake() -> float | None:
-        return agent.next_timer() if agent is not None else None
-
-    tr = TRNode(
-        program,
-        clock=lambda: world.time,
-        tasks=tasks,
-        trace=trace,
-        on_report=as_text(report),
-        engine=engine,
+    built = symbolic_hierarchy(
+        program, world, tasks, trace=trace, report=report, engine=engine, time_limit=time_limit
     )
-    hierarchy = Hierarchy(
-        [_EventWorldNode(world, wake, time_limit), tr],
-        world="world",
-        connections=[Connection("world", "tr", sensing=sensing, task_parameters=frozenset)],
-    )
-    active = hierarchy.start()
-    agent = active.node("tr").belief
-    reached = quiet = False
+    active = built.hierarchy.start()
+    agent: Agent = active.node("tr").belief
+    rule = StopRule(time_limit)
     while True:
         before = world.time
         active.update()
         if on_update is not None:
             on_update(world, agent)
-        reached = goal_reached(world, goals)
-        quiet = not agent.actions and not world.running() and not world.pending_edits()
-        if reached and quiet:
+        running = bool(world.running()) or bool(world.pending_edits())
+        if rule.done(
+            before=before,
+            time=world.time,
+            next_event=world.next_event_time(),
+            next_timer=agent.next_timer(),
+            reached=lambda: goal_reached(world, goals),
+            quiet=not agent.actions and not running,
+        ):
             break
-        if world.time >= time_limit:
-            break
-        if world.time == before and world.next_event_time() is None and agent.next_timer() is None:
-            # Nothing can change any more: the world is idle and the program has
-            # sensed it (a second update at the same instant changes nothing).
-            active.update()
-            if on_update is not None:
-                on_update(world, agent)
-            if world.time == before and world.next_event_time() is None:
-                reached = goal_reached(world, goals)
-                break
     world.set_actions(frozenset(), world.time)
-    return RunResult(world, agent, reached, quiet, world.time, active.steps, sensing.rejected)
+    reached = goal_reached(world, goals)
+    return RunResult(
+        world, agent, reached, rule.quiet, world.time, active.steps, built.sensing.rejected
+    )
+
+
+class StopRule:
+    """When a symbolic run ends, from what the world and the program say after
+    each update (the same rule in process and across processes).
+
+    It ends when the goal holds and all is quiet (nothing commanded or
+    running, no person edit to come), at the time limit, or when nothing can
+    change any more: an update left the world's clock where it was with no
+    event or timer due, and one more update (for the program to sense the
+    idle world) changed nothing either.
+    """
+
+    def __init__(self, time_limit: float) -> None:
+        self.time_limit = time_limit
+        self.quiet = False
+        self._probing: float | None = None
+
+    def done(
+        self,
+        *,
+        before: float,
+        time: float,
+        next_event: float | None,
+        next_timer: float | None,
+        reached: Callable[[], bool],
+        quiet: bool,
+    ) -> bool:
+        if self._probing is not None:
+            probing, self._probing = self._probing, None
+            return time == probing and next_event is None
+        self.quiet = quiet
+        if quiet and reached():
+            return True
+        if time >= self.time_limit:
+            return True
+        if time == before and next_event is None and next_timer is None:
+            self._probing = before
+        return False
 
 
 # ---------------------------------------------------------------- trc run --world

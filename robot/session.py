@@ -31,18 +31,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from robot.blocks import BlocksWorld, Edit, GoalTower, goal_reached
-from robot.run import (
-    WORLD_LABELS,
-    _EventWorldNode,
-    _PerceptFilter,
-    goals_of_tasks,
-    name_tasks,
-)
+from robot.run import WORLD_LABELS, goals_of_tasks, name_tasks, symbolic_hierarchy
 from robot.scenario import Scenario, load_scenario
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput
-from trlang.runtime.hierarchy import ActiveHierarchy, Connection, Hierarchy
-from trlang.runtime.tr_node import TRNode, as_text
+from trlang.runtime.hierarchy import ActiveHierarchy
+from trlang.runtime.tr_node import TRNode
 from trlang.runtime.trace import Trace
 from trlang.terms import format_term
 
@@ -284,34 +278,24 @@ class SymbolicSession(WorldSession):
         one_arm = scenario.kind.name == "one_arm"
         self.goals = goals_of_tasks(self.tasks, one_arm) or scenario.goals
         self.world: BlocksWorld = scenario.make_world(person=person)
-        report = report or (lambda message: None)
-        self.sensing = _PerceptFilter(program, report)
-        self._agent: Agent | None = None
-        self.tr = TRNode(
+        built = symbolic_hierarchy(
             program,
-            clock=lambda: self.world.time,
-            tasks=self.tasks,
+            self.world,
+            self.tasks,
             trace=trace,
-            on_report=as_text(report),
+            report=report,
             engine=engine,
+            time_limit=math.inf,
         )
-        self.world_node = _EventWorldNode(self.world, self._wake, math.inf)
-        hierarchy = Hierarchy(
-            [self.world_node, self.tr],
-            world="world",
-            connections=[
-                Connection("world", "tr", sensing=self.sensing, task_parameters=frozenset)
-            ],
-        )
+        self.sensing = built.sensing
+        self.tr = built.tr
+        self.world_node = built.world_node
+        hierarchy = built.hierarchy
         self.active = hierarchy.start()
         self._events_seen = 0
         self._hidden: set[int] = set()  # ids of the events of ``move``: it says them itself
         self.active.sensing_update()
-        self._agent = self.agent
         self._say_new()
-
-    def _wake(self) -> float | None:
-        return self._agent.next_timer() if self._agent is not None else None
 
     @property
     def time(self) -> float:

@@ -273,6 +273,16 @@ class Hierarchy:
         self.node(name)
         return tuple(c.upper for c in self._above[name])
 
+    def connections_below(self, name: str) -> tuple[Connection, ...]:
+        """The connections ``name`` senses through (``upper == name``), in connection order."""
+        self.node(name)
+        return tuple(self._below[name])
+
+    def connections_above(self, name: str) -> tuple[Connection, ...]:
+        """The connections ``name`` is commanded through (``lower == name``), in connection order."""
+        self.node(name)
+        return tuple(self._above[name])
+
     def sensing_order(self) -> tuple[str, ...]:
         """The order of the sensing update (Definition 6): the world first, children before parents."""
         return self._sensing_order

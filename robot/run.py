@@ -574,29 +574,67 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     return 0 if result.reached else 1
 
 
-def _summary(result: RunResult, name: str, out: IO[str]) -> None:
-    world = result.world
-    verdict = "REACHED" if result.reached else "NOT reached"
-    out.write(f"\n{name}: goal {verdict} at {result.time:.2f} s simulated\n")
-    out.write(f"  final: {world.render()}\n")
+@dataclass
+class Summary:
+    """What a run's summary says (in process from a ``RunResult``, across
+    processes from the nodes' final words)."""
+
+    reached: bool
+    time: float
+    final: str
+    moves: int
+    pickups: int
+    updates: int
+    cycles: int
+    person: int
+    person_skipped: int
+    clashes: int
+    ignored: int
+    rejected: int
+    tasks: str
+    """The program's tasks at the end (``Agent.describe_tasks``), '' if none."""
+
+    @classmethod
+    def of(cls, result: RunResult) -> Summary:
+        world = result.world
+        return cls(
+            reached=result.reached,
+            time=result.time,
+            final=world.render(),
+            moves=world.moves,
+            pickups=world.pickups,
+            updates=result.updates,
+            cycles=result.agent.cycle_no,
+            person=result.count("person"),
+            person_skipped=result.count("person_skipped"),
+            clashes=world.clashes,
+            ignored=result.count("ignored"),
+            rejected=len(result.rejected),
+            tasks=result.agent.describe_tasks() if result.agent.tasks else "",
+        )
+
+
+def _summary(result: RunResult | Summary, name: str, out: IO[str]) -> None:
+    s = result if isinstance(result, Summary) else Summary.of(result)
+    verdict = "REACHED" if s.reached else "NOT reached"
+    out.write(f"\n{name}: goal {verdict} at {s.time:.2f} s simulated\n")
+    out.write(f"  final: {s.final}\n")
     out.write(
-        f"  {world.moves} moves ({world.pickups} pickups), {result.updates} hierarchy updates, "
-        f"{result.agent.cycle_no} program cycles\n"
+        f"  {s.moves} moves ({s.pickups} pickups), {s.updates} hierarchy updates, "
+        f"{s.cycles} program cycles\n"
     )
-    handled = result.count("person")
-    skipped = result.count("person_skipped")
     out.write(
-        f"  person: {handled} intervention{'s' if handled != 1 else ''} handled"
-        + (f", {skipped} skipped (illegal when due)" if skipped else "")
+        f"  person: {s.person} intervention{'s' if s.person != 1 else ''} handled"
+        + (f", {s.person_skipped} skipped (illegal when due)" if s.person_skipped else "")
         + "\n"
     )
     out.write(
-        f"  {world.clashes} clash{'es' if world.clashes != 1 else ''}, "
-        f"{result.count('ignored')} ignored command{'s' if result.count('ignored') != 1 else ''}"
-        + (f", {len(result.rejected)} unknown percept(s) ignored" if result.rejected else "")
+        f"  {s.clashes} clash{'es' if s.clashes != 1 else ''}, "
+        f"{s.ignored} ignored command{'s' if s.ignored != 1 else ''}"
+        + (f", {s.rejected} unknown percept(s) ignored" if s.rejected else "")
         + "\n"
     )
-    if not result.reached and result.agent.tasks:
+    if not s.reached and s.tasks:
         out.write("  tasks at the end:\n")
-        for line in result.agent.describe_tasks().splitlines():
+        for line in s.tasks.splitlines():
             out.write(f"    {line}\n")

@@ -50,6 +50,23 @@ class RobotWorld:
 
         return run_world(program, tasks, args)
 
+    def plan(self, program: Program, tasks: list[tuple[str, object]] | None, args: Any) -> Any:
+        """The hierarchy as a ``trlang.distributed`` plan (``trc run --distributed``,
+        ``trc node``): the symbolic world's; the pybullet world's is not written yet."""
+        from trlang.worlds import WorldError
+
+        if self.name != "symbolic":
+            raise WorldError(f"the {self.name} world cannot run distributed yet (symbolic can)")
+        if not getattr(args, "scenario", None):
+            raise WorldError("--world symbolic needs --scenario FILE (or a scenario name)")
+        from robot.distributed import SymbolicPlan
+        from robot.scenario import ScenarioError
+
+        try:
+            return SymbolicPlan.from_args(program, tasks, args)
+        except ScenarioError as e:
+            raise WorldError(str(e)) from None
+
     def open_session(
         self,
         program: Program,

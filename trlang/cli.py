@@ -4,6 +4,8 @@ trc [-v | -q] [--version] COMMAND ...
 trc check PROGRAM.tr
 trc run PROGRAM.tr --percepts FILE|- [--task NAME=CALL ...] [--trace FILE] [--ack]
 trc run PROGRAM.tr --world symbolic|pybullet [--scenario FILE]
+trc run PROGRAM.tr --world symbolic --distributed | --zenoh KEY  (docs/distributed.md)
+trc node NAME PROGRAM.tr --world symbolic [--connect ENDPOINT] [--listen ENDPOINT]
 trc repl PROGRAM.tr [--world symbolic|pybullet] [--scenario FILE]
 
 Every message on standard error goes through ``logging``, to the logger
@@ -148,6 +150,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     except TermSyntaxError as e:
         log.error(f"trc: {e}")
         return 2
+    if args.distributed or args.zenoh:
+        from trlang.distributed.commands import check_run_options  # (distribution, Zenoh)
+
+        problem = check_run_options(args)
+        if problem:
+            log.error(f"trc run: {problem}")
+            return 2
+    if args.distributed:
+        from trlang.distributed.commands import run_distributed
+
+        return run_distributed(program, tasks, args)
     if args.world:
         from trlang.worlds import WorldError, find_world  # (the worlds' entry points)
 
@@ -157,8 +170,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             log.error(f"trc run: {e}")
             return 2
         return world.run(program, tasks, args)
-    if args.percepts is None:
-        log.error("trc run: give --percepts FILE (or - for standard input), or --world")
+    if args.percepts is None and not args.zenoh:
+        log.error("trc run: give --percepts FILE (or - for standard input), --zenoh KEY or --world")
         return 2
     log.debug("trc: the %s engine, on the agent protocol from %s", args.engine, args.percepts)
     from trlang.runtime.agent import Agent
@@ -179,7 +192,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     bad = protocol_log.error  # (a bad input line: reported, skipped)
     try:
-        if args.realtime:
+        if args.zenoh:
+            from trlang.distributed.commands import run_zenoh_protocol
+
+            failed = run_zenoh_protocol(agent, args, bad)
+            if failed:
+                return failed
+        elif args.realtime:
             from trlang.runtime.protocol import run_realtime
 
             if args.percepts == "-":
@@ -362,6 +381,9 @@ def build_parser() -> argparse.ArgumentParser:
         const="reference",
         help="the same as --engine reference",
     )
+    from trlang.distributed.options import add_node_subcommand, add_run_options
+
+    add_run_options(run)  # (its own group: distribution (Zenoh))
     run.set_defaults(func=cmd_run)
 
     repl = sub.add_parser(
@@ -387,6 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--stdio", action="store_true", help="talk over stdin and stdout (the only transport)"
     )
     lsp.set_defaults(func=cmd_lsp)
+    add_node_subcommand(sub)
 
     from trlang import fmt, graph  # (each adds its subcommand, with its arguments and help)
 

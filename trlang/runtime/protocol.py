@@ -90,7 +90,7 @@ def run_protocol(
             out.write(json_line(o))
 
     for number, raw in enumerate(lines, start=1):
-        rejected += _take_line(agent, reader, raw.strip(), f"{source}:{number}", write, err)
+        rejected += take_line(agent, reader, raw.strip(), f"{source}:{number}", write, err)
         if ack:
             out.write(json.dumps({"ack": number}) + "\n")
             out.flush()
@@ -124,8 +124,18 @@ def _to_json(action: object) -> str:
 _JSON_TEXTS: dict[object, tuple[object, str]] = {}
 
 
-def _take_line(agent, reader, line, where, write, err, now: float | None = None) -> int:
-    """Apply one input line; report it if it is rejected. 1 if rejected, else 0."""
+def take_line(
+    agent: Agent,
+    reader: PerceptReader,
+    line: str,
+    where: str,
+    write: Callable[[list[CycleOutput]], None],
+    err: Callable[[str], None],
+    now: float | None = None,
+) -> int:
+    """Apply one input line (any transport's: a file, a pipe, Zenoh); report it
+    if it is rejected. ``now`` is the wall clock's time, which replaces the
+    line's ``time`` (``--realtime``). 1 if rejected, else 0."""
     if not line:
         return 0
     problem = _apply_line(agent, reader, line, where, write, now)
@@ -175,7 +185,7 @@ def run_realtime(
             number += 1
             line = raw.decode("utf-8", "replace").strip()
             now = clock() - origin
-            rejected += _take_line(agent, reader, line, f"{source}:{number}", write, err, now)
+            rejected += take_line(agent, reader, line, f"{source}:{number}", write, err, now)
             if ack:
                 out.write(json.dumps({"ack": number}) + "\n")
                 out.flush()

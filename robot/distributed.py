@@ -1,0 +1,227 @@
+"""The symbolic run across processes (``trc run --world symbolic --distributed``).
+
+The plan (``trlang.distributed.plan``) of ``robot.run``'s hierarchy: every
+process builds the same two nodes (``symbolic_hierarchy``) and runs one,
+the blocks world N0 or the TR node, and the coordinator ends the run with
+``robot.run``'s ``StopRule`` on what the nodes say after each update: the
+world its clock, its next event, whether the goal holds and whether it is
+busy; the program whether it is acting and its next timer. So a lockstep
+run makes the same moves as the in-process one, update for update.
+
+Free-running, the world follows the wall clock (``speed`` simulated seconds
+a wall second) instead of jumping to its next event.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import IO, Any
+
+from robot.blocks import BlocksWorld, GoalTower, goal_reached
+from robot.run import (
+    TIME_LIMIT,
+    StopRule,
+    Summary,
+    _EventWorldNode,
+    _summary,
+    goals_of_tasks,
+    name_tasks,
+    symbolic_hierarchy,
+)
+from robot.scenario import Scenario, load_scenario
+from trlang.program import Program
+from trlang.runtime.hierarchy import ActiveNode, Hierarchy
+from trlang.runtime.trace import Trace
+
+Json = dict[str, Any]
+
+
+class _WallClockWorldNode(_EventWorldNode):
+    """The blocks world on the wall clock: each update advances it to the
+    wall time since its first update, times ``speed``."""
+
+    def __init__(self, world: BlocksWorld, limit: float, speed: float) -> None:
+        super().__init__(world, limit)
+        self.speed = speed
+        self._origin: float | None = None
+
+    def action_update(self, actions: frozenset, belief: BlocksWorld) -> BlocksWorld:
+        now = time.monotonic()
+        if self._origin is None:
+            self._origin = now - belief.time / self.speed
+        self.started_at = belief.time
+        belief.set_actions(actions, belief.time)
+        belief.advance(min(max((now - self._origin) * self.speed, belief.time), self.limit))
+        return belief
+
+
+class _LazyTraceFile:
+    """A trace listener that opens its file at the first event, so that only
+    the process that runs the TR node writes it."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.stream: IO[str] | None = None
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        import json
+
+        if self.stream is None:
+            self.stream = open(self.path, "w", encoding="utf-8")  # noqa: SIM115
+        self.stream.write(json.dumps(event) + "\n")
+
+    def close(self) -> None:
+        if self.stream is not None:
+            self.stream.close()
+
+
+class SymbolicPlan:
+    """``robot.run``'s hierarchy as a ``HierarchyPlan``: nodes ``world`` and ``tr``."""
+
+    def __init__(
+        self,
+        program: Program,
+        scenario: Scenario,
+        tasks: Sequence[tuple[str, object]] | None = None,
+        *,
+        engine: str = "fast",
+        trace: str | None = None,
+        time_limit: float = TIME_LIMIT,
+        speed: float = 10.0,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        self.program = program
+        self.scenario = scenario
+        self.tasks = list(tasks) if tasks is not None else name_tasks(scenario.tasks())
+        one_arm = scenario.kind.name == "one_arm"
+        self.goals: tuple[GoalTower, ...] = goals_of_tasks(self.tasks, one_arm) or scenario.goals
+        self.engine = engine
+        self.trace_path = trace
+        self.time_limit = time_limit
+        self.speed = speed
+        self._report = report
+        self.rule = StopRule(time_limit)
+
+    @classmethod
+    def from_args(
+        cls, program: Program, tasks: list[tuple[str, object]] | None, args: Any
+    ) -> SymbolicPlan:
+        """The plan of ``trc run``/``trc node`` arguments (raises ``ScenarioError``)."""
+        return cls(
+            program,
+            load_scenario(args.scenario),
+            tasks,
+            engine=getattr(args, "engine", "fast"),
+            trace=getattr(args, "trace", None),
+            speed=getattr(args, "speed", 10.0),
+        )
+
+    # -- every process ----------------------------------------------------------------
+
+    def build(self, free_running: bool) -> Hierarchy:
+        self.world = self.scenario.make_world()
+        trace = None
+        self._trace_file: _LazyTraceFile | None = None
+        if self.trace_path:
+            self._trace_file = _LazyTraceFile(self.trace_path)
+            trace = Trace()
+            trace.listeners.append(self._trace_file)
+        built = symbolic_hierarchy(
+            self.program,
+            self.world,
+            self.tasks,
+            trace=trace,
+            report=self._report or self._say,
+            engine=self.engine,
+            time_limit=self.time_limit,
+        )
+        if free_running:
+            # The same wiring, the world node on the wall clock instead.
+            wall = _WallClockWorldNode(self.world, self.time_limit, self.speed)
+            built = type(built)(
+                Hierarchy([wall, built.tr], world="world", connections=built.hierarchy.connections),
+                wall,
+                built.tr,
+                built.sensing,
+            )
+        self.built = built
+        return built.hierarchy
+
+    def _say(self, message: str) -> None:
+        print(f"[{self.world.time:7.2f}] {message}", file=sys.stderr, flush=True)
+
+    def status(self, name: str, node: ActiveNode[Any, Any, Any, Any]) -> Json:
+        if name == "world":
+            world: BlocksWorld = node.belief
+            return {
+                "time": world.time,
+                "before": self.built.world_node.started_at,
+                "next_event": world.next_event_time(),
+                "reached": goal_reached(world, self.goals),
+                "busy": bool(world.running()) or bool(world.pending_edits()),
+            }
+        agent = node.belief
+        return {"acting": bool(agent.actions), "next_timer": agent.next_timer()}
+
+    def finish(self, name: str, node: ActiveNode[Any, Any, Any, Any]) -> Json:
+        if name == "world":
+            world: BlocksWorld = node.belief
+            world.set_actions(frozenset(), world.time)
+            return {
+                "time": world.time,
+                "reached": goal_reached(world, self.goals),
+                "final": world.render(),
+                "moves": world.moves,
+                "pickups": world.pickups,
+                "clashes": world.clashes,
+                "events": [[e.time, e.kind, e.text] for e in world.events],
+                "rejected": list(self.built.sensing.rejected),
+            }
+        if self._trace_file is not None:
+            self._trace_file.close()
+        agent = node.belief
+        return {
+            "cycles": agent.cycle_no,
+            "tasks": agent.describe_tasks() if agent.tasks else "",
+            "task_errors": agent.task_errors,
+        }
+
+    # -- the coordinator --------------------------------------------------------------
+
+    def finished(self, step: int, statuses: Mapping[str, Json]) -> bool:
+        world, tr = statuses["world"], statuses["tr"]
+        return self.rule.done(
+            before=world["before"],
+            time=world["time"],
+            next_event=world["next_event"],
+            next_timer=tr["next_timer"],
+            reached=lambda: bool(world["reached"]),
+            quiet=not tr["acting"] and not world["busy"],
+        )
+
+    def clock(self, statuses: Mapping[str, Json]) -> float | None:
+        time = statuses.get("world", {}).get("time")
+        return float(time) if isinstance(time, int | float) else None
+
+    def summarise(self, finals: Mapping[str, Json], steps: int, out: IO[str]) -> int:
+        world, tr = finals["world"], finals["tr"]
+        kinds = [e[1] for e in world["events"]]
+        summary = Summary(
+            reached=world["reached"],
+            time=world["time"],
+            final=world["final"],
+            moves=world["moves"],
+            pickups=world["pickups"],
+            updates=steps,
+            cycles=tr["cycles"],
+            person=kinds.count("person"),
+            person_skipped=kinds.count("person_skipped"),
+            clashes=world["clashes"],
+            ignored=kinds.count("ignored"),
+            rejected=len(world["rejected"]),
+            tasks=tr["tasks"],
+        )
+        _summary(summary, self.scenario.name, out)
+        return 0 if summary.reached else 1

@@ -31,8 +31,9 @@ log = logging.getLogger("trlang.distributed")
 
 LOCKSTEP_TIMEOUT = 10.0
 """Wall seconds the coordinator waits for a node's status in lockstep."""
-FREE_RUNNING_TIMEOUT = 2.0
-"""Wall seconds without a node's heartbeat before it is said to have stopped answering."""
+FREE_RUNNING_TIMEOUT = 1.5
+"""Wall seconds without a node's heartbeat before it is said to have stopped answering
+(then it is asked, for at most 0.25 s: reported within 2 s)."""
 
 
 class NodeProcess(Protocol):
@@ -122,25 +123,24 @@ class Coordinator:
             self._take(self.inbox.get(timeout=0.05))
 
     def _run_lockstep(self, on_step: Callable[[int, Mapping[str, Json]], None] | None) -> None:
-        step = 0
         while True:
-            self.step = step
+            step = self.step + 1
             self._send({"go": step})
             waiting = set(self.names)
             since = time.monotonic()
             while waiting:
                 self._check_processes()
                 if time.monotonic() - since > self.node_timeout:
-                    self._not_answering(sorted(waiting), step)
+                    self._not_answering(sorted(waiting))
                 received = self.inbox.get(timeout=0.05)
                 node = self._take(received)
                 if node is not None and self._status_step(node) == step:
                     waiting.discard(node)
+            self.step = step
             if on_step is not None:
                 on_step(step, self.statuses)
             if self.plan.finished(step, self.statuses):
                 return
-            step += 1
 
     def _run_free(self, on_step: Callable[[int, Mapping[str, Json]], None] | None) -> None:
         started = time.monotonic()
@@ -152,7 +152,7 @@ class Coordinator:
             now = time.monotonic()
             late = sorted(n for n, t in self._heard.items() if now - t > self.node_timeout)
             if late:
-                self._not_answering(late, self.step)
+                self._not_answering(late)
             self._take(self.inbox.get(timeout=0.05))
             if len(self.statuses) == len(self.names):
                 self.step = min(self._status_step(n) for n in self.names)
@@ -228,16 +228,23 @@ class Coordinator:
 
     def _fault(self, node: str, what: str) -> None:
         clock = self.plan.clock(self.statuses)
-        at = f"after update {self.step}" if self.step >= 0 else "before the first update"
-        if clock is not None and self.step >= 0:
-            at += f" ({clock:.2f} s {'wall' if self.free_running else 'simulated'} clock)"
-        raise NodeFault(f"node {node!r} {what}, {at}", (node,), self.step, clock)
+        raise NodeFault(f"node {node!r} {what} {self._when(clock)}", (node,), self.step, clock)
 
-    def _not_answering(self, waiting: list[str], step: int) -> None:
+    def _when(self, clock: float | None) -> str:
+        """When a fault is seen: the update under way, and the plan's clock then."""
+        if self.free_running:
+            text = f"after update {self.step} of every node" if self.step >= 0 else "at the start"
+        else:
+            text = f"during update {self.step + 1}"
+        if clock is not None:
+            text += f", the clock at {clock:.2f} s simulated"
+        return text
+
+    def _not_answering(self, waiting: list[str]) -> None:
         """Ask the nodes not heard from what they are doing; fault the ones at fault."""
         phases: dict[str, str] = {}
         for name in waiting:
-            replies = self.session.get(self.keys.state(name), timeout=0.5)
+            replies = self.session.get(self.keys.state(name), timeout=0.25)
             for reply in replies:
                 if reply.ok is not None:
                     try:
@@ -247,22 +254,18 @@ class Coordinator:
         silent = [n for n in waiting if n not in phases]
         busy = [n for n in waiting if n in phases and not phases[n].startswith("waiting")]
         culprits = silent or busy or waiting
-        how = (
-            "does not answer at all"
-            if silent
-            else "is still " + "; ".join(f"{phases[n]}" for n in culprits)
-            if busy
-            else "is waiting: " + "; ".join(f"{n} {phases.get(n, '?')}" for n in culprits)
-        )
-        limit = f"{self.node_timeout:.1f} s wall"
+        if silent:
+            how = "does not answer at all"
+        elif busy:
+            how = "is still " + "; ".join(phases[n] for n in culprits)
+        else:
+            how = "is waiting: " + "; ".join(f"{n} {phases[n]}" for n in culprits)
         clock = self.plan.clock(self.statuses)
-        at = f"in update {step}"
-        if clock is not None:
-            at += f" ({clock:.2f} s {'wall' if self.free_running else 'simulated'} clock)"
         raise NodeFault(
-            f"node {_names(culprits)} stopped answering {at}: nothing for {limit}, it {how}",
+            f"node {_names(culprits)} stopped answering {self._when(clock)}: "
+            f"nothing from it for {self.node_timeout:.1f} s wall, it {how}",
             tuple(culprits),
-            step,
+            self.step,
             clock,
         )
 

@@ -269,7 +269,7 @@ class NodeRunner:
                 control = decode(received.payload)
                 if "abort" in control:
                     raise NodeStopped(
-                        f"node {self.name!r}: the run was aborted: {control['abort']}"
+                        f"node {self.name!r}: stopped, as the coordinator aborted the run"
                     )
                 self._controls.append(control)
                 return None

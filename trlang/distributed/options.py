@@ -85,7 +85,7 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
         default=None,
         metavar="SECONDS",
         help="the wall time without a word from a node before it is said to have stopped "
-        "answering (default 10 in lockstep, 2 free-running)",
+        "answering (default 10 in lockstep, 1.5 free-running)",
     )
     group.add_argument(
         "--zenoh",

@@ -1,0 +1,253 @@
+"""The hierarchy across processes over Zenoh (docs/distributed.md): the same
+moves as in process, ``trc node`` joining from "another machine", the agent
+protocol over Zenoh, and faults (a node killed or frozen mid-run).
+
+Runs that fork their nodes happen in a fresh process (``tests.distributed_driver``
+or ``trc`` itself): a process must not fork once Zenoh's threads run, and this
+one opens a Zenoh session for the agent protocol's test. Every test checks
+that no node process is left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from trlang.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+TOWERS = "programs/towers.tr"
+SCENARIO = ["--world", "symbolic", "--scenario", "paper_labcot"]
+
+
+def trc(*args: str, timeout: float = 90) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "trlang.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=timeout,
+    )
+
+
+def driver(*args: str) -> tuple[dict, str]:
+    done = subprocess.run(
+        [sys.executable, "-m", "tests.distributed_driver", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1]), done.stderr
+
+
+def assert_gone(pids: list[int]) -> None:
+    assert pids, "the run started no node process"
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def free_endpoint() -> str:
+    return f"tcp/127.0.0.1:{random.Random().randrange(20000, 60000)}"
+
+
+@pytest.fixture
+def in_process_summary(capsys: pytest.CaptureFixture[str]) -> str:
+    assert main(["run", TOWERS, *SCENARIO, "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "goal REACHED" in out
+    return out
+
+
+# ---------------------------------------------------------------- the same run
+
+
+def test_lockstep_run_makes_the_in_process_moves_and_drops_bad_messages() -> None:
+    data, err = driver("compare", "paper_labcot")
+    ran, alone = data["distributed"], data["in_process"]
+    # Every world event (each action started and done, the person's edits) at
+    # the same simulated instant, the same number of updates and program cycles.
+    assert ran == alone
+    assert alone["moves"] > 0 and any(kind == "person" for _, kind, _ in alone["events"])
+    # Garbage on the world's input was reported and dropped, and the run went on.
+    key = "trlang/default/tr/task_parameters/world"
+    assert f"node 'world': dropped an undecodable message on {key}: not UTF-8" in err
+    assert "item 'on(a' does not parse" in err
+    assert_gone(data["pids"])
+
+
+@pytest.mark.slow  # (the run itself is test_lockstep_run_makes_the_in_process_moves...)
+def test_trc_run_distributed_prints_the_in_process_summary(in_process_summary: str) -> None:
+    done = trc("run", TOWERS, *SCENARIO, "--quiet", "--distributed")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == in_process_summary
+
+
+def test_trc_node_joins_a_coordinator_that_waits_for_it(in_process_summary: str) -> None:
+    """The two-machine layout of docs/distributed.md, on the loopback."""
+    endpoint = free_endpoint()
+    common = ["--run", "twobox"]
+    coordinator = subprocess.Popen(
+        [sys.executable, "-m", "trlang.cli", "run", TOWERS, *SCENARIO, "--quiet"]
+        + ["--distributed", "--remote", "tr", "--listen", endpoint, *common],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    node = subprocess.Popen(
+        [sys.executable, "-m", "trlang.cli", "node", "tr", TOWERS, *SCENARIO]
+        + ["--connect", endpoint, *common],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        out, err = coordinator.communicate(timeout=90)
+        node_out, node_err = node.communicate(timeout=30)
+    finally:
+        for p in (coordinator, node):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert coordinator.returncode == 0, err
+    assert node.returncode == 0, node_err
+    assert out == in_process_summary
+
+
+# ---------------------------------------------------------------- faults
+
+
+def test_a_node_killed_mid_run_is_reported_by_name_at_once() -> None:
+    data, err = driver("fault", "kill", "world", "5")
+    assert data["nodes"] == ["world"]
+    assert "node 'world' died" in data["fault"] and "during update 6" in data["fault"]
+    # The lockstep clock cannot pass a dead node: reported at the time it died.
+    assert data["step"] == 5
+    assert data["time"] - data["clock_at_fault"] <= 1.0
+    assert data["wall_to_report"] < 5.0  # (seen through Zenoh liveliness, not a timeout)
+    assert "node 'tr': stopped, as the coordinator aborted the run" in err
+    assert_gone(data["pids"])
+
+
+def test_a_frozen_node_is_told_from_the_one_waiting_for_it() -> None:
+    data, _ = driver("fault", "stop", "tr", "4")
+    # The world waits for the program's actions; the program does not answer.
+    assert data["nodes"] == ["tr"]
+    assert "node 'tr' stopped answering during update 5" in data["fault"]
+    assert "it does not answer at all" in data["fault"]
+    assert data["time"] - data["clock_at_fault"] <= 1.0
+    assert_gone(data["pids"])
+
+
+def test_free_running_a_killed_node_is_reported_within_two_seconds() -> None:
+    data, _ = driver("fault", "kill", "tr", "3", "free")
+    assert data["nodes"] == ["tr"]
+    assert "node 'tr' died" in data["fault"]
+    assert data["wall_to_report"] <= 2.0
+    assert_gone(data["pids"])
+
+
+@pytest.mark.slow
+def test_free_running_a_frozen_node_is_reported_within_two_seconds() -> None:
+    data, _ = driver("fault", "stop", "tr", "5", "free")
+    assert data["nodes"] == ["tr"]
+    assert "stopped answering" in data["fault"]
+    assert data["wall_to_report"] <= 2.0
+    assert_gone(data["pids"])
+
+
+@pytest.mark.slow
+def test_free_running_reaches_the_goal() -> None:
+    done = trc("run", TOWERS, *SCENARIO, "--quiet", "--distributed", "--free-running")
+    assert done.returncode == 0, done.stderr
+    assert "goal REACHED" in done.stdout
+    assert "final: left_table: [c,o,t]  shared_table: -  right_table: [l,a,b]" in done.stdout
+
+
+# ---------------------------------------------------------------- bad options
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", TOWERS, "--distributed"], "--distributed runs a world's hierarchy: give --world"),
+        (
+            ["run", TOWERS, "--world", "pybullet", "--distributed"],
+            "the pybullet world cannot run distributed yet",
+        ),
+        (["run", TOWERS, *SCENARIO, "--distributed", "--remote", "arm"], "no node 'arm'"),
+        (["run", TOWERS, *SCENARIO, "--distributed", "--zenoh", "k"], "not both"),
+        (["run", TOWERS, "--zenoh", "a/*/b"], "a key to publish on has no wildcards"),
+        (["run", TOWERS, "--zenoh", "a//b"], "is not a Zenoh key"),
+        (["run", TOWERS, *SCENARIO, "--distributed", "--run", "a/b"], "one Zenoh key chunk"),
+        (["node", "arm", TOWERS, *SCENARIO], "no node named 'arm'"),
+    ],
+)
+def test_bad_distribution_options_are_errors_not_tracebacks(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert "Traceback" not in err
+
+
+# ---------------------------------------------------------------- the agent protocol over Zenoh
+
+
+def test_the_agent_protocol_over_zenoh_is_the_protocol_over_lines() -> None:
+    from trlang.distributed.session import Inbox, has_subscriber, open_session
+
+    program, lines_file = "programs/seeker.tr", "programs/seeker.bad_input.jsonl"
+    by_lines = trc("run", program, "--percepts", lines_file, "--ack")
+    expected = by_lines.stdout.splitlines()
+    lines = (ROOT / lines_file).read_text().splitlines()
+    endpoint = free_endpoint()
+    session = open_session([endpoint])
+    agent = None
+    try:
+        inbox = Inbox()
+        inbox.subscribe(session, "lab/seeker/actions")
+        percepts = session.declare_publisher("lab/seeker/percepts")
+        agent = subprocess.Popen(
+            [sys.executable, "-m", "trlang.cli", "run", program]
+            + ["--zenoh", "lab/seeker", "--ack", "--connect", endpoint],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.monotonic() + 60
+        while not has_subscriber(percepts):
+            assert time.monotonic() < deadline and agent.poll() is None, "the agent never joined"
+            time.sleep(0.02)
+        got: list[str] = []
+        for number, line in enumerate(lines, start=1):  # each once the last is acknowledged
+            percepts.put(line)
+            while not got or got[-1] != json.dumps({"ack": number}):
+                received = inbox.get(timeout=30)
+                assert received is not None, f"no answer to {line!r}"
+                got.append(received.payload.decode())
+        percepts.delete()
+        _, err = agent.communicate(timeout=30)
+    finally:
+        if agent is not None and agent.poll() is None:
+            agent.kill()
+            agent.wait()
+        session.close()
+    assert agent.returncode == 0, err
+    assert got == expected
+    # The bad lines were reported as on stdin, named by their key and number.
+    assert "lab/seeker/percepts:2: error: not a JSON object" in err
+    assert err.count("error:") == by_lines.stderr.count("error:") > 0

@@ -272,6 +272,10 @@ def check_bare_install(bin_dir: Path, cwd: Path, version: tuple[int, int]) -> No
     assert in_repl.returncode == 2  # (the REPL says its errors on standard output)
     assert in_repl.stdout == f"trc repl: the pybullet world needs the robot extra: {extra}\n"
     symbolic = ["trc", "run", towers, "--world", "symbolic", "--scenario", "two_small", "--quiet"]
+    apart = in_venv(bin_dir, *symbolic, "--distributed", cwd=cwd)
+    zenoh = "pip install 'trlang[distributed]'"
+    assert apart.returncode == 2 and apart.stdout == ""
+    assert apart.stderr == f"trc run: Zenoh is not installed: {zenoh}\n"
     sym = in_venv(bin_dir, *symbolic, cwd=cwd)
     if version >= (3, 11):  # (the symbolic world is pure Python: it needs no extra)
         assert sym.returncode == 0 and "goal REACHED" in sym.stdout, sym.stdout + sym.stderr

@@ -23,7 +23,7 @@ from typing import Any
 from trlang.distributed.coordinator import Coordinator, NodeProcess
 from trlang.distributed.node import NodeRunner
 from trlang.distributed.plan import HierarchyPlan, Json
-from trlang.distributed.session import SessionError, open_session
+from trlang.distributed.session import SessionError, open_session, opened_here
 
 _pick = random.Random()  # (a port to try; its own generator, so no seed of a run is touched)
 
@@ -67,6 +67,11 @@ def fork_node(
     period: float = 0.05,
 ) -> ForkedNode:
     """Node ``name`` of ``plan`` in a forked process that joins ``connect``."""
+    if opened_here():
+        raise SessionError(
+            "cannot fork a node from a process that has opened a Zenoh session "
+            "(start the run from a fresh process, or give LocalRun a spawn)"
+        )
 
     def main() -> int:
         session = open_session((), [e.replace("0.0.0.0", "127.0.0.1") for e in connect])
@@ -104,16 +109,15 @@ class LocalRun:
         """Fork the local nodes, then open the coordinator's session; its endpoints."""
         names = [n.name for n in self.plan.build(self.free_running).nodes]
         self.names = names
-        for attempt in range(5):
-            endpoints = list(self.listen) or [f"tcp/127.0.0.1:{_pick.randrange(20000, 60000)}"]
-            self._start_nodes(endpoints)
-            try:
-                self.session = open_session(endpoints, self.connect)
-                break
-            except SessionError:
-                self._end_nodes()
-                if self.listen or attempt == 4:
-                    raise  # (with no --listen, that port was taken: try another)
+        # A port at random: the nodes must know it before the coordinator listens
+        # (it cannot fork once its session runs); if it is taken, opening fails.
+        endpoints = list(self.listen) or [f"tcp/127.0.0.1:{_pick.randrange(20000, 60000)}"]
+        self._start_nodes(endpoints)
+        try:
+            self.session = open_session(endpoints, self.connect)
+        except SessionError:
+            self._end_nodes()
+            raise
         self.coordinator = Coordinator(
             self.plan,
             names,

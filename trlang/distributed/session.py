@@ -25,6 +25,15 @@ class SessionError(TRError):
     """A Zenoh session that cannot open (a bad endpoint, a port in use)."""
 
 
+_opened = False
+
+
+def opened_here() -> bool:
+    """Whether this process has opened a Zenoh session (then it must not fork
+    nodes: Zenoh's threads would not be in the child)."""
+    return _opened
+
+
 def open_session(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zenoh.Session:
     """A peer session listening on ``listen`` and connecting to ``connect``
     (Zenoh endpoints such as ``tcp/127.0.0.1:7447``)."""
@@ -36,6 +45,8 @@ def open_session(listen: Sequence[str] = (), connect: Sequence[str] = ()) -> zen
         config.insert_json5("connect/endpoints", json.dumps(list(connect)))
         # Keep trying while the peer starts up, rather than failing at once.
         config.insert_json5("connect/timeout_ms", "-1")
+    global _opened
+    _opened = True
     try:
         return zenoh.open(config)
     except zenoh.ZError as e:

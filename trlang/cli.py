@@ -316,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run a program: as a stand-alone agent speaking JSON lines "
         "(--percepts), or on a simulated world (--world). Exit 0, 1 on errors in the "
         "program (or a world's goal not reached), 2 if it cannot start, 3 if a task "
-        "ended with an error.",
+        "ended with an error, 4 if a node of a --distributed run died or stopped answering.",
     )
     run.add_argument("program", metavar="PROGRAM.tr", help="the TR program to run")
     run.add_argument("--task", action="append", default=[], metavar="NAME=CALL", help=TASK_HELP)

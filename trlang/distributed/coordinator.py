@@ -205,6 +205,8 @@ class Coordinator:
         except WireError as e:
             self.report(f"dropped an undecodable message from node {node!r}: {e}")
             return None
+        if "failed" in message:
+            self._fault(node, f"failed: {message['failed']}")
         if "final" in message and isinstance(message["final"], dict):
             self._finals[node] = message["final"]
             return None

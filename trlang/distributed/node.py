@@ -133,6 +133,11 @@ class NodeRunner:
         except NodeStopped as e:
             self.report(str(e))
             return 1
+        except TRError as e:  # (a plan's function failed: say why, to the coordinator too)
+            message = f"node {self.name!r} failed in update {self.step}: {e}"
+            self.report(message)
+            self._status.put(encode({"failed": str(e)}))
+            return 1
         final = self.plan.finish(self.name, self.active)
         self._final.put(encode({"final": final}))
         self._token.undeclare()

@@ -6,6 +6,7 @@ fork once a Zenoh session (such as a test's) has started Zenoh's threads.
 
     python -m tests.distributed_driver compare SCENARIO
     python -m tests.distributed_driver fault kill|stop NODE STEP [free]
+    python -m tests.distributed_driver failing
 """
 
 from __future__ import annotations
@@ -100,6 +101,58 @@ def fault(how: str, node: str, at_step: int, free: bool) -> dict:
     return out
 
 
+class _Unsendable:
+    """A two-node hierarchy whose world senses a value that is not a term."""
+
+    def build(self, free_running: bool):
+        from trlang.runtime.hierarchy import Connection, Hierarchy, Node
+
+        class Still(Node):
+            def initial_belief(self):
+                return 0
+
+            def initial_policy(self):
+                return lambda belief: frozenset()
+
+            def select_policy(self, task_parameters):
+                return self.initial_policy()
+
+        return Hierarchy(
+            [Still("world"), Still("top")],
+            world="world",
+            connections=[Connection("world", "top", sensing=lambda b: frozenset({float("nan")}))],
+        )
+
+    def status(self, name, node):
+        return {}
+
+    def finished(self, step, statuses):
+        return step >= 3
+
+    def clock(self, statuses):
+        return None
+
+    def finish(self, name, node):
+        return {}
+
+    def summarise(self, finals, steps, out):
+        return 0
+
+
+def failing() -> dict:
+    run = LocalRun(_Unsendable())
+    run.start()
+    out: dict = {"pids": pids(run)}
+    try:
+        run.run()
+        out["fault"] = None
+    except NodeFault as e:
+        out.update(fault=str(e), nodes=list(e.nodes))
+    finally:
+        run.close(grace=1.0)
+    return out
+
+
 def pids(run: LocalRun) -> list[int]:
     return [p.pid for p in run.processes.values()]
 
@@ -107,6 +160,8 @@ def pids(run: LocalRun) -> list[int]:
 if __name__ == "__main__":
     if sys.argv[1] == "compare":
         result = compare(sys.argv[2])
+    elif sys.argv[1] == "failing":
+        result = failing()
     else:
         result = fault(sys.argv[2], sys.argv[3], int(sys.argv[4]), "free" in sys.argv[5:])
     print(json.dumps(result))

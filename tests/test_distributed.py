@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import subprocess
 import sys
 import time
@@ -173,6 +174,62 @@ def test_free_running_reaches_the_goal() -> None:
     assert done.returncode == 0, done.stderr
     assert "goal REACHED" in done.stdout
     assert "final: left_table: [c,o,t]  shared_table: -  right_table: [l,a,b]" in done.stdout
+
+
+def test_a_node_whose_plan_fails_is_reported_with_why() -> None:
+    data, err = driver("failing")
+    assert data["nodes"] == ["world"]
+    assert (
+        "node 'world' failed: sensing function world -> top: nan is not a ground term"
+        in (data["fault"])
+    )
+    assert "Traceback" not in err
+    assert_gone(data["pids"])
+
+
+# ---------------------------------------------------------------- the wire
+
+
+def test_terms_cross_the_wire_unchanged_and_in_one_order() -> None:
+    from trlang.distributed.wire import decode_items, encode_items
+    from trlang.terms import String, make_list, parse_term
+
+    terms = [
+        parse_term("on(a, left_table)"),
+        ("$clock", 0.1 + 0.2),
+        ("f", -3, 2.5e-10, String('say "hi"'), make_list(["a", 10**30])),
+        "it's",
+    ]
+    sent = encode_items(7, terms, "here")
+    assert sent == encode_items(7, reversed(terms), "here")  # (sorted: the same bytes)
+    assert decode_items(sent) == (7, frozenset(terms))
+
+
+@pytest.mark.parametrize(
+    ("payload", "why"),
+    [
+        (b"\xff", "not UTF-8"),
+        (b"{oops", "not JSON"),
+        (b"[1, 2]", "not a JSON object"),
+        (b'{"step": "7", "items": []}', 'expected {"step": INT, "items": [TERM, ...]}'),
+        (b'{"step": 7, "items": [3]}', "an item must be a term's text, not 3"),
+        (b'{"step": 7, "items": ["on(a"]}', "item 'on(a' does not parse"),
+    ],
+)
+def test_a_message_that_does_not_decode_says_why(payload: bytes, why: str) -> None:
+    from trlang.distributed.wire import WireError, decode_items
+
+    with pytest.raises(WireError, match=re.escape(why)):
+        decode_items(payload)
+
+
+def test_only_ground_terms_can_be_sent() -> None:
+    from trlang.distributed.wire import WireError, encode_items
+    from trlang.terms import Var
+
+    for bad in (object(), Var("X"), ("f", float("inf")), ()):
+        with pytest.raises(WireError, match="phi of world -> tr: .* is not a ground term"):
+            encode_items(0, [bad], "phi of world -> tr")
 
 
 # ---------------------------------------------------------------- bad options

@@ -110,8 +110,19 @@ def add_node_subcommand(sub: argparse._SubParsersAction) -> None:
     node.add_argument("program", metavar="PROGRAM.tr", help="the TR program of the hierarchy")
     node.add_argument("--world", required=True, metavar="WORLD", help="the world, e.g. symbolic")
     node.add_argument("--scenario", metavar="FILE", help="the world's scenario")
-    node.add_argument("--task", action="append", default=[], metavar="NAME=CALL")
-    node.add_argument("--engine", choices=["fast", "reference"], default="fast")
+    node.add_argument(
+        "--task",
+        action="append",
+        default=[],
+        metavar="NAME=CALL",
+        help="the tasks, as trc run takes them: every process of a run must give the same",
+    )
+    node.add_argument(
+        "--engine",
+        choices=["fast", "reference"],
+        default="fast",
+        help="the TR node: the evaluator, as trc run takes it",
+    )
     node.add_argument("--trace", metavar="FILE", help="the TR node: write its events here")
     group = node.add_argument_group("distribution (Zenoh)")
     add_session_options(group)

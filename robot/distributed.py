@@ -14,6 +14,7 @@ a wall second) instead of jumping to its next event.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -22,12 +23,12 @@ from typing import IO, Any
 from robot.blocks import BlocksWorld, GoalTower, goal_reached
 from robot.run import (
     TIME_LIMIT,
+    EventWorldNode,
     StopRule,
     Summary,
-    _EventWorldNode,
-    _summary,
     goals_of_tasks,
     name_tasks,
+    print_summary,
     symbolic_hierarchy,
 )
 from robot.scenario import Scenario, load_scenario
@@ -38,7 +39,7 @@ from trlang.runtime.trace import Trace
 Json = dict[str, Any]
 
 
-class _WallClockWorldNode(_EventWorldNode):
+class _WallClockWorldNode(EventWorldNode):
     """The blocks world on the wall clock: each update advances it to the
     wall time since its first update, times ``speed``."""
 
@@ -66,8 +67,6 @@ class _LazyTraceFile:
         self.stream: IO[str] | None = None
 
     def __call__(self, event: dict[str, Any]) -> None:
-        import json
-
         if self.stream is None:
             self.stream = open(self.path, "w", encoding="utf-8")  # noqa: SIM115
         self.stream.write(json.dumps(event) + "\n")
@@ -223,5 +222,5 @@ class SymbolicPlan:
             rejected=len(world["rejected"]),
             tasks=tr["tasks"],
         )
-        _summary(summary, self.scenario.name, out)
+        print_summary(summary, self.scenario.name, out)
         return 0 if summary.reached else 1

@@ -62,7 +62,7 @@ WAKE = "$wake"
 """``'$wake'(T)``: the TR node's next timer T, sent down to the world with its actions."""
 
 
-class _EventWorldNode(BlocksWorldNode):
+class EventWorldNode(BlocksWorldNode):
     """The blocks world as N0, advancing to the next event instead of by a fixed step.
 
     Its task parameters are the program's actions and, as ``'$wake'(T)``, the
@@ -144,7 +144,7 @@ class SymbolicHierarchy:
     """The two nodes of a symbolic run, wired (``symbolic_hierarchy``)."""
 
     hierarchy: Hierarchy
-    world_node: _EventWorldNode
+    world_node: EventWorldNode
     tr: _WorldClockTRNode
     sensing: _PerceptFilter
 
@@ -167,7 +167,7 @@ def symbolic_hierarchy(
     report = report or (lambda message: None)
     sensing = _PerceptFilter(program, report)
     tr = _WorldClockTRNode(program, tasks, trace, report, engine, world.time)  # type: ignore[arg-type]
-    world_node = _EventWorldNode(world, time_limit)
+    world_node = EventWorldNode(world, time_limit)
 
     def percepts_and_clock(world: BlocksWorld) -> frozenset:
         return sensing(world) | {(CLOCK, world.time)}
@@ -570,7 +570,7 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
             trace_file.close()
     if not quiet:
         progress.world_events(result.world)
-    _summary(result, scenario.name, out)
+    print_summary(result, scenario.name, out)
     return 0 if result.reached else 1
 
 
@@ -614,7 +614,7 @@ class Summary:
         )
 
 
-def _summary(result: RunResult | Summary, name: str, out: IO[str]) -> None:
+def print_summary(result: RunResult | Summary, name: str, out: IO[str]) -> None:
     s = result if isinstance(result, Summary) else Summary.of(result)
     verdict = "REACHED" if s.reached else "NOT reached"
     out.write(f"\n{name}: goal {verdict} at {s.time:.2f} s simulated\n")

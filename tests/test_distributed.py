@@ -62,8 +62,10 @@ def free_endpoint() -> str:
 
 
 @pytest.fixture
-def in_process_summary(capsys: pytest.CaptureFixture[str]) -> str:
-    assert main(["run", TOWERS, *SCENARIO, "--quiet"]) == 0
+def in_process_summary(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> str:
+    """The summary of the run in one process; its trace in ``tmp_path/alone.jsonl``."""
+    trace = str(tmp_path / "alone.jsonl")
+    assert main(["run", TOWERS, *SCENARIO, "--quiet", "--trace", trace]) == 0
     out = capsys.readouterr().out
     assert "goal REACHED" in out
     return out
@@ -93,9 +95,13 @@ def test_trc_run_distributed_prints_the_in_process_summary(in_process_summary: s
     assert done.stdout == in_process_summary
 
 
-def test_trc_node_joins_a_coordinator_that_waits_for_it(in_process_summary: str) -> None:
-    """The two-machine layout of docs/distributed.md, on the loopback."""
+def test_trc_node_joins_a_coordinator_that_waits_for_it(
+    in_process_summary: str, tmp_path: Path
+) -> None:
+    """The two-machine layout of docs/distributed.md, on the loopback; the TR
+    node writes the program's trace where it runs."""
     endpoint = free_endpoint()
+    trace = tmp_path / "apart.jsonl"
     common = ["--run", "twobox"]
     coordinator = subprocess.Popen(
         [sys.executable, "-m", "trlang.cli", "run", TOWERS, *SCENARIO, "--quiet"]
@@ -107,7 +113,7 @@ def test_trc_node_joins_a_coordinator_that_waits_for_it(in_process_summary: str)
     )
     node = subprocess.Popen(
         [sys.executable, "-m", "trlang.cli", "node", "tr", TOWERS, *SCENARIO]
-        + ["--connect", endpoint, *common],
+        + ["--connect", endpoint, "--trace", str(trace), *common],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -124,6 +130,8 @@ def test_trc_node_joins_a_coordinator_that_waits_for_it(in_process_summary: str)
     assert coordinator.returncode == 0, err
     assert node.returncode == 0, node_err
     assert out == in_process_summary
+    alone = (tmp_path / "alone.jsonl").read_text()
+    assert alone.count("\n") > 10 and trace.read_text() == alone
 
 
 # ---------------------------------------------------------------- faults

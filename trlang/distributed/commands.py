@@ -114,6 +114,9 @@ def run_distributed(
         except NodeFault as fault:
             log.error(f"trc run: {fault}")
             return FAULT
+        except KeyboardInterrupt:
+            log.error("trc run: interrupted; the nodes were told to stop")
+            return 130
         return int(plan.summarise(finals, run.steps, sys.stdout))
     finally:
         run.close()

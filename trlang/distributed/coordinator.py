@@ -106,6 +106,9 @@ class Coordinator:
         except NodeFault as fault:
             self._send({"abort": str(fault)})
             raise
+        except BaseException:  # (Ctrl-C: the nodes stop too, rather than wait)
+            self._send({"abort": "the coordinator was interrupted"})
+            raise
         self._send({"stop": self.step})
         return self._wait_for_finals()
 

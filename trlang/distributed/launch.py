@@ -78,6 +78,8 @@ def fork_node(
         try:
             runner = NodeRunner(plan, name, session, run, free_running=free_running, period=period)
             return runner.run()
+        except KeyboardInterrupt:  # (Ctrl-C reaches the whole process group)
+            return 1
         finally:
             session.close()
 

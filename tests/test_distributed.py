@@ -168,6 +168,36 @@ def test_free_running_a_killed_node_is_reported_within_two_seconds() -> None:
 
 
 @pytest.mark.slow
+def test_trc_run_exits_4_naming_a_node_killed_mid_run() -> None:
+    run = subprocess.Popen(
+        [sys.executable, "-m", "trlang.cli", "run", TOWERS, *SCENARIO, "--quiet"]
+        + ["--distributed", "--free-running", "--speed", "1"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        nodes: list[str] = []
+        while len(nodes) < 2:  # (the world and the TR node, forked by trc run)
+            assert time.monotonic() < deadline and run.poll() is None
+            time.sleep(0.1)
+            pgrep = subprocess.run(["pgrep", "-P", str(run.pid)], capture_output=True, text=True)
+            nodes = pgrep.stdout.split()
+        time.sleep(2.0)  # (well into the run: 18 s of simulated time at one a second)
+        os.kill(int(nodes[0]), 9)  # (the world or the TR node: the message says which)
+        _, err = run.communicate(timeout=30)
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+    assert run.returncode == 4, err
+    assert re.search(r"trc run: node '(world|tr)' died \(its Zenoh session vanished\)", err)
+    assert_gone([int(n) for n in nodes])
+
+
+@pytest.mark.slow
 def test_free_running_a_frozen_node_is_reported_within_two_seconds() -> None:
     data, _ = driver("fault", "stop", "tr", "5", "free")
     assert data["nodes"] == ["tr"]

@@ -87,6 +87,9 @@ class EchoPlan:
             ],
         )
 
+    def identity(self) -> str:
+        return f"echo {self.updates}"
+
     def status(self, name: str, node: ActiveNode) -> dict:
         return {"belief": node.belief}
 

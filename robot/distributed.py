@@ -14,6 +14,7 @@ a wall second) instead of jumping to its next event.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -35,6 +36,7 @@ from robot.scenario import Scenario, load_scenario
 from trlang.program import Program
 from trlang.runtime.hierarchy import ActiveNode, Hierarchy
 from trlang.runtime.trace import Trace
+from trlang.terms import format_term
 
 Json = dict[str, Any]
 
@@ -118,6 +120,14 @@ class SymbolicPlan:
         )
 
     # -- every process ----------------------------------------------------------------
+
+    def identity(self) -> str:
+        s = self.scenario
+        world = [s.name, s.kind.name, sorted(s.on.items()), sorted(s.holding.items())]
+        world += [repr(s.goals), repr(s.edits), s.duration]
+        tasks = [[name, format_term(call)] for name, call in self.tasks]
+        text = json.dumps([self.program.source, world, tasks, self.time_limit], default=str)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
     def build(self, free_running: bool) -> Hierarchy:
         self.world = self.scenario.make_world()

@@ -123,6 +123,9 @@ class _Unsendable:
             connections=[Connection("world", "top", sensing=lambda b: frozenset({float("nan")}))],
         )
 
+    def identity(self):
+        return "unsendable"
+
     def status(self, name, node):
         return {}
 

@@ -134,6 +134,38 @@ def test_trc_node_joins_a_coordinator_that_waits_for_it(
     assert alone.count("\n") > 10 and trace.read_text() == alone
 
 
+@pytest.mark.slow
+def test_a_node_of_another_hierarchy_is_refused() -> None:
+    endpoint = free_endpoint()
+    coordinator = subprocess.Popen(
+        [sys.executable, "-m", "trlang.cli", "run", TOWERS, *SCENARIO, "--quiet"]
+        + ["--distributed", "--remote", "tr", "--listen", endpoint],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    other = ["--world", "symbolic", "--scenario", "two_small"]  # (not the coordinator's)
+    node = subprocess.Popen(
+        [sys.executable, "-m", "trlang.cli", "node", "tr", TOWERS, *other, "--connect", endpoint],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _, err = coordinator.communicate(timeout=90)
+        node.communicate(timeout=30)
+    finally:
+        for p in (coordinator, node):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert coordinator.returncode == 4
+    assert "trc run: node 'tr' runs another hierarchy" in err
+    assert node.returncode == 1
+
+
 # ---------------------------------------------------------------- faults
 
 

@@ -74,10 +74,14 @@ class Coordinator:
         self.free_running = free_running
         default = FREE_RUNNING_TIMEOUT if free_running else LOCKSTEP_TIMEOUT
         self.node_timeout = default if node_timeout is None else node_timeout
+        # How long a node not heard from has to say what it is doing: free-running
+        # within the 2 s of a fault report; in lockstep, long enough for a loaded machine.
+        self._ask_timeout = 0.25 if free_running else 1.0
         self.join_timeout = join_timeout
         self.processes = dict(processes or {})
         self.report = report or log.warning
         self.step = -1
+        self._identity = plan.identity()
         self.statuses: dict[str, Json] = {}
         self.inbox = Inbox()
         self.inbox.subscribe(session, self.keys.all_status())
@@ -217,6 +221,12 @@ class Coordinator:
         if type(message.get("step")) is not int or not isinstance(status, dict):
             self.report(f"dropped a status from node {node!r} that is not {{step, status}}")
             return None
+        if message.get("plan") != self._identity:
+            self._fault(
+                node,
+                "runs another hierarchy: its program, world, scenario or tasks are not "
+                "the coordinator's",
+            )
         self.statuses[node] = {**status, "_step": message["step"]}
         self._heard[node] = time.monotonic()
         return node
@@ -249,7 +259,7 @@ class Coordinator:
         """Ask the nodes not heard from what they are doing; fault the ones at fault."""
         phases: dict[str, str] = {}
         for name in waiting:
-            replies = self.session.get(self.keys.state(name), timeout=0.25)
+            replies = self.session.get(self.keys.state(name), timeout=self._ask_timeout)
             for reply in replies:
                 if reply.ok is not None:
                     try:

@@ -80,6 +80,7 @@ class NodeRunner:
         self.step = -1
         self.phase = "starting"
         self.inbox = Inbox()
+        self._identity = plan.identity()
         self._future: dict[str, list[tuple[int, frozenset[object]]]] = {}
         self._controls: list[dict[str, Any]] = []
         self._latest: dict[str, frozenset[object]] = {}
@@ -154,7 +155,7 @@ class NodeRunner:
                 continue
             self.step = step
             self._update(lambda keys, what: self._await(keys, self.step, what))
-            self._status.put(encode({"step": step, "status": self._say_status()}))
+            self._say_status(step)
 
     def _run_free(self) -> None:
         started = time.monotonic()
@@ -165,12 +166,13 @@ class NodeRunner:
             if self._controls and any("stop" in c for c in self._controls):
                 return
             self._update(lambda keys, what: [self._latest.get(k, frozenset()) for k in keys])
-            self._status.put(encode({"step": step, "status": self._say_status()}))
+            self._say_status(step)
             step += 1
             self._drain(until=started + step * self.period)
 
-    def _say_status(self) -> dict[str, Any]:
-        return self.plan.status(self.name, self.active)
+    def _say_status(self, step: int) -> None:
+        status = self.plan.status(self.name, self.active)
+        self._status.put(encode({"step": step, "status": status, "plan": self._identity}))
 
     def _update(self, inputs: Callable[[list[str], str], list[frozenset[object]]]) -> None:
         """This node's part of one update (Definitions 5-9), its inputs from ``inputs``."""

@@ -45,6 +45,11 @@ class HierarchyPlan(Protocol):
         ``free_running`` says the nodes update on the wall clock."""
         ...
 
+    def identity(self) -> str:
+        """What every process of a run must agree on (a digest of the program,
+        the world and the tasks): a node whose plan says otherwise is refused."""
+        ...
+
     def status(self, name: str, node: ActiveNode[Any, Any, Any, Any]) -> Json:
         """What node ``name`` says after each of its updates."""
         ...

@@ -25,7 +25,7 @@ def add_session_options(group: argparse._ArgumentGroup) -> None:
         default=[],
         metavar="ENDPOINT",
         help="where this process accepts Zenoh peers, e.g. tcp/0.0.0.0:7447 (repeatable; "
-        "default: a free port on the loopback)",
+        "default: a port on the loopback)",
     )
     group.add_argument(
         "--run",

@@ -30,14 +30,16 @@ from robot.blocks import GoalTower, towers_stand
 from robot.controller import report_sensing
 from robot.demo_person import ScenarioPerson
 from robot.rig import Rig
+from robot.run import open_run_log, open_trace_file
 from robot.scenario import Scenario, ScenarioError, load_scenario
 from robot.spatial import ARMS, MindsEye, SpatialNode, arm_goals, support_of, tr_facts
 from robot.world import World
+from trlang.errors import TRError
 from trlang.program import Program
 from trlang.runtime.agent import Agent
 from trlang.runtime.hierarchy import Connection
 from trlang.runtime.tr_node import TRNode, as_text
-from trlang.runtime.trace import Trace
+from trlang.runtime.trace import Trace, json_writer
 from trlang.terms import format_term
 
 __all__ = ["Demo", "DemoResult", "build_world", "real_layout", "run_pybullet", "simulate_pybullet"]
@@ -268,12 +270,14 @@ class _Progress:
 
 def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args: Any) -> int:
     """``trc run PROGRAM --world pybullet [--scenario S] [--seed N] [--record FILE.mp4]
-    [--snapshot DIR] [--quiet]``: the tower demonstration on the PyBullet robot.
+    [--snapshot DIR] [--trace FILE] [--mcap FILE.mcap] [--foxglove] [--quiet]``: the
+    tower demonstration on the PyBullet robot.
 
     Prints progress (rules firing, the mind's eye's changes, the person's
     interventions, a status line every 10 simulated seconds) unless quiet, then
-    a summary. Returns 0 if the goal was reached, 1 if not, 2 if the run could
-    not start.
+    a summary; ``--trace`` writes the TR node's events as JSON lines, ``--mcap``
+    and ``--foxglove`` record the run for Foxglove (``robot.run_log``). Returns 0
+    if the goal was reached, 1 if not, 2 if the run could not start.
     """
     out, err = sys.stdout, sys.stderr
     try:
@@ -281,15 +285,48 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     except ScenarioError as e:
         print(f"trc run: {e}", file=err)
         return 2
-    quiet = bool(getattr(args, "quiet", False))
+    progress = _Progress(program, out, bool(getattr(args, "quiet", False)))
+    trace = Trace()
+    trace.listeners.append(progress.trace_event)
+    try:
+        log = open_run_log(args, robot=True)
+    except TRError as e:
+        print(f"trc run: {e}", file=err)
+        return 2
+    try:
+        trace_file = open_trace_file(getattr(args, "trace", None))
+    except OSError as e:
+        print(f"trc run: cannot write {args.trace}: {e.strerror}", file=err)
+        if log is not None:
+            log.close()
+        return 2
+    if trace_file is not None:
+        trace.listeners.append(json_writer(trace_file))
+    try:
+        return _run(program, scenario, tasks, args, progress, trace, log)
+    finally:
+        if trace_file is not None:
+            trace_file.close()
+        if log is not None:
+            log.close()
+
+
+def _run(
+    program: Program,
+    scenario: Scenario,
+    tasks: list[tuple[str, object]] | None,
+    args: Any,
+    progress: _Progress,
+    trace: Trace,
+    log: Any,
+) -> int:
+    out, err = sys.stdout, sys.stderr
+    quiet = progress.quiet
     seed = int(getattr(args, "seed", None) or 0)
     scale = float(getattr(args, "person_scale", None) or PERSON_SCALE)
     limit = float(getattr(args, "time_limit", None) or TIME_LIMIT)
     record = getattr(args, "record", None)
     snap_dir = getattr(args, "snapshot", None)
-    progress = _Progress(program, out, quiet)
-    trace = Trace()
-    trace.listeners.append(progress.trace_event)
     try:
         demo = Demo(
             program,
@@ -313,6 +350,8 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     def on_update(d: Demo) -> None:
         nonlocal shots
         progress.time = d.world.time
+        if recorder_log is not None:
+            recorder_log.update(d)  # (before the progress output drains the mind's eye's events)
         new = progress.update(d)
         frame = None
         if recorder is not None and d.rig.active.steps % 5 == 0:
@@ -326,6 +365,14 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
             )
 
     with demo:
+        recorder_log = None
+        if log is not None:
+            from robot.run_log import PybulletRecorder
+
+            recorder_log = PybulletRecorder(log, demo)
+            recorder_log.attach()
+            if log.url is not None:
+                print(f"foxglove: serving live on {log.url}", file=err, flush=True)
         if not quiet:
             out.write(
                 f"{scenario.name} on the PyBullet robot (seed {seed}): {scenario.description}\n"
@@ -338,11 +385,15 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
         finally:
             if recorder is not None:
                 recorder.close()
+            if recorder_log is not None:
+                recorder_log.finish()
         _summary(result, scenario.name, demo, out)
         if recorder is not None:
             out.write(f"  video: {record} ({recorder.frames} frames)\n")
         if snap_dir:
             out.write(f"  snapshots: {shots} in {snap_dir}\n")
+        if log is not None and log.path is not None:
+            out.write(f"  mcap: {log.path} ({sum(log.counts.values())} messages)\n")
     return 0 if result.reached else 1
 
 

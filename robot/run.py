@@ -30,9 +30,10 @@ import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from robot.blocks import BlocksWorld, BlocksWorldNode, GoalTower, WorldEvent, goal_reached
+from trlang.errors import TRError
 from trlang.program import Program
 from trlang.runtime.agent import Agent
 from trlang.runtime.hierarchy import Connection, Hierarchy
@@ -216,11 +217,13 @@ def simulate(
     report: Callable[[str], None] | None = None,
     on_update: Callable[[BlocksWorld, Agent], None] | None = None,
     engine: str = "fast",
+    observers: Sequence[Callable[[str, frozenset], None]] = (),
 ) -> RunResult:
     """Run ``program`` with ``tasks`` on ``world`` (mutated in place) until the
     ``goals`` hold and all is quiet, or ``time_limit`` simulated seconds.
 
-    ``on_update`` is called after every hierarchy update (for progress output).
+    ``on_update`` is called after every hierarchy update (for progress output);
+    ``observers`` see each node's observations (``ActiveHierarchy.observers``).
     """
     report = report or (lambda message: None)
     sensing = _PerceptFilter(program, report)
@@ -243,6 +246,7 @@ def simulate(
         connections=[Connection("world", "tr", sensing=sensing, task_parameters=frozenset)],
     )
     active = hierarchy.start()
+    active.observers.extend(observers)
     agent = active.node("tr").belief
     reached = quiet = False
     while True:
@@ -362,6 +366,35 @@ def _show_world_event(event: WorldEvent) -> str:
     return f"[{event.time:7.2f}] {WORLD_LABELS.get(event.kind, event.kind + ':')} {event.text}"
 
 
+FOXGLOVE_EXTRA = "pip install 'trlang[foxglove]'"
+
+
+def open_run_log(args: Any, robot: bool) -> Any:
+    """The ``RunLog`` that ``--mcap FILE`` and ``--foxglove`` ask for (``None`` if
+    neither). Raises ``RunLogError`` with a message for the user if it cannot start,
+    or foxglove-sdk is not installed."""
+    path = getattr(args, "mcap", None)
+    serve = bool(getattr(args, "foxglove", False))
+    if path is None and not serve:
+        return None
+    try:
+        from robot import run_log
+    except ImportError as e:
+        from trlang.errors import TRError
+
+        raise TRError(f"--mcap and --foxglove need foxglove-sdk: {FOXGLOVE_EXTRA} ({e})") from e
+    topics = run_log.TOPICS if robot else [t for t in run_log.TOPICS if t not in run_log.ROBOT_ONLY]
+    port = getattr(args, "foxglove_port", None)
+    return run_log.RunLog(
+        path, serve=serve, port=run_log.DEFAULT_PORT if port is None else port, topics=topics
+    )
+
+
+def open_trace_file(path: str | None) -> IO[str] | None:
+    """The ``--trace FILE`` to write; ``OSError`` if it cannot be."""
+    return open(path, "w", encoding="utf-8") if path else None  # noqa: SIM115
+
+
 def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) -> int:
     """``trc run PROGRAM --world symbolic --scenario FILE [--task ...] [--quiet] [--trace FILE]``.
 
@@ -408,15 +441,34 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     progress = _Progress(program, out)
     if not quiet:
         trace.listeners.append(progress.trace_event)
-    trace_file = None
-    if getattr(args, "trace", None):
-        trace_file = open(args.trace, "w", encoding="utf-8")  # noqa: SIM115
+    try:
+        log = open_run_log(args, robot=False)
+    except TRError as e:
+        print(f"trc run: {e}", file=err)
+        return 2
+    try:
+        trace_file = open_trace_file(getattr(args, "trace", None))
+    except OSError as e:
+        print(f"trc run: cannot write {args.trace}: {e.strerror}", file=err)
+        if log is not None:
+            log.close()
+        return 2
+    if trace_file is not None:
         trace.listeners.append(json_writer(trace_file))
 
     def report(message: str) -> None:
         print(f"[{world.time:7.2f}] {message}", file=err, flush=True)
 
     world = scenario.make_world()
+    recorder = None
+    if log is not None:
+        from robot.run_log import SymbolicRecorder
+
+        recorder = SymbolicRecorder(log, program.source, world)
+        trace.listeners.append(recorder.trace_event)
+        recorder.update(world, None)
+        if log.url is not None:
+            print(f"foxglove: serving live on {log.url}", file=err, flush=True)
     if not quiet:
         out.write(f"{scenario.name}: {scenario.description}\n")
         out.write(f"goal: {'; '.join(str(g) for g in goals)}\n")
@@ -424,6 +476,8 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
         out.write(f"[{0.0:7.2f}] world: {world.render()}\n")
 
     def on_update(world: BlocksWorld, agent: Agent) -> None:
+        if recorder is not None:
+            recorder.update(world, agent)
         if not quiet:
             progress.world_events(world)
             out.flush()
@@ -438,13 +492,21 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
             report=report,
             on_update=on_update,
             engine=getattr(args, "engine", "fast"),
+            observers=[recorder.observe] if recorder is not None else [],
         )
+        if recorder is not None:
+            recorder.update(result.world, result.agent)  # (the actions stopped at the end)
+            recorder.finish()
     finally:
         if trace_file is not None:
             trace_file.close()
+        if log is not None:
+            log.close()
     if not quiet:
         progress.world_events(result.world)
     _summary(result, scenario.name, out)
+    if log is not None and log.path is not None:
+        out.write(f"  mcap: {log.path} ({sum(log.counts.values())} messages)\n")
     return 0 if result.reached else 1
 
 

@@ -156,6 +156,27 @@ def test_world_alone_is_a_hierarchy() -> None:
     assert active.node("world").actions == {("world", frozenset(), (0, frozenset(), frozenset()))}
 
 
+def test_observers_see_each_nodes_observations_in_sensing_order() -> None:
+    """An observer sees what each node is given, before its observation update, and
+    changes nothing: the run's beliefs and actions are those of a run without it."""
+    edges = [("world", "a"), ("world", "b"), ("a", "c"), ("b", "c")]
+    plain = build(["world", "a", "b", "c"], edges).start()
+    watched = build(["world", "a", "b", "c"], edges).start()
+    seen: list[tuple[str, frozenset[Any], Any]] = []
+    watched.observers.append(lambda name, obs: seen.append((name, obs, watched.node(name).belief)))
+    for _ in range(2):
+        plain.update()
+        watched.update()
+    assert [name for name, _, _ in seen] == ["a", "b", "c"] * 2
+    # (each node's belief is the one before this update's observation update)
+    assert [before[0] for _, _, before in seen] == [0, 0, 0, 1, 1, 1]
+    last = {name: obs for name, obs, _ in seen[3:]}
+    for name in ("a", "b", "c"):
+        assert watched.node(name).belief == plain.node(name).belief
+        assert watched.node(name).belief[1] == last[name]
+        assert watched.node(name).actions == plain.node(name).actions
+
+
 def test_unknown_node_lookup_names_the_nodes() -> None:
     active = build(["world", "a"], [("world", "a")]).start()
     with pytest.raises(HierarchyError, match="no node named 'b': nodes are 'world', 'a'"):

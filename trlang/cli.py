@@ -157,6 +157,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             log.error(f"trc run: {e}")
             return 2
         return world.run(program, tasks, args)
+    if args.mcap or args.foxglove:
+        log.error("trc run: --mcap and --foxglove record a run on a world: give --world")
+        return 2
     if args.percepts is None:
         log.error("trc run: give --percepts FILE (or - for standard input), or --world")
         return 2
@@ -248,6 +251,16 @@ ENGINE_HELP = (
     "the evaluator: the fast one (the default), or the reference evaluator, "
     "which follows LANGUAGE.md with no optimisation (the same output and trace, slower)"
 )
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is a number from 0 to 65535, not {text!r}")
+    return port
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -352,6 +365,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--snapshot",
         metavar="DIR",
         help="the pybullet world: a PNG of the world in DIR at each intervention",
+    )
+    foxglove = run.add_argument_group(
+        "recording for Foxglove",
+        "a --world run as Foxglove sees it, in simulated time (docs/foxglove.md); needs "
+        "foxglove-sdk: pip install 'trlang[foxglove]'",
+    )
+    foxglove.add_argument(
+        "--mcap",
+        metavar="FILE.mcap",
+        help="record the run to an MCAP file: 3D scenes, cameras, percepts, tasks, actions",
+    )
+    foxglove.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="serve the same live on a WebSocket for Foxglove to connect to",
+    )
+    foxglove.add_argument(
+        "--foxglove-port",
+        type=_port,
+        default=None,
+        metavar="PORT",
+        help="the WebSocket's port on 127.0.0.1 (default 8765; 0: any free port)",
     )
     engine = run.add_argument_group("the engine")
     engine.add_argument("--engine", choices=["fast", "reference"], default="fast", help=ENGINE_HELP)

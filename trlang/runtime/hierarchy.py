@@ -376,6 +376,10 @@ class ActiveHierarchy:
         }
         self.steps = 0
         """How many ``update()`` calls have completed."""
+        self.observers: list[Callable[[str, frozenset[Any]], None]] = []
+        """Called with each node's name and observations in a sensing update, before
+        the node's observation update: a recorder sees what crosses a connection
+        (a camera's frame, a TR node's percepts) without changing what runs."""
 
     @property
     def nodes(self) -> Mapping[str, ActiveNode[Any, Any, Any, Any]]:
@@ -415,6 +419,8 @@ class ActiveHierarchy:
                     for c in below
                 )
             )
+            for observe in self.observers:
+                observe(name, observations)
             q.belief = q.node.observation_update(observations, q.belief)
 
     def action_update(self, order: Sequence[str] | None = None) -> None:

@@ -52,8 +52,9 @@ from robot.belief import (
     Sighting,
     update_persistence,
 )
-from robot.camera import CameraSpec
+from robot.camera import CameraPose, CameraSpec
 from robot.kinematics import ArmModel
+from robot.vision import Detection
 from robot.world import CONTROL_DT, Command, Frame, GripperCommand, JointCommand
 from trlang.runtime.hierarchy import HierarchyError, Node, Policy
 
@@ -137,6 +138,9 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         self.model = ArmModel(scene.ARM_BASES[arm])
         cx, cy = scene.TABLES[scene.HOME_TABLE[arm]].centre
         self.home = (cx, cy, TRAVEL_Z)
+        self.detection_listeners: list[Callable[[Frame, CameraPose, list[Detection]], None]] = []
+        """Called with each frame, the camera pose it was seen from and what vision found
+        in it (a recorder shows them without running vision again); they change nothing."""
 
     def close(self) -> None:
         self.model.close()
@@ -176,7 +180,10 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         if not frames:
             return belief
         f = max(frames, key=lambda fr: fr.time)
-        detections = vision.detect(f.image, self.spec, self.model.camera(f.joints))
+        pose = self.model.camera(f.joints)
+        detections = vision.detect(f.image, self.spec, pose)
+        for listener in self.detection_listeners:
+            listener(f, pose, detections)
         blocks = update_persistence(belief.blocks, detections)
         width = f.fingers[0] + f.fingers[1]
         holding = belief.closed and HOLD_WIDTH[0] <= width <= HOLD_WIDTH[1]

@@ -173,7 +173,7 @@ def _arm_entity(sim: Sim, arm: str, body: int, time: float) -> fm.SceneEntity:
     from robot import panda
 
     base = sim.getBasePositionAndOrientation(body)[0]
-    links = [sim.getLinkState(body, link, computeForwardKinematics=1) for link in range(12)]
+    links = sim.getLinkStates(body, list(range(12)), computeForwardKinematics=1)
     chain = [base] + [links[i][4] for i in (*panda.ARM_JOINTS, panda.HAND_LINK)]
     line = fm.LinePrimitive(
         type=fm.LinePrimitiveLineType.LineStrip,

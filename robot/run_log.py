@@ -7,14 +7,13 @@ is the *simulated* time at which it was true, in nanoseconds, so a replay
 runs on the run's own clock.
 
 The recorders are observers: they never change what runs. They watch the
-hierarchy's sensing (``ActiveHierarchy.observers``: a wrist camera's frame,
-the TR node's percepts), the program's trace (``Trace.listeners``) and the
+hierarchy's sensing (``ActiveHierarchy.observers``: the TR node's percepts),
+the controllers' vision, the program's trace (``Trace.listeners``) and the
 runner's per-update callback, and log what they see:
 
 - ``PybulletRecorder``: the real world and the mind's eye as 3D scenes, each
-  wrist camera's image with its detections (OpenCV, run again on the frame
-  the controller was given, with the controller's own camera model), the
-  spatial node's events and the person's edits;
+  wrist camera's image with what the controller's vision found in it (its
+  ``detection_listeners``), the spatial node's events and the person's edits;
 - ``SymbolicRecorder``: the symbolic world as a schematic 3D scene, its
   events and the person's edits;
 - both: the TR node's percepts, each task's stack and rules, the actions
@@ -39,7 +38,9 @@ from trlang.terms import format_term
 
 if TYPE_CHECKING:
     from robot.blocks import BlocksWorld
+    from robot.camera import CameraPose
     from robot.pybullet_run import Demo
+    from robot.vision import Detection
     from robot.world import Frame
     from trlang.runtime.agent import Agent
 
@@ -380,30 +381,21 @@ class PybulletRecorder(_ProgramRecorder):
 
     def attach(self) -> None:
         self.demo.rig.active.observers.append(self.observe)
+        for controller in self.demo.rig.controllers.values():
+            controller.detection_listeners.append(self.camera)
         if self.demo.tr.trace is not None:
             self.demo.tr.trace.listeners.append(self.trace_event)
         self.update(self.demo)
 
     def observe(self, name: str, observations: frozenset) -> None:
-        """A hierarchy observer: a controller's camera frame, the TR node's percepts."""
-        from robot.world import Frame
+        """A hierarchy observer: the TR node's percepts."""
+        self.observe_percepts(name, observations, self.demo.world.time)
 
-        time = self.demo.world.time
-        for frame in observations:
-            if isinstance(frame, Frame):
-                self._frame(name, frame)
-        self.observe_percepts(name, observations, time)
-
-    def _frame(self, node: str, frame: Frame) -> None:
-        from robot import vision
-
-        controller = self.demo.rig.controllers.get(frame.arm)
-        if controller is None or controller.name != node:
-            return
+    def camera(self, frame: Frame, pose: CameraPose, detections: list[Detection]) -> None:
+        """A controller's detection listener: its camera's image and what vision found."""
+        spec = self.demo.rig.controllers[frame.arm].spec
         self.log.image(frame.arm, fs.camera_image(frame), frame.time)
-        pose = controller.model.camera(frame.joints)
-        detections = vision.detect(frame.image, controller.spec, pose)
-        annotations = fs.detection_annotations(detections, controller.spec, pose, frame.time)
+        annotations = fs.detection_annotations(detections, spec, pose, frame.time)
         self.log.annotations(frame.arm, annotations, frame.time)
 
     def update(self, demo: Demo) -> None:

@@ -360,3 +360,16 @@ def test_bad_port_is_refused(capsys) -> None:
         main(["run", "programs/tower.tr", "--world", "symbolic", "--foxglove-port", "http"])
     assert e.value.code == 2
     assert "a port is a number from 0 to 65535, not 'http'" in capsys.readouterr().err
+
+
+def test_missing_foxglove_sdk_says_what_to_install(monkeypatch, capsys) -> None:
+    import sys
+
+    import robot
+
+    monkeypatch.setitem(sys.modules, "foxglove", None)  # (as if not installed)
+    monkeypatch.delitem(sys.modules, "robot.run_log")
+    monkeypatch.delattr(robot, "run_log")
+    argv = ["run", "programs/tower.tr", "--world", "symbolic", "--scenario", "sussman"]
+    assert main([*argv, "--mcap", "x.mcap"]) == 2
+    assert "pip install 'trlang[foxglove]'" in capsys.readouterr().err

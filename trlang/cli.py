@@ -3,7 +3,7 @@
 trc [-v | -q] [--version] COMMAND ...
 trc check PROGRAM.tr
 trc run PROGRAM.tr --percepts FILE|- [--task NAME=CALL ...] [--trace FILE] [--ack]
-trc run PROGRAM.tr --world symbolic|pybullet [--scenario FILE]
+trc run PROGRAM.tr --world symbolic|pybullet [--scenario FILE] [--mcap FILE.mcap] [--foxglove]
 trc repl PROGRAM.tr [--world symbolic|pybullet] [--scenario FILE]
 
 Every message on standard error goes through ``logging``, to the logger

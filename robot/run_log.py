@@ -208,6 +208,7 @@ class RunLog:
                     name="trlang", host=host, port=port, context=self.context
                 )
             except RuntimeError as e:
+                self.close()
                 raise RunLogError(f"cannot serve Foxglove on {host}:{port}: {e}") from e
 
     def pace(self, time: float) -> None:

@@ -276,16 +276,16 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-ONE_MOVE = """
-name = "one_move"
-description = "a onto b: two seconds, which --foxglove paces to two wall seconds"
+TWO_MOVES = """
+name = "two_moves"
+description = "b onto c, a onto b: four seconds, which --foxglove paces to four wall seconds"
 world = "one_arm"
 
 [layout]
-table = [["a"], ["b"]]
+table = [["a"], ["b"], ["c"]]
 
 [[goal]]
-tower = ["a", "b"]
+tower = ["a", "b", "c"]
 """
 
 
@@ -295,8 +295,8 @@ def test_foxglove_serves_the_run_live(tmp_path: Path) -> None:
     from websockets.sync.client import connect
 
     port = _free_port()
-    scenario = tmp_path / "one_move.toml"
-    scenario.write_text(ONE_MOVE)
+    scenario = tmp_path / "two_moves.toml"
+    scenario.write_text(TWO_MOVES)
     args = symbolic_args(scenario=str(scenario), foxglove=True, foxglove_port=port)
     result: dict[str, int] = {}
     run = threading.Thread(

@@ -1,13 +1,16 @@
 """What recording for Foxglove costs: the paper's demonstration with and without ``--mcap``.
 
-    python -m bench.bench_mcap [--scenario paper_labcot] [--seed 0] [--symbolic-repeat 200]
+    python -m bench.bench_mcap [--scenario paper_labcot] [--seed 0] [--rounds 2]
+        [--symbolic-repeat 200] [--keep FILE.mcap]
 
-Runs the PyBullet demonstration twice in one process, side by side (without a
-recording, then with one, through the same ``robot.run_log`` recorder that
-``trc run --mcap`` uses), and prints each wall time, their ratio, the file's
-size and messages per topic, and that the two runs did the same (recording
-is an observer: the same moves at the same simulated time). Then the same for
-the symbolic world, whose run is short, repeated.
+Runs the PyBullet demonstration in one process, side by side (without a
+recording, then with one, ``--rounds`` times, through the same ``robot.run_log`` recorder that
+``trc run --mcap`` uses), and prints each wall time, their ratio, the time
+spent in the recorder's own callbacks during the recorded run (its cost, free
+of the drift between two runs on a shared machine), the file's size and
+messages per topic, and that the two runs did the same (recording is an
+observer: the same moves at the same simulated time). Then the same for the
+symbolic world, whose run is short, repeated.
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ import argparse
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from robot.pybullet_run import Demo, DemoResult, simulate_pybullet
 from robot.run import name_tasks, simulate
@@ -26,11 +31,35 @@ from trlang.program import Program, load_program
 from trlang.runtime.trace import Trace
 
 
+class Stopwatch:
+    """Wall seconds spent in the wrapped callbacks: the recorder's own share of a run,
+    which a loaded machine's drift between two runs does not blur."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+
+    def wrap(self, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def timed(*args: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return fn(*args)
+            finally:
+                self.seconds += time.perf_counter() - start
+
+        return timed
+
+
 def robot_run(
-    program: Program, scenario: Scenario, seed: int, limit: float, path: Path | None
+    program: Program,
+    scenario: Scenario,
+    seed: int,
+    limit: float,
+    path: Path | None,
+    stopwatch: Stopwatch | None = None,
 ) -> tuple[DemoResult, RunLog | None]:
     """One PyBullet run, recorded to ``path`` if given (the trace is on in both, as
-    ``trc run`` has it on for its progress output, even with ``--quiet``)."""
+    ``trc run`` has it on for its progress output, even with ``--quiet``); the
+    recorder's callbacks timed by ``stopwatch``."""
     log = RunLog(path) if path is not None else None
     trace = Trace()
     trace.listeners.append(lambda event: None)  # (trc run's progress output listens)
@@ -38,6 +67,9 @@ def robot_run(
         recorder = None
         if log is not None:
             recorder = PybulletRecorder(log, demo)
+            if stopwatch is not None:
+                for name in ("observe", "camera", "trace_event", "update"):
+                    setattr(recorder, name, stopwatch.wrap(getattr(recorder, name)))
             recorder.attach()
         on_update = recorder.update if recorder is not None else None
         result = simulate_pybullet(demo, time_limit=limit, on_update=on_update)
@@ -88,30 +120,46 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=400.0)
     parser.add_argument("--symbolic-repeat", type=int, default=200)
     parser.add_argument("--keep", metavar="FILE.mcap", help="keep the recording here")
+    parser.add_argument(
+        "--rounds", type=int, default=2, help="runs without and with, alternated (default 2)"
+    )
     args = parser.parse_args(argv)
     program = load_program("programs/towers.tr")
     scenario = load_scenario(args.scenario)
 
+    plains: list[DemoResult] = []
+    recordeds: list[DemoResult] = []
+    stopwatch = Stopwatch()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(args.keep) if args.keep else Path(tmp) / "demo.mcap"
-        plain, _ = robot_run(program, scenario, args.seed, args.time_limit, None)
-        recorded, log = robot_run(program, scenario, args.seed, args.time_limit, path)
+        for _ in range(args.rounds):  # (alternated: a shared machine's load drifts)
+            plains.append(robot_run(program, scenario, args.seed, args.time_limit, None)[0])
+            recorded, log = robot_run(
+                program, scenario, args.seed, args.time_limit, path, stopwatch
+            )
+            recordeds.append(recorded)
         assert log is not None
         size = path.stat().st_size
     print(f"{scenario.name} on the PyBullet robot (seed {args.seed}), side by side:")
-    for name, r in (("without --mcap", plain), ("with --mcap", recorded)):
-        print(
-            f"  {name:15} wall {r.wall_time:7.1f} s, simulated {r.sim_time:6.2f} s, "
-            f"{r.updates} updates ({1000 * r.wall_time / r.updates:.1f} ms each), "
-            f"{r.moves} moves, goal {'reached' if r.reached else 'NOT reached'}"
-        )
-    print(f"  ratio (with / without): {recorded.wall_time / plain.wall_time:.3f}")
-    same = (plain.sim_time, plain.moves, plain.layout) == (
-        recorded.sim_time,
-        recorded.moves,
-        recorded.layout,
+    for plain, recorded in zip(plains, recordeds, strict=True):
+        for name, r in (("without --mcap", plain), ("with --mcap", recorded)):
+            print(
+                f"  {name:15} wall {r.wall_time:7.1f} s, simulated {r.sim_time:6.2f} s, "
+                f"{r.updates} updates ({1000 * r.wall_time / r.updates:.1f} ms each), "
+                f"{r.moves} moves, goal {'reached' if r.reached else 'NOT reached'}"
+            )
+    without = sum(r.wall_time for r in plains)
+    within = sum(r.wall_time for r in recordeds)
+    updates = sum(r.updates for r in recordeds)
+    print(f"  ratio (with / without, {args.rounds} round(s)): {within / without:.3f}")
+    print(
+        f"  in the recorder's callbacks: {stopwatch.seconds:.1f} s of the recorded runs' "
+        f"{within:.1f} s ({100 * stopwatch.seconds / within:.1f}%, "
+        f"{1000 * stopwatch.seconds / updates:.2f} ms an update)"
     )
-    print(f"  the same run both ways: {'yes' if same else 'NO'}")
+    outcomes = {(r.sim_time, r.moves, tuple(sorted(r.layout.items()))) for r in plains + recordeds}
+    same = len(outcomes) == 1
+    print(f"  the same run every time: {'yes' if same else 'NO'}")
     print(f"  recording: {size / 1e6:.1f} MB, {sum(log.counts.values())} messages:")
     for topic, n in log.counts.items():
         print(f"    {topic:26} {n:6}")

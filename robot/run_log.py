@@ -284,6 +284,7 @@ class _ProgramRecorder:
         self.tr_node = tr_node
         self._percepts: list[str] | None = None
         self._tasks: list[dict[str, Any]] | None = None
+        self._tasks_cycle = -1
         self._actions: list[str] = []
         self._change: dict[str, Any] | None = None
         self.sensed = 0.0
@@ -328,6 +329,9 @@ class _ProgramRecorder:
     def tasks(self, agent: Agent) -> None:
         """Each task's stack and rules, logged when they change, at the time the TR
         node last sensed (its cycles run then)."""
+        if agent.cycle_no == self._tasks_cycle:
+            return  # (no cycle since: nothing changed)
+        self._tasks_cycle = agent.cycle_no
         tasks = [self._task(agent, task) for task in agent.tasks]
         if tasks != self._tasks:
             self._tasks = tasks

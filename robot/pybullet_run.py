@@ -369,7 +369,7 @@ def _run(
         if log is not None:
             from robot.run_log import PybulletRecorder
 
-            recorder_log = PybulletRecorder(log, demo)
+            recorder_log = PybulletRecorder(log, demo, drained=True)  # (by progress.update)
             recorder_log.attach()
             if log.url is not None:
                 print(f"foxglove: serving live on {log.url}", file=err, flush=True)

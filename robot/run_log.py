@@ -374,13 +374,15 @@ class _ProgramRecorder:
 
 class PybulletRecorder(_ProgramRecorder):
     """Records a ``robot.pybullet_run.Demo`` (made with a ``Trace``, for the program's
-    events and actions): ``attach`` it before the run, call
-    ``update`` after every hierarchy update (before the progress output, which
-    drains the spatial node's events), ``finish`` at the end."""
+    events and actions): ``attach`` it before the run, call ``update`` after every
+    hierarchy update, ``finish`` at the end. ``drained``: the runner empties the
+    mind's eye's ``events`` after each update (as ``trc run``'s progress output
+    does, after ``update``), so each update's are all new."""
 
-    def __init__(self, log: RunLog, demo: Demo) -> None:
+    def __init__(self, log: RunLog, demo: Demo, *, drained: bool = False) -> None:
         super().__init__(log, demo.tr.program.source, demo.tr.name)
         self.demo = demo
+        self.drained = drained
         self._seen_person = 0
         self._seen_events = 0
 
@@ -413,9 +415,7 @@ class PybulletRecorder(_ProgramRecorder):
         for i in demo.person.log[self._seen_person :]:
             self.edit(i.time, str(i.edit), i.applied, i.text)
         self._seen_person = len(demo.person.log)
-        if len(demo.eye.events) < self._seen_events:  # (the progress output drained them)
-            self._seen_events = 0
-        for text in demo.eye.events[self._seen_events :]:
+        for text in demo.eye.events[0 if self.drained else self._seen_events :]:
             self.log.text("spatial", text, time)
         self._seen_events = len(demo.eye.events)
 

@@ -184,14 +184,15 @@ def test_pybullet_recording_matches_the_world(tmp_path: Path, monkeypatch, capsy
     args = types.SimpleNamespace(
         scenario="two_small",
         seed=0,
-        quiet=True,
+        quiet=False,  # (the progress output drains the mind's eye's events)
         person_scale=0.2,  # (the person's hindrance at 0.8 s)
         time_limit=2.5,
         trace=str(trace),
         mcap=str(path),
     )
     assert pybullet_run.run_pybullet(load_program("programs/towers.tr"), None, args) == 1
-    assert f"mcap: {path}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"mcap: {path}" in out
     got = read_mcap(path)
     assert sorted(got) == sorted(TOPICS)
 
@@ -236,7 +237,11 @@ def test_pybullet_recording_matches_the_world(tmp_path: Path, monkeypatch, capsy
     assert {"task_start", "fired", "start"} <= {e["event"] for e in events}
     assert [m for _, m in got["/tr/trace"]] == events
     assert got["/person/edits"] and got["/person/edits"][0][1]["edit"].startswith("move a")
-    assert any(m.name == "spatial" for _, m in got["/log"])
+    spatial = [f"[{t:7.2f}] {m.message}" for t, m in got["/log"] if m.name == "spatial"]
+    printed = [
+        line for line in out.splitlines() if "] mind's eye: " in line or "] spatial: " in line
+    ]
+    assert spatial and spatial == printed  # (each of the spatial node's events, once)
 
 
 @pytest.mark.slow

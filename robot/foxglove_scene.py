@@ -257,29 +257,31 @@ def detection_annotations(
     from robot import scene
 
     stamp = timestamp(time)
-    outlines, texts = [], []
+    detections = list(detections)
+    if not detections:
+        return fm.ImageAnnotations()
     half = scene.BLOCK_SIZE / 2
+    square = ((-half, -half), (half, -half), (half, half), (-half, half))
+    corners = []
     for d in detections:
         x, y, z = d.position
         c, s = math.cos(d.yaw), math.sin(d.yaw)
-        corners = np.array(
-            [
-                (x + c * dx - s * dy, y + s * dx + c * dy, z + half)
-                for dx, dy in ((-half, -half), (half, -half), (half, half), (-half, half))
-            ]
-        )
-        pixels = pose.project(spec, corners)
+        corners += [(x + c * dx - s * dy, y + s * dx + c * dy, z + half) for dx, dy in square]
+    pixels = pose.project(spec, np.array(corners)).tolist()  # (one projection for all)
+    outlines, texts = [], []
+    for k, d in enumerate(detections):
+        face = pixels[4 * k : 4 * k + 4]
         outlines.append(
             fm.PointsAnnotation(
                 timestamp=stamp,
                 type=fm.PointsAnnotationType.LineLoop,
-                points=[fm.Point2(x=float(u), y=float(v)) for u, v in pixels],
+                points=[fm.Point2(x=u, y=v) for u, v in face],
                 outline_color=_DETECTION,
                 thickness=2.0,
             )
         )
         level = "?" if d.level is None else str(d.level)
-        u, v = float(pixels[:, 0].min()), float(pixels[:, 1].min()) - 14.0  # (above the face)
+        u, v = min(p[0] for p in face), min(p[1] for p in face) - 14.0  # (above the face)
         texts.append(
             fm.TextAnnotation(
                 timestamp=stamp,

@@ -370,9 +370,9 @@ FOXGLOVE_EXTRA = "pip install 'trlang[foxglove]'"
 
 
 def open_run_log(args: Any, robot: bool) -> Any:
-    """The ``RunLog`` that ``--mcap FILE`` and ``--foxglove`` ask for (``None`` if
-    neither). Raises ``RunLogError`` with a message for the user if it cannot start,
-    or foxglove-sdk is not installed."""
+    """The ``robot.run_log.RunLog`` that ``--mcap FILE`` and ``--foxglove`` ask for
+    (``None`` if neither). Raises ``TRError`` with a message for the user if it
+    cannot start (the file, the port) or foxglove-sdk is not installed."""
     path = getattr(args, "mcap", None)
     serve = bool(getattr(args, "foxglove", False))
     if path is None and not serve:
@@ -380,8 +380,6 @@ def open_run_log(args: Any, robot: bool) -> Any:
     try:
         from robot import run_log
     except ImportError as e:
-        from trlang.errors import TRError
-
         raise TRError(f"--mcap and --foxglove need foxglove-sdk: {FOXGLOVE_EXTRA} ({e})") from e
     topics = run_log.TOPICS if robot else [t for t in run_log.TOPICS if t not in run_log.ROBOT_ONLY]
     port = getattr(args, "foxglove_port", None)
@@ -396,14 +394,16 @@ def open_trace_file(path: str | None) -> IO[str] | None:
 
 
 def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) -> int:
-    """``trc run PROGRAM --world symbolic --scenario FILE [--task ...] [--quiet] [--trace FILE]``.
+    """``trc run PROGRAM --world symbolic --scenario FILE [--task ...] [--quiet] [--trace FILE]
+    [--mcap FILE.mcap] [--foxglove]``.
 
     ``FILE`` is a scenario file or the name of a shipped one (``paper_labcot``).
     The tasks are the scenario's (one per goal tower, named by its blocks:
     ``lab``, ``cot``) unless ``--task`` gives others; the goal is then the
     towers those tasks build. Progress goes to standard output as the run
     goes (unless ``--quiet``), then a summary; ``--trace`` writes every
-    program event as a JSON line. The symbolic world is deterministic, so
+    program event as a JSON line; ``--mcap`` and ``--foxglove`` record the run
+    for Foxglove (``robot.run_log``). The symbolic world is deterministic, so
     ``--seed`` changes nothing here (the PyBullet world uses it).
 
     Exit status 0 if the goal was reached, 1 if not, 2 if the run could not

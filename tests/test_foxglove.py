@@ -337,8 +337,8 @@ def test_foxglove_serves_the_run_live(tmp_path: Path) -> None:
     assert result == {"rc": 0}
 
 
-def test_recording_needs_a_world(capsys) -> None:
-    assert main(["run", "programs/seeker.tr", "--mcap", "x.mcap"]) == 2
+def test_recording_needs_a_world(tmp_path: Path, capsys) -> None:
+    assert main(["run", "programs/seeker.tr", "--mcap", str(tmp_path / "x.mcap")]) == 2
     assert "--world" in capsys.readouterr().err
 
 
@@ -367,7 +367,7 @@ def test_bad_port_is_refused(capsys) -> None:
     assert "a port is a number from 0 to 65535, not 'http'" in capsys.readouterr().err
 
 
-def test_missing_foxglove_sdk_says_what_to_install(monkeypatch, capsys) -> None:
+def test_missing_foxglove_sdk_says_what_to_install(tmp_path: Path, monkeypatch, capsys) -> None:
     import sys
 
     import robot
@@ -376,5 +376,6 @@ def test_missing_foxglove_sdk_says_what_to_install(monkeypatch, capsys) -> None:
     monkeypatch.delitem(sys.modules, "robot.run_log")
     monkeypatch.delattr(robot, "run_log")
     argv = ["run", "programs/tower.tr", "--world", "symbolic", "--scenario", "sussman"]
-    assert main([*argv, "--mcap", "x.mcap"]) == 2
+    assert main([*argv, "--mcap", str(tmp_path / "x.mcap")]) == 2
+    assert not (tmp_path / "x.mcap").exists()
     assert "pip install 'trlang[foxglove]'" in capsys.readouterr().err

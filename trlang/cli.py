@@ -3,10 +3,10 @@
 trc [-v | -q] [--version] COMMAND ...
 trc check PROGRAM.tr
 trc run PROGRAM.tr --percepts FILE|- [--task NAME=CALL ...] [--trace FILE] [--ack]
-trc run PROGRAM.tr --world symbolic|pybullet [--scenario FILE]
+"'trc run PROGRAM.tr --world symbolic|pybullet [--scenario FILE] [--mcap FILE.mcap] [--foxglove]
 trc run PROGRAM.tr --world symbolic --distributed | --zenoh KEY  (docs/distributed.md)
 trc node NAME PROGRAM.tr --world symbolic [--connect ENDPOINT] [--listen ENDPOINT]
-trc repl PROGRAM.tr [--world symbolic|pybullet] [--scenario FILE]
+'"trc repl PROGRAM.tr [--world symbolic|pybullet] [--scenario FILE]
 
 Every message on standard error goes through ``logging``, to the logger
 ``trlang`` and its children: ``trlang.cli`` (trc's own: a file it cannot
@@ -170,6 +170,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             log.error(f"trc run: {e}")
             return 2
         return world.run(program, tasks, args)
+    if args.mcap or args.foxglove:
+        log.error("trc run: --mcap and --foxglove record a run on a world: give --world")
+        return 2
     if args.percepts is None and not args.zenoh:
         log.error("trc run: give --percepts FILE (or - for standard input), --zenoh KEY or --world")
         return 2
@@ -267,6 +270,16 @@ ENGINE_HELP = (
     "the evaluator: the fast one (the default), or the reference evaluator, "
     "which follows LANGUAGE.md with no optimisation (the same output and trace, slower)"
 )
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is a number from 0 to 65535, not {text!r}")
+    return port
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -371,6 +384,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--snapshot",
         metavar="DIR",
         help="the pybullet world: a PNG of the world in DIR at each intervention",
+    )
+    foxglove = run.add_argument_group(
+        "recording for Foxglove",
+        "a --world run as Foxglove sees it, in simulated time (docs/foxglove.md); needs "
+        "foxglove-sdk: pip install 'trlang[foxglove]'",
+    )
+    foxglove.add_argument(
+        "--mcap",
+        metavar="FILE.mcap",
+        help="record the run to an MCAP file: 3D scenes, cameras, percepts, tasks, actions",
+    )
+    foxglove.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="serve the same live on a WebSocket for Foxglove to connect to",
+    )
+    foxglove.add_argument(
+        "--foxglove-port",
+        type=_port,
+        default=None,
+        metavar="PORT",
+        help="the WebSocket's port on 127.0.0.1 (default 8765; 0: any free port)",
     )
     engine = run.add_argument_group("the engine")
     engine.add_argument("--engine", choices=["fast", "reference"], default="fast", help=ENGINE_HELP)

@@ -66,6 +66,8 @@ class ControllerBelief:
     """During a pick-up: grasps tried that closed on nothing."""
     patience: int = 0
     """Updates spent looking for a block that is not (yet) seen."""
+    looking: bool = True
+    """The last frame had a camera image (the controller asked for one)."""
 
     def block(self, label: str) -> Sighting | None:
         return next((s for s in self.blocks if s.label == label), None)

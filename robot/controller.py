@@ -29,8 +29,16 @@ belief and picks the first rule that applies, so a slip or a nudge is simply
 met by the rule that now applies. Its actions are a ``Move`` (the next pose,
 rate-limited, with the IK solution), a ``Grip`` and a ``Mark`` (the goal's
 progress, which the action update writes into the belief, where a node above
-reads ``status``: idle, busy, done or failed). ``motor_commands`` turns the
-first two into the world's motor commands.
+reads ``status``: idle, busy, done or failed) and a ``Look`` (whether the next
+frame should carry a camera image). ``motor_commands`` turns ``Move``, ``Grip``
+and ``Look`` into the world's commands.
+
+Rendering is the run's main cost, so a controller asks for an image only where
+its policy or the node above uses one (``needs_image``): not while it carries
+a block from where it took it to above where it puts it. Then it is blind: its
+sightings fade as if nothing were in view (``update_persistence``), and its
+report says it is not looking, so that the node above does not take what it
+is not told of as gone.
 """
 
 from __future__ import annotations
@@ -54,7 +62,16 @@ from robot.belief import (
 )
 from robot.camera import CameraSpec
 from robot.kinematics import ArmModel
-from robot.world import CONTROL_DT, Command, Frame, GripperCommand, JointCommand
+from robot.vision import Detection
+from robot.world import (
+    CONTROL_DT,
+    SAME_POSE,
+    CameraCommand,
+    Command,
+    Frame,
+    GripperCommand,
+    JointCommand,
+)
 from trlang.runtime.hierarchy import HierarchyError, Node, Policy
 
 TRAVEL_Z = scene.TABLE_TOP + 0.30
@@ -87,6 +104,8 @@ MAX_ATTEMPTS = 2
 GRAVITY = 9.81
 CHOOSE_ABOVE = 0.08
 """Above this height over its goal the hand picks which way to turn; below, it keeps it."""
+LOOK_NEAR = 0.06
+"""Within this distance (x, y) of a put-down's spot the camera watches it."""
 
 Goal = tuple[object, ...]
 
@@ -116,7 +135,14 @@ class Mark:
     patience: int = 0
 
 
-Action = Move | Grip | Mark
+@dataclass(frozen=True)
+class Look:
+    """Ask for a wrist-camera image in the next frame (taken with ``spec``), or for none."""
+
+    spec: CameraSpec | None
+
+
+Action = Move | Grip | Mark | Look
 
 
 class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
@@ -137,6 +163,9 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         self.model = ArmModel(scene.ARM_BASES[arm])
         cx, cy = scene.TABLES[scene.HOME_TABLE[arm]].centre
         self.home = (cx, cy, TRAVEL_Z)
+        self._last_seen: tuple[np.ndarray, tuple[float, ...], list[Detection]] | None = None
+        """The last image detected in, its camera pose and what was found: an image given
+        again unchanged (``World.render``) from the same pose needs no second detection."""
 
     def close(self) -> None:
         self.model.close()
@@ -148,11 +177,11 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         return ControllerBelief(arm=(float(pos[0]), float(pos[1]), float(pos[2])), yaw=0.0)
 
     def initial_policy(self) -> Policy[ControllerBelief, Action]:
-        return _idle
+        return partial(self._looking, _idle_goal, None)
 
     def select_policy(self, task_parameters: frozenset[Goal]) -> Policy[ControllerBelief, Action]:
         if not task_parameters:
-            return _idle
+            return self.initial_policy()
         if len(task_parameters) > 1:
             raise HierarchyError(
                 f"{self.name} got {len(task_parameters)} goals at once: {sorted(task_parameters)}"
@@ -167,7 +196,17 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         }.get(kind)
         if policy is None:
             raise HierarchyError(f"{self.name}: unknown goal {goal!r}")
-        return partial(policy, tuple(goal))
+        return partial(self._looking, policy, tuple(goal))
+
+    def _looking(
+        self,
+        policy: Callable[[Goal, ControllerBelief], frozenset[Action]],
+        goal: Goal | None,
+        b: ControllerBelief,
+    ) -> frozenset[Action]:
+        """The policy's actions and a ``Look``: an image next frame if ``needs_image``."""
+        actions = policy(goal, b)
+        return actions | {Look(self.spec if needs_image(goal, b, actions) else None)}
 
     def observation_update(
         self, observations: frozenset[Frame], belief: ControllerBelief
@@ -176,8 +215,7 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         if not frames:
             return belief
         f = max(frames, key=lambda fr: fr.time)
-        detections = vision.detect(f.image, self.spec, self.model.camera(f.joints))
-        blocks = update_persistence(belief.blocks, detections)
+        blocks = update_persistence(belief.blocks, self._detect(f))
         width = f.fingers[0] + f.fingers[1]
         holding = belief.closed and HOLD_WIDTH[0] <= width <= HOLD_WIDTH[1]
         load = (panda.HAND_MASS + (scene.BLOCK_MASS if holding else 0.0)) * GRAVITY
@@ -189,7 +227,27 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             gripper=holding,
             effort=load - f.wrist_force[2],
             settled=settled,
+            looking=f.image is not None,
         )
+
+    @property
+    def last_seen(self) -> tuple[np.ndarray, list[Detection]] | None:
+        """The last image detected in and what was found in it (for pictures of a run)."""
+        return None if self._last_seen is None else (self._last_seen[0], self._last_seen[2])
+
+    def _detect(self, f: Frame) -> list[Detection]:
+        """The blocks in the frame's image (none without one)."""
+        if f.image is None:
+            return []
+        pose = self.model.camera(f.joints)
+        key = (*pose.eye, *pose.forward, *pose.up)
+        last = self._last_seen
+        if last is not None and last[0] is f.image:
+            if all(abs(a - b) <= SAME_POSE for a, b in zip(last[1], key, strict=True)):
+                return last[2]
+        found = vision.detect(f.image, f.spec or self.spec, pose)
+        self._last_seen = (f.image, key, found)
+        return found
 
     def action_update(
         self, actions: frozenset[Action], belief: ControllerBelief
@@ -327,8 +385,33 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         )
 
 
-def _idle(b: ControllerBelief) -> frozenset[Action]:
+def _idle_goal(goal: Goal | None, b: ControllerBelief) -> frozenset[Action]:
     return frozenset({Mark(None, IDLE)})
+
+
+def needs_image(goal: Goal | None, b: ControllerBelief, actions: frozenset[Action]) -> bool:
+    """Whether the frame after ``actions`` should carry a camera image.
+
+    Yes when the arm holds still (a look pose: home, a survey, over a block, the
+    gripper closing), when its hand is empty (servoing onto a block; passing over
+    the tables, whose blocks the node above learns of from what it sees), and when
+    it watches a put-down (near its spot, after letting go; all of one whose hand
+    yaw is chosen from what is in view). Carrying a block anywhere else (lifting
+    it, taking it to its spot) the camera is off: the policy does not look then.
+    """
+    move = next((a for a in actions if isinstance(a, Move)), None)
+    if move is None or (
+        math.dist(move.position, b.arm) <= SAME_POSE and abs(_wrap(move.yaw - b.yaw)) <= SAME_POSE
+    ):
+        return True
+    kind = goal[0] if goal else None
+    if goal is None or kind not in ("pickup", "putdown") or len(goal) < 4:
+        return not b.gripper
+    if kind == "pickup":
+        return not b.closed and not b.gripper
+    spot = (float(goal[1]), float(goal[2]))  # type: ignore[arg-type]
+    near = math.hypot(spot[0] - b.arm[0], spot[1] - b.arm[1]) < LOOK_NEAR
+    return near or b.released or len(goal) == 4
 
 
 def _point(goal: Goal) -> tuple[float, float, float]:
@@ -396,6 +479,8 @@ def motor_commands(arm: str) -> Callable[[frozenset[Action]], frozenset[Command]
                 out.add(JointCommand(arm, a.joints))
             elif isinstance(a, Grip):
                 out.add(GripperCommand(arm, a.closed))
+            elif isinstance(a, Look):
+                out.add(CameraCommand(arm, a.spec))
         return frozenset(out)
 
     commands.__name__ = f"motor_commands_{arm}"
@@ -418,6 +503,8 @@ class ArmReport:
     joints: tuple[float, ...] = ()
     """The last commanded joint angles: with ``settled``, where the camera looks."""
     settled: bool = False
+    looking: bool = True
+    """The blocks reported come from a camera looking now (not from before a blind move)."""
 
 
 def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport]]:
@@ -435,6 +522,7 @@ def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport
             b.status,
             b.joints,
             b.settled,
+            b.looking,
         )
         return frozenset({report})
 

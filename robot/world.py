@@ -5,19 +5,26 @@ world stands in for it. Its belief state is the ``World`` object, opaque to
 every other node: they reach it only through
 
 - the sensing function ``camera_sensing(arm)``, which gives the arm's
-  controller one ``Frame`` per update: the wrist camera's image and the arm's
-  joint states and forces (what a real arm's drivers publish), and
-- the task parameters it receives, ``JointCommand`` and ``GripperCommand``,
-  which its action update applies before advancing the physics by one
-  control period (where the simulated clock moves; nothing depends on the
-  wall clock, so a seed fixes a run).
+  controller one ``Frame`` per update: the arm's joint states and forces (what
+  a real arm's drivers publish) and, if the controller asked for one, the
+  wrist camera's image, and
+- the task parameters it receives, ``JointCommand``, ``GripperCommand`` and
+  ``CameraCommand``, which its action update applies before advancing the
+  physics by one control period (where the simulated clock moves; nothing
+  depends on the wall clock, so a seed fixes a run).
+
+Rendering is most of a run's cost, so a camera renders only when its
+controller asks, and a camera whose scene has not moved since its last image
+(the same hand pose, every block and occluder where it was) gets that image
+again rather than a new render of the same picture.
 
 Blocks are held by the fingers' friction, never glued to the hand.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+import math
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -49,7 +56,15 @@ class GripperCommand:
     closed: bool
 
 
-Command = JointCommand | GripperCommand
+@dataclass(frozen=True)
+class CameraCommand:
+    """Whether the arm's wrist camera takes an image for the next frame (``spec``), or not (None)."""
+
+    arm: str
+    spec: CameraSpec | None
+
+
+Command = JointCommand | GripperCommand | CameraCommand
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,17 +73,19 @@ class Frame:
 
     ``wrist_force`` is the reaction force (N) at the wrist flange, in the
     world frame: the weight of the hand and what it holds, less any push from
-    below.
+    below. ``image`` is None when the controller did not ask for one; ``spec`` is the
+    calibration it was taken with.
     """
 
     arm: str
     time: float
-    image: np.ndarray = field(repr=False)
+    image: np.ndarray | None = field(repr=False)
     joints: tuple[float, ...]
     fingers: tuple[float, float]
     finger_forces: tuple[float, float]
     joint_torques: tuple[float, ...]
     wrist_force: tuple[float, float, float]
+    spec: CameraSpec | None = None
 
 
 class Actor(Protocol):
@@ -98,7 +115,7 @@ class World:
         self.pedestals = scene.add_pedestals(self.sim)
         self.arms: dict[str, int] = {}
         for name in ARMS:
-            body = panda.load(self.sim, scene.ARM_BASES[name])
+            body = panda.load(self.sim, scene.ARM_BASES[name], light=True)
             self.sim.enableJointForceTorqueSensor(body, panda.WRIST_JOINT, 1)
             self.arms[name] = body
         self.blocks: dict[str, int] = {}
@@ -108,6 +125,11 @@ class World:
         self.steps = 0
         self._joint_targets = {name: panda.READY for name in ARMS}
         self._closed = {name: False for name in ARMS}
+        self._camera: dict[str, CameraSpec | None] = {name: self.spec for name in ARMS}
+        """Each wrist camera's order (``CameraCommand``): an image with this spec, or none."""
+        self._last_image: dict[str, tuple[tuple[float, ...], CameraSpec, np.ndarray]] = {}
+        self.renders = 0
+        """Wrist-camera images rendered (not counting the ones given again unchanged)."""
         for name in ARMS:
             self._drive(name)
 
@@ -167,6 +189,9 @@ class World:
         for cmd in commands:
             if cmd.arm not in self.arms:
                 raise ValueError(f"no arm called {cmd.arm!r}")
+            if isinstance(cmd, CameraCommand):
+                self._camera[cmd.arm] = cmd.spec
+                continue
             if isinstance(cmd, JointCommand):
                 self._joint_targets[cmd.arm] = tuple(cmd.positions)
             else:
@@ -217,10 +242,42 @@ class World:
         state = self.sim.getLinkState(self.arms[arm], panda.HAND_LINK, computeForwardKinematics=1)
         return CameraPose.from_link(state[4], state[5])
 
-    def render(self, arm: str) -> np.ndarray:
-        """The wrist camera's BGR image; the arms (and the floor, never looked at) left out."""
+    def render(self, arm: str, spec: CameraSpec | None = None) -> np.ndarray:
+        """The wrist camera's BGR image (read-only); the arms (and the floor, never looked
+        at) left out. The camera's last image again if nothing in its scene has moved."""
+        spec = spec or self.spec
+        state = self.sim.getLinkState(self.arms[arm], panda.HAND_LINK, computeForwardKinematics=1)
+        pose = CameraPose.from_link(state[4], state[5])
+        key = self._scene_key(spec, pose, (*state[4], *state[5]))
+        last = self._last_image.get(arm)
+        if last is not None and last[1] == spec and _same(last[0], key):
+            return last[2]
         hidden = (*self.arms.values(), self.floor)
-        return camera.render(self.sim, self.spec, self.hand_camera(arm), hidden)
+        image = camera.render(self.sim, spec, pose, hidden)
+        image.flags.writeable = False
+        self._last_image[arm] = (key, spec, image)
+        self.renders += 1
+        return image
+
+    def _scene_key(
+        self, spec: CameraSpec, pose: CameraPose, hand: Sequence[float]
+    ) -> tuple[float, ...]:
+        """What a wrist image depends on: the hand's pose, and the pose of every block and
+        occluder that may be in the camera's field of view (no shadows: nothing outside
+        it shows)."""
+        key = list(hand)
+        tan_v = math.tan(math.radians(spec.fov) / 2)
+        tan_u = tan_v * spec.aspect
+        for body in (*self.blocks.values(), *self.occluders):
+            p, q = self.sim.getBasePositionAndOrientation(body)
+            if _may_be_in_view(pose, np.asarray(p), tan_u, tan_v, self._radius(body)):
+                key += (body, *p, *q)
+        return tuple(key)
+
+    def _radius(self, body: int) -> float:
+        """A sphere about the body's origin that holds all of it."""
+        lo, hi = self.sim.getAABB(body)
+        return 0.5 * math.dist(lo, hi) + 0.01
 
     def frame(self, arm: str) -> Frame:
         body = self.arms[arm]
@@ -233,12 +290,13 @@ class World:
         return Frame(
             arm=arm,
             time=self.time,
-            image=self.render(arm),
+            image=self.render(arm, spec) if (spec := self._camera[arm]) else None,
             joints=tuple(s[0] for s in states),
             fingers=(fingers[0][0], fingers[1][0]),
             finger_forces=(fingers[0][3], fingers[1][3]),
             joint_torques=tuple(s[3] for s in states),
             wrist_force=(float(force[0]), float(force[1]), float(force[2])),
+            spec=spec,
         )
 
     def overview(self, width: int = 640, height: int = 480) -> np.ndarray:
@@ -273,6 +331,28 @@ class WorldNode(Node[World, Command, Command, Any]):
         belief.apply(sorted(actions, key=_command_order))
         belief.advance()
         return belief
+
+
+SAME_POSE = 1e-7
+"""Poses (m, quaternion units) closer than this render the same pixels."""
+
+
+def _may_be_in_view(
+    pose: CameraPose, point: np.ndarray, tan_u: float, tan_v: float, radius: float
+) -> bool:
+    """Whether a sphere about ``point`` may reach into the camera's view pyramid."""
+    d = point - pose.eye
+    z = float(d @ pose.forward)
+    if z < -radius:
+        return False
+    x, y = abs(float(d @ pose.right)), abs(float(d @ pose.up))
+    return x <= z * tan_u + radius * math.hypot(1, tan_u) and y <= z * tan_v + radius * math.hypot(
+        1, tan_v
+    )
+
+
+def _same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return len(a) == len(b) and all(abs(x - y) <= SAME_POSE for x, y in zip(a, b, strict=True))
 
 
 def _no_commands(world: World) -> frozenset[Command]:

@@ -13,7 +13,8 @@ commanded pose, gripper, goal status).
   (object permanence). The block in a hand is taken out of the physics and
   carried with the hand; the camera's sighting of it is ignored.
 - Action update: gravity settles what it believes (a block created a little
-  high comes to rest on the one below).
+  high comes to rest on the one below). The physics steps only while something
+  in it has changed or still moves: a scene at rest stays as it is.
 - Task-parameter function and policies: the TR node's durative
   ``pickup(Arm, Block)`` / ``putdown(Arm, Place)`` become a *job* per arm: the
   controller goal computed once from the mind's eye when the command starts
@@ -59,6 +60,8 @@ BORDER_PX = 6.0
 DWELL = 6
 """Updates to stay at a look pose once there, so that what is in view reaches persistence 4."""
 SETTLE_STEPS = 12
+REST_SPEED = 1e-4
+"""Below this speed (m/s; ten times it in rad/s) a believed block is at rest."""
 SPOT_GAP = 0.085
 """The least distance (m) between a put-down spot on a table and any believed block."""
 
@@ -116,6 +119,11 @@ class MindsEye:
         self.moves = 0
         """Put-downs completed (their arm home again): the symbolic world's ``moves``."""
         self.failures = 0
+        self.restless = False
+        """Something changed in the physics, or still moves: the next ``step`` runs it."""
+        self.steps = 0
+        """Physics steps taken (the action updates that found the scene at rest take none)."""
+        self._picture: tuple[tuple, np.ndarray] | None = None
 
     def close(self) -> None:
         self.sim.close()
@@ -138,6 +146,7 @@ class MindsEye:
         static = seen and self._unsupported(label, pos)
         mass = 0.0 if static else scene.BLOCK_MASS
         self.blocks[label] = scene.add_block(self.sim, label, pos, yaw, mass=mass)
+        self.restless = True
         self.misses[label] = 0
         if static:
             self.anchored.add(label)
@@ -166,9 +175,11 @@ class MindsEye:
         quat = self.sim.getQuaternionFromEuler((0.0, 0.0, yaw))
         self.sim.resetBasePositionAndOrientation(body, pos, quat)
         self.sim.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0))
+        self.restless = True
 
     def remove(self, label: str) -> None:
         self.sim.removeBody(self.blocks.pop(label))
+        self.restless = True
         self.misses.pop(label, None)
         self.anchored.discard(label)
 
@@ -204,8 +215,18 @@ class MindsEye:
             )
 
     def step(self, n: int = SETTLE_STEPS) -> None:
+        """Let gravity act for ``n`` steps, if a block was added, moved or removed or
+        still moves since it last came to rest (a scene at rest stays as it is)."""
+        if not self.restless:
+            return
         for _ in range(n):
             self.sim.stepSimulation()
+        self.steps += n
+        self.restless = any(self._moving(body) for body in self.blocks.values())
+
+    def _moving(self, body: int) -> bool:
+        linear, angular = self.sim.getBaseVelocity(body)
+        return max(map(abs, linear)) > REST_SPEED or max(map(abs, angular)) > 10 * REST_SPEED
 
     # -- the symbolic view ---------------------------------------------------------------
 
@@ -246,9 +267,19 @@ class MindsEye:
         return out
 
     def render(self, pose: CameraPose, spec: CameraSpec) -> np.ndarray:
+        """A picture of what it believes (read-only); the last one again if no block in
+        it (held ones included) has moved since."""
         from robot import camera
 
-        return camera.render(self.sim, spec, pose, (self.floor,))
+        bodies = (*self.blocks.values(), *self.ghosts.values())
+        key = (spec, tuple(pose.eye), tuple(pose.forward), tuple(pose.up))
+        key += tuple((b, *self.sim.getBasePositionAndOrientation(b)) for b in bodies)
+        if self._picture is not None and self._picture[0] == key:
+            return self._picture[1]
+        image = camera.render(self.sim, spec, pose, (self.floor,))
+        image.flags.writeable = False
+        self._picture = (key, image)
+        return image
 
 
 def support_of(label: str, positions: Mapping[str, tuple[float, float, float]]) -> str | None:
@@ -284,47 +315,63 @@ def _top_points(pos: tuple[float, float, float], yaw: float, inset: float) -> np
     return np.array([(pos[0] + c * a - s * b, pos[1] + s * a + c * b, pos[2] + h) for a, b in pts])
 
 
-def _segment_hits_box(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """Whether the segment p-q passes through the box [lo, hi] (slab method)."""
-    d = q - p
-    t0, t1 = 0.0, 1.0
-    for k in range(3):
-        if abs(d[k]) < 1e-12:
-            if p[k] < lo[k] or p[k] > hi[k]:
-                return False
-            continue
-        a, b = (lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]
-        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
-        if t0 > t1:
+def _segments_hit_boxes(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether any segment p-q[i] passes through any box [lo[j], hi[j]] (slab method;
+    ``q`` is (N, 3), ``lo`` and ``hi`` (M, 3))."""
+    if len(lo) == 0:
+        return False
+    d = (q - p)[:, None, :]  # (N, 1, 3)
+    flat = np.abs(d) < 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = (lo[None, :, :] - p) / d
+        b = (hi[None, :, :] - p) / d
+    outside = flat & ((p < lo) | (p > hi))[None, :, :]  # parallel to a slab and out of it
+    near = np.where(flat, -np.inf, np.minimum(a, b)).max(axis=2, initial=0.0)
+    far = np.where(flat, np.inf, np.maximum(a, b)).min(axis=2, initial=1.0)
+    return bool(np.any((near <= far) & ~outside.any(axis=2)))
+
+
+class Sight:
+    """``should_see`` for many blocks in one observation update: each believed block's
+    pose and box are read once, not once per block it might hide."""
+
+    def __init__(self, eye: MindsEye) -> None:
+        self.eye = eye
+        self.poses = {label: eye.pose(label) for label in eye.blocks}
+        self.boxes = {label: eye.sim.getAABB(body) for label, body in eye.blocks.items()}
+        self.ghost_boxes = [eye.sim.getAABB(g) for g in eye.ghosts.values()]
+
+    def should_see(self, arm: str, label: str) -> bool:
+        """Whether ``arm``'s camera, still and high, must see ``label``'s top face whole:
+        inside the image clear of its border (vision ignores faces that touch it) and no
+        other believed block, held ones included, between the camera and any of it."""
+        eye = self.eye
+        cam = eye.cameras[arm]
+        if cam is None or label not in eye.blocks:
             return False
-    return True
+        pos, yaw = self.poses[label]
+        corners = _top_points(pos, yaw, 1.0)
+        if np.any((corners - cam.eye) @ cam.forward <= 0.0):
+            return False
+        uv = cam.project(eye.spec, corners)
+        w, h = eye.spec.width, eye.spec.height
+        if uv[:, 0].min() < BORDER_PX or uv[:, 0].max() > w - 1 - BORDER_PX:
+            return False
+        if uv[:, 1].min() < BORDER_PX or uv[:, 1].max() > h - 1 - BORDER_PX:
+            return False
+        boxes = [self.boxes[other] for other in eye.blocks if other != label]
+        boxes += self.ghost_boxes
+        if not boxes:
+            return True
+        lo = np.array([b[0] for b in boxes], float)
+        hi = np.array([b[1] for b in boxes], float)
+        targets = _top_points(pos, yaw, 0.7) + np.array([0.0, 0.0, 0.001])
+        return not _segments_hit_boxes(cam.eye, targets, lo, hi)
 
 
 def should_see(eye: MindsEye, arm: str, label: str) -> bool:
-    """Whether ``arm``'s camera, still and high, must see ``label``'s top face whole:
-    inside the image clear of its border (vision ignores faces that touch it) and no
-    other believed block, held ones included, between the camera and any of it."""
-    cam = eye.cameras[arm]
-    if cam is None or label not in eye.blocks:
-        return False
-    pos, yaw = eye.pose(label)
-    corners = _top_points(pos, yaw, 1.0)
-    if np.any((corners - cam.eye) @ cam.forward <= 0.0):
-        return False
-    uv = cam.project(eye.spec, corners)
-    w, h = eye.spec.width, eye.spec.height
-    if uv[:, 0].min() < BORDER_PX or uv[:, 0].max() > w - 1 - BORDER_PX:
-        return False
-    if uv[:, 1].min() < BORDER_PX or uv[:, 1].max() > h - 1 - BORDER_PX:
-        return False
-    boxes = [eye.sim.getAABB(b) for other, b in eye.blocks.items() if other != label]
-    boxes += [eye.sim.getAABB(g) for g in eye.ghosts.values()]
-    targets = _top_points(pos, yaw, 0.7) + np.array([0.0, 0.0, 0.001])
-    for lo, hi in boxes:
-        lo, hi = np.asarray(lo), np.asarray(hi)
-        if any(_segment_hits_box(cam.eye, t, lo, hi) for t in targets):
-            return False
-    return True
+    """``Sight.should_see`` for one block."""
+    return Sight(eye).should_see(arm, label)
 
 
 # -- choosing places -----------------------------------------------------------------------
@@ -455,7 +502,7 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
             if r is None:
                 continue
             eye.reports[arm] = r
-            high = r.settled and r.position[2] >= LOOK_HEIGHT and r.joints
+            high = r.settled and r.looking and r.position[2] >= LOOK_HEIGHT and r.joints
             eye.cameras[arm] = self.models[arm].camera(r.joints) if high else None
             self._grip(eye, arm, r)
             eye.carry(arm, r)
@@ -475,8 +522,10 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
                 elif math.dist(eye.pose(s.label)[0], s.position) > MOVE_TOLERANCE:
                     eye.place(s.label, pos, s.yaw)
                 eye.misses[s.label] = 0
-        for label in sorted(set(eye.blocks) - sighted - held):
-            if any(should_see(eye, arm, label) for arm in ARMS):
+        unseen = sorted(set(eye.blocks) - sighted - held)
+        sight = Sight(eye) if unseen and any(eye.cameras.values()) else None
+        for label in unseen:
+            if sight is not None and any(sight.should_see(arm, label) for arm in ARMS):
                 eye.misses[label] = eye.misses.get(label, 0) + 1
                 if eye.misses[label] >= MISS_LIMIT:
                     eye.remove(label)

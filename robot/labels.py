@@ -1,14 +1,16 @@
 """The blocks' label textures and their cube mesh, made at run time with OpenCV.
 
 A block's top face is a black-edged square of the label's own colour with the
-letter in white; its sides are plain grey. The vision module finds the
-saturated squares (the black edge keeps two touching blocks apart), reads the
+letter in white; each side is a pale tint of that colour with the letter in
+dark grey, so that a person sees a tower's order from the side. The vision
+module finds the saturated squares (the black edge keeps two touching blocks
+apart; the sides' tint is far below its saturation threshold), reads the
 colour and the letter's shape, and so needs exactly the glyphs drawn here:
 ``glyph_mask`` is the template it matches against.
 
 PyBullet's ``GEOM_BOX`` visual maps a texture over all faces in a way that
 shows only part of it, so the cube is a small OBJ with per-face UVs: the top
-face gets the label half of a two-part texture atlas, the sides the grey half.
+face gets the label half of a two-part texture atlas, the sides the other half.
 Files go to a cache directory, written atomically, one per label.
 """
 
@@ -33,12 +35,15 @@ FACE_PX = 128
 BORDER = 0.08
 """Width of the black edge, as a fraction of the face's side."""
 
-SIDE_BGR = (170, 170, 170)
+SIDE_TINT = 0.22
+"""How much of the label's colour a side's pale ground has (the rest is light grey):
+its saturation stays near half the vision's threshold."""
+SIDE_INK = (55, 55, 55)
 
 # The paper's blocks first, so that they get the most distinct hues.
 _HUE_ORDER = "albtco" + "".join(c for c in LABELS if c not in "albtco")
 _GOLDEN = 0.6180339887498949
-CACHE_VERSION = "2"
+CACHE_VERSION = "3"
 
 
 def label_hue(label: str) -> float:
@@ -82,6 +87,19 @@ def face_image(label: str, size: int = FACE_PX) -> np.ndarray:
     return (img * (1.0 - alpha) + 255.0 * alpha).astype(np.uint8)
 
 
+def side_image(label: str, size: int = FACE_PX) -> np.ndarray:
+    """A side face as a BGR image: the letter in dark grey on a pale tint of the label's
+    colour, with a thin grey edge, row 0 at the top."""
+    fill = np.array(label_bgr(label), float) * SIDE_TINT + 215.0 * (1.0 - SIDE_TINT)
+    img = np.empty((size, size, 3), np.uint8)
+    img[:] = (150, 150, 150)
+    edge = max(1, round(size * BORDER / 2))
+    img[edge : size - edge, edge : size - edge] = np.round(fill).astype(np.uint8)
+    alpha = (_glyph_layer(label, size).astype(np.float32) / 255.0)[..., None]
+    ink = np.array(SIDE_INK, np.float32)
+    return (img * (1.0 - alpha) + ink * alpha).astype(np.uint8)
+
+
 @functools.cache
 def glyph_mask(label: str, size: int) -> np.ndarray:
     """The letter as a float mask in [0, 1] on the face's inner square (the edge cut off),
@@ -108,12 +126,12 @@ def _write_atomically(path: Path, data: bytes) -> None:
 
 
 def texture_path(label: str) -> str:
-    """A PNG atlas: the label's top face on the left half, the grey side on the right."""
+    """A PNG atlas: the label's top face on the left half, its sides on the right."""
     path = cache_dir() / f"block_{label}.png"
     if not path.exists():
         atlas = np.zeros((FACE_PX, 2 * FACE_PX, 3), np.uint8)
         atlas[:, :FACE_PX] = face_image(label)
-        atlas[:, FACE_PX:] = SIDE_BGR
+        atlas[:, FACE_PX:] = side_image(label)
         ok, png = cv2.imencode(".png", atlas)
         if not ok:
             raise RuntimeError(f"cannot encode the texture of block {label!r}")
@@ -140,9 +158,9 @@ def _cube_obj(size: float) -> str:
         ((0, 1, 0), [(h, h, -h), (-h, h, -h), (-h, h, h), (h, h, h)]),
         ((0, -1, 0), [(-h, -h, -h), (h, -h, -h), (h, -h, h), (-h, -h, h)]),
     ]
-    lines = ["# labelled cube: top face -> left half of the texture, sides -> right half"]
+    lines = ["# labelled cube: top face -> left half of the texture, sides -> right half v3"]
     top_uv = [(0.0, 0.0), (0.5, 0.0), (0.5, 1.0), (0.0, 1.0)]
-    side_uv = [(0.6, 0.1), (0.9, 0.1), (0.9, 0.9), (0.6, 0.9)]
+    side_uv = [(0.5, 0.0), (1.0, 0.0), (1.0, 1.0), (0.5, 1.0)]  # upright seen from outside
     v = vt = 0
     for n, corners in faces:
         uvs = top_uv if n == (0, 0, 1) else side_uv

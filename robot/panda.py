@@ -6,7 +6,12 @@ and the kinematic model (which plans for it) must agree on.
 
 from __future__ import annotations
 
+import functools
 import math
+import os
+from pathlib import Path
+
+import pybullet_data
 
 from robot.sim import Sim
 
@@ -34,10 +39,37 @@ HAND_MASS = 1.01
 """Hand and fingers (URDF), what the wrist force sensor carries when the hand is empty."""
 
 
-def load(sim: Sim, base: tuple[float, float, float], yaw: float = 0.0) -> int:
-    """A fixed-base Panda at ``base`` in the READY pose, fingers open."""
+LINK_RGBA = (0.93, 0.93, 0.91, 1.0)
+JOINT_RGBA = (0.22, 0.22, 0.24, 1.0)
+"""The colours of a Panda drawn with its light meshes: white links, dark hand and fingers."""
+
+
+@functools.cache
+def light_urdf() -> str:
+    """The Panda's URDF with its collision meshes (about 3,500 triangles an arm) drawn in
+    place of its visual ones (about 130,000): the same arm to the physics, and an
+    overview with both arms in it renders in a fraction of the time."""
+    from robot.labels import cache_dir
+
+    data = Path(pybullet_data.getDataPath()) / "franka_panda"
+    text = (data / "panda.urdf").read_text()
+    text = text.replace("package://meshes/visual/", "package://meshes/collision/")
+    text = text.replace("package://meshes/", f"{data.as_posix()}/meshes/")
+    path = cache_dir() / "panda_light.urdf"
+    if not path.exists() or path.read_text() != text:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return str(path)
+
+
+def load(
+    sim: Sim, base: tuple[float, float, float], yaw: float = 0.0, *, light: bool = False
+) -> int:
+    """A fixed-base Panda at ``base`` in the READY pose, fingers open; ``light``: drawn
+    with its collision meshes (``light_urdf``), for a world whose pictures show it."""
     body = sim.loadURDF(
-        URDF,
+        light_urdf() if light else URDF,
         basePosition=base,
         baseOrientation=sim.getQuaternionFromEuler((0.0, 0.0, yaw)),
         useFixedBase=True,
@@ -48,6 +80,10 @@ def load(sim: Sim, base: tuple[float, float, float], yaw: float = 0.0) -> int:
     for j in FINGER_JOINTS:
         sim.resetJointState(body, j, FINGER_OPEN)
         sim.changeDynamics(body, j, lateralFriction=FINGER_FRICTION, spinningFriction=0.01)
+    if light:
+        for link in range(-1, sim.getNumJoints(body)):
+            rgba = JOINT_RGBA if link >= HAND_LINK - 1 else LINK_RGBA
+            sim.changeVisualShape(body, link, rgbaColor=rgba)
     # The real Panda's fingers are geared together (the URDF's mimic, which PyBullet
     # ignores): without this a held block slides off-centre whenever the hand accelerates.
     gear = sim.createConstraint(

@@ -16,6 +16,7 @@ stage of the work.
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time as wallclock
 from collections.abc import Callable, Sequence
@@ -25,7 +26,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from robot import scene
+from robot import scene, video
 from robot.blocks import GoalTower, towers_stand
 from robot.controller import report_sensing
 from robot.demo_person import ScenarioPerson
@@ -217,7 +218,9 @@ def simulate_pybullet(
 
 class _Progress:
     """Progress output: rules firing and resource waits (from the trace), the spatial
-    node's events, the person's interventions, and a status line every so often."""
+    node's events, the person's interventions, and a status line (simulated and wall
+    time, moves, each task's rule): on a terminal one line kept up to date in place,
+    otherwise written every ``PROGRESS_EVERY`` simulated seconds. Quiet: nothing."""
 
     def __init__(self, program: Program, out: IO[str], quiet: bool) -> None:
         self.out = out
@@ -226,6 +229,11 @@ class _Progress:
         self.seen_person = 0
         self.next_line = 0.0
         self.time = 0.0
+        self.live = not quiet and out.isatty()
+        self.shown = 0
+        """Width of the status line now on the terminal (0: none)."""
+        self.wall0 = wallclock.perf_counter()
+        self.next_redraw = 0.0
 
     def trace_event(self, event: dict[str, Any]) -> None:
         kind = event["event"]
@@ -245,7 +253,22 @@ class _Progress:
 
     def write(self, text: str) -> None:
         if not self.quiet:
+            self.clear()
             self.out.write(text + "\n")
+
+    def clear(self) -> None:
+        """Take the live status line off the terminal (before other output)."""
+        if self.shown:
+            self.out.write("\r" + " " * self.shown + "\r")
+            self.shown = 0
+
+    def status(self, demo: Demo) -> str:
+        wall = wallclock.perf_counter() - self.wall0
+        ratio = demo.world.time / wall if wall > 0 else 0.0
+        return (
+            f"[{demo.world.time:7.2f}] status: {wall:6.1f} s wall ({ratio:.1f}x), "
+            f"{demo.eye.moves} moves; {video.status_rules(demo.agent)}"
+        )
 
     def update(self, demo: Demo) -> list[str]:
         """Write what happened this update; returns the person's new interventions."""
@@ -257,13 +280,49 @@ class _Progress:
         self.seen_person = len(demo.person.log)
         for i in new:
             self.write(f"[{i.time:7.2f}] person{'' if i.applied else ' (skipped)'}: {i.text}")
+        if self.quiet:
+            return [i.text for i in new]
         if now >= self.next_line:
             self.next_line = now + PROGRESS_EVERY
             facts = " ".join(format_term(f) for f in demo.eye.facts())
             self.write(f"[{now:7.2f}] progress: {demo.eye.moves} moves; believes {facts}")
-        if not self.quiet:
-            self.out.flush()
+            if not self.live:
+                self.write(self.status(demo))
+        wall = wallclock.perf_counter()
+        if self.live and wall >= self.next_redraw:
+            self.next_redraw = wall + 0.25
+            width = shutil.get_terminal_size().columns - 1
+            line = self.status(demo)[:width]
+            self.clear()
+            self.out.write(line)
+            self.shown = len(line)
+        self.out.flush()
         return [i.text for i in new]
+
+
+def wrist_views(demo: Demo) -> dict[str, video.WristView]:
+    """Each wrist camera's last image and detections, and whether it looks now."""
+    views = {}
+    for arm, controller in demo.rig.controllers.items():
+        seen = controller.last_seen
+        looking = demo.rig.belief(arm).looking
+        if seen is None:
+            views[arm] = video.WristView(None, (), looking)
+        else:
+            views[arm] = video.WristView(seen[0], tuple(seen[1]), looking)
+    return views
+
+
+def compose(demo: Demo, source: list[str]) -> np.ndarray:
+    """The run's picture now (``video.compose``)."""
+    return video.compose(demo.world, demo.eye, demo.agent, source, wrist_views(demo))
+
+
+RECORD_EVERY = 10
+"""Hierarchy updates (of 50 ms) per video frame: 2 frames a simulated second, so that
+recording costs under a quarter more wall time."""
+VIDEO_FPS = 10.0
+"""The video's frame rate: it plays at 5 times the simulated speed."""
 
 
 def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args: Any) -> int:
@@ -304,9 +363,7 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     except ScenarioError as e:
         print(f"trc run: {e}", file=err)
         return 2
-    from robot import video
-
-    recorder = video.Recorder(record) if record else None
+    recorder = video.Recorder(record, VIDEO_FPS) if record else None
     source = program.source.splitlines()
     shots = 0
 
@@ -315,11 +372,11 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
         progress.time = d.world.time
         new = progress.update(d)
         frame = None
-        if recorder is not None and d.rig.active.steps % 5 == 0:
-            frame = video.compose(d.world, d.eye, d.agent, source)
+        if recorder is not None and d.rig.active.steps % RECORD_EVERY == 0:
+            frame = compose(d, source)
             recorder.add(frame)
         if snap_dir and new:
-            frame = frame if frame is not None else video.compose(d.world, d.eye, d.agent, source)
+            frame = frame if frame is not None else compose(d, source)
             shots += 1
             video.snapshot(
                 frame, Path(snap_dir) / f"intervention_{shots:02d}_{d.world.time:06.2f}.png"
@@ -336,6 +393,7 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
         try:
             result = simulate_pybullet(demo, time_limit=limit, on_update=on_update)
         finally:
+            progress.clear()
             if recorder is not None:
                 recorder.close()
         _summary(result, scenario.name, demo, out)

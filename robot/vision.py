@@ -58,6 +58,8 @@ class Detection:
     pixel: tuple[float, float]
     side_px: float
     score: float
+    corners: tuple[tuple[float, float], ...] = ()
+    """The face's corners in the image (pixel coordinates, clockwise): its outline."""
 
 
 def _label_hues() -> np.ndarray:
@@ -194,7 +196,10 @@ def detect(image: np.ndarray, spec: CameraSpec, pose: CameraPose) -> list[Detect
         position, yaw, level = locate(corners, spec, pose)
         side = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1)))
         c = corners.mean(axis=0)
-        det = Detection(label, position, yaw, level, (float(c[0]), float(c[1])), side, score)
+        outline = tuple((float(u), float(v)) for u, v in corners)
+        det = Detection(
+            label, position, yaw, level, (float(c[0]), float(c[1])), side, score, outline
+        )
         if label in found:
             doubled.add(label)
         found[label] = det

@@ -21,5 +21,6 @@ for Baxter's; its modules, one concept each:
   object permanence) between the controllers and the TR node.
 - ``demo_person``: a scenario's symbolic person edits carried out on real blocks.
 - ``pybullet_run``: the whole of Figure 3 on a scenario (``run_pybullet``);
-  ``video``: the world beside the mind's eye, for ``--record`` and ``--snapshot``.
+  ``video``: the world beside the mind's eye, the wrist cameras and the program's
+  state, for ``--record`` (H.264) and ``--snapshot``.
 """

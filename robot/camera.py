@@ -15,6 +15,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from robot.sim import Sim
@@ -141,4 +142,4 @@ def render(
         for body, link, colour in restore:
             sim.changeVisualShape(body, link, rgbaColor=colour)
     img = np.reshape(np.asarray(rgba, np.uint8), (spec.height, spec.width, 4))
-    return np.ascontiguousarray(img[:, :, 2::-1])
+    return cv2.cvtColor(img, cv2.COLOR_RGBA2BGR)

@@ -34,8 +34,8 @@ frame should carry a camera image). ``motor_commands`` turns ``Move``, ``Grip``
 and ``Look`` into the world's commands.
 
 Rendering is the run's main cost, so a controller asks for an image only where
-its policy or the node above uses one (``needs_image``): not while it carries
-a block from where it took it to above where it puts it. Then it is blind: its
+its policy or the node above uses one (``needs_image``): not while it moves
+with a block in its hand, from lifting it to letting it go. Then it is blind: its
 sightings fade as if nothing were in view (``update_persistence``), and its
 report says it is not looking, so that the node above does not take what it
 is not told of as gone.
@@ -104,8 +104,6 @@ MAX_ATTEMPTS = 2
 GRAVITY = 9.81
 CHOOSE_ABOVE = 0.08
 """Above this height over its goal the hand picks which way to turn; below, it keeps it."""
-LOOK_NEAR = 0.06
-"""Within this distance (x, y) of a put-down's spot the camera watches it."""
 
 Goal = tuple[object, ...]
 
@@ -393,25 +391,21 @@ def needs_image(goal: Goal | None, b: ControllerBelief, actions: frozenset[Actio
     """Whether the frame after ``actions`` should carry a camera image.
 
     Yes when the arm holds still (a look pose: home, a survey, over a block, the
-    gripper closing), when its hand is empty (servoing onto a block; passing over
-    the tables, whose blocks the node above learns of from what it sees), and when
-    it watches a put-down (near its spot, after letting go; all of one whose hand
-    yaw is chosen from what is in view). Carrying a block anywhere else (lifting
-    it, taking it to its spot) the camera is off: the policy does not look then.
+    gripper closing), when its hand is empty (servoing onto a block, watching a
+    put-down as it backs off, passing over the tables, whose blocks the node above
+    learns of from what it sees), and all through a put-down whose hand yaw is
+    chosen from what is in view. Moving with a block in the hand (lifting it,
+    taking it to its spot, lowering it) the camera is off: the policy does not look
+    then, and the node above does not use what is seen of a held block.
     """
     move = next((a for a in actions if isinstance(a, Move)), None)
     if move is None or (
         math.dist(move.position, b.arm) <= SAME_POSE and abs(_wrap(move.yaw - b.yaw)) <= SAME_POSE
     ):
         return True
-    kind = goal[0] if goal else None
-    if goal is None or kind not in ("pickup", "putdown") or len(goal) < 4:
-        return not b.gripper
-    if kind == "pickup":
-        return not b.closed and not b.gripper
-    spot = (float(goal[1]), float(goal[2]))  # type: ignore[arg-type]
-    near = math.hypot(spot[0] - b.arm[0], spot[1] - b.arm[1]) < LOOK_NEAR
-    return near or b.released or len(goal) == 4
+    if goal and goal[0] == "putdown" and len(goal) == 4:
+        return True
+    return not b.gripper and not (b.closed and goal is not None and goal[0] == "pickup")
 
 
 def _point(goal: Goal) -> tuple[float, float, float]:

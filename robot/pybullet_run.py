@@ -330,8 +330,9 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     [--snapshot DIR] [--quiet]``: the tower demonstration on the PyBullet robot.
 
     Prints progress (rules firing, the mind's eye's changes, the person's
-    interventions, a status line every 10 simulated seconds) unless quiet, then
-    a summary. Returns 0 if the goal was reached, 1 if not, 2 if the run could
+    interventions, and a status line: kept up to date on a terminal, else every
+    10 simulated seconds) unless quiet, then a summary. ``--record`` writes an
+    H.264 MP4 of ``compose``'s frames, one every ``RECORD_EVERY`` updates. Returns 0 if the goal was reached, 1 if not, 2 if the run could
     not start.
     """
     out, err = sys.stdout, sys.stderr

@@ -124,6 +124,8 @@ class MindsEye:
         self.steps = 0
         """Physics steps taken (the action updates that found the scene at rest take none)."""
         self._picture: tuple[tuple, np.ndarray] | None = None
+        self.sightlines: tuple[tuple, dict[tuple[str, str], bool]] | None = None
+        """The scene ``Sight`` last answered for, and its answers (``should_see``)."""
 
     def close(self) -> None:
         self.sim.close()
@@ -333,18 +335,38 @@ def _segments_hit_boxes(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.nda
 
 class Sight:
     """``should_see`` for many blocks in one observation update: each believed block's
-    pose and box are read once, not once per block it might hide."""
+    pose and box are read once, not once per block it might hide; and the answers of
+    the last update again while neither the cameras nor any block have moved."""
 
     def __init__(self, eye: MindsEye) -> None:
         self.eye = eye
         self.poses = {label: eye.pose(label) for label in eye.blocks}
         self.boxes = {label: eye.sim.getAABB(body) for label, body in eye.blocks.items()}
         self.ghost_boxes = [eye.sim.getAABB(g) for g in eye.ghosts.values()]
+        cameras = tuple(
+            None if c is None else (*c.eye, *c.forward, *c.up) for c in eye.cameras.values()
+        )
+        scene_now = (cameras, tuple(self.poses.items()), tuple(self.boxes.items()))
+        key = (*scene_now, tuple(self.ghost_boxes))
+        last = eye.sightlines
+        self.answers: dict[tuple[str, str], bool] = (
+            last[1] if last is not None and last[0] == key else {}
+        )
+        eye.sightlines = (key, self.answers)
 
     def should_see(self, arm: str, label: str) -> bool:
         """Whether ``arm``'s camera, still and high, must see ``label``'s top face whole:
         inside the image clear of its border (vision ignores faces that touch it) and no
         other believed block, held ones included, between the camera and any of it."""
+        if len(self.eye.blocks) != len(self.poses):  # a block removed since: ask afresh
+            self.answers = {}
+            self.eye.sightlines = None
+        known = self.answers.get((arm, label))
+        if known is None:
+            known = self.answers[arm, label] = self._should_see(arm, label)
+        return known
+
+    def _should_see(self, arm: str, label: str) -> bool:
         eye = self.eye
         cam = eye.cameras[arm]
         if cam is None or label not in eye.blocks:

@@ -299,15 +299,6 @@ class World:
             spec=spec,
         )
 
-    def overview(self, width: int = 640, height: int = 480) -> np.ndarray:
-        """A picture of the whole scene, arms included, from in front of the robot, above."""
-        eye = np.array([1.25, 0.0, 1.25])
-        target = np.array([0.35, 0.0, scene.TABLE_TOP])
-        fwd = (target - eye) / np.linalg.norm(target - eye)
-        up = np.array([0.0, 0.0, 1.0]) - fwd * fwd[2]
-        pose = CameraPose(eye, fwd, up / np.linalg.norm(up))
-        return camera.render(self.sim, CameraSpec(width, height, fov=50.0), pose)
-
 
 class WorldNode(Node[World, Command, Command, Any]):
     """N0 (Definition 2's distinguished node): its task parameters are motor commands,

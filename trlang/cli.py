@@ -346,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     output.add_argument(
         "--record",
         metavar="FILE.mp4",
-        help="the pybullet world: a video of the world beside the mind's eye",
+        help="the pybullet world: an H.264 video of the world, the mind's eye, the cameras",
     )
     output.add_argument(
         "--snapshot",

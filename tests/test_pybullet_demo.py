@@ -92,17 +92,26 @@ def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -
         quiet=True,
         person_scale=0.2,  # the hindrance at 0.8 s, so that a snapshot is taken
         time_limit=3.0,
-    )
+    )  # 60 updates: 6 video frames
     assert run_pybullet(program, None, args) == 1
     out = capsys.readouterr().out
     assert "goal NOT reached" in out
-    cap = cv2.VideoCapture(str(video))
-    ok, frame = cap.read()
-    frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    cap.release()
-    assert ok and frame.shape[1] == 800 and frames >= 5
+    assert out.strip().startswith("two_small: goal NOT reached")  # quiet: the summary alone
+    import av
+
+    with av.open(str(video)) as container:
+        stream = container.streams.video[0]
+        assert (stream.codec_context.name, stream.codec_context.codec_tag) == ("h264", "avc1")
+        assert stream.codec_context.pix_fmt == "yuv420p"
+        frames = [f.to_ndarray(format="bgr24") for f in container.decode(stream)]
+    assert len(frames) >= 5 and frames[0].shape == (720, 1280, 3)
     pngs = sorted(shots.glob("*.png"))
-    assert len(pngs) == 1 and cv2.imread(str(pngs[0])) is not None
+    assert len(pngs) == 1
+    shot = cv2.imread(str(pngs[0]))
+    assert shot is not None and shot.shape == (720, 1280, 3)
+    # the overview, the mind's eye and the text panel are not blank
+    for part in (shot[30:420, :640], shot[30:420, 640:], shot[430:660, 650:]):
+        assert part.std() > 10
 
 
 def test_unknown_scenario_is_refused(capsys) -> None:

@@ -1,0 +1,249 @@
+"""Rendering only what is needed (issue 20), each shortcut against what it replaces:
+a wrist camera renders only when its controller asks and its scene has moved, the
+mind's eye steps only while something in it changed, and ``should_see`` reads each
+block once. The pictures of a run: H.264 video, the rule in full, a status line."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from robot import labels, scene, vision
+from robot.belief import ControllerBelief
+from robot.controller import Look, Mark, Move, needs_image
+from robot.kinematics import ArmModel
+from robot.spatial import MindsEye, _segments_hit_boxes, support_of
+from robot.world import CameraCommand, JointCommand, World
+
+HOME = (*scene.TABLES["left_table"].centre, scene.TABLE_TOP + 0.30)
+
+
+@pytest.fixture(scope="module")
+def world_at_home():
+    """A world with the left arm still over its table, three blocks under its camera."""
+    world = World()
+    cx, cy = scene.TABLES["left_table"].centre
+    for i, label in enumerate("abc"):
+        world.add_block(label, (cx - 0.06 + 0.06 * i, cy + 0.03, scene.level_z(1)), 0.2 * i)
+    world.add_block("z", (0.5, -0.42, scene.level_z(1)))  # on the right table: out of view
+    model = ArmModel(scene.ARM_BASES["left"])
+    world.apply([JointCommand("left", model.ik(HOME, 0.0))])
+    model.close()
+    for _ in range(40):
+        world.advance()
+    yield world
+    world.close()
+
+
+def test_a_camera_renders_again_only_when_its_scene_moved(world_at_home) -> None:
+    world = world_at_home
+    first = world.frame("left").image
+    rendered = world.renders
+    world.advance()
+    again = world.frame("left").image
+    assert again is first and world.renders == rendered  # nothing moved: the same image
+    world.move_block("z", (0.52, -0.40, scene.level_z(1)))  # out of this camera's view
+    world.advance()
+    assert world.frame("left").image is first and world.renders == rendered
+    world.move_block("b", (0.51, 0.45, scene.level_z(1)), 0.3)  # in view
+    world.advance()
+    moved = world.frame("left").image
+    assert world.renders == rendered + 1 and not np.array_equal(moved, first)
+    # what it shows is what a new render shows
+    world._last_image.clear()
+    assert np.array_equal(world.frame("left").image, moved)
+
+
+def test_a_camera_asked_for_no_image_gives_none(world_at_home) -> None:
+    world = world_at_home
+    world.apply([CameraCommand("left", None)])
+    rendered = world.renders
+    frame = world.frame("left")
+    assert frame.image is None and frame.spec is None and world.renders == rendered
+    assert len(frame.joints) == 7  # the arm's sensors still report
+    world.apply([CameraCommand("left", world.spec)])
+    assert world.frame("left").image is not None
+
+
+def _belief(**changes) -> ControllerBelief:
+    return ControllerBelief(arm=HOME, yaw=0.0).with_(**changes)
+
+
+def _move_to(position) -> frozenset:
+    return frozenset({Move(position, 0.0, (0.0,) * 7), Mark(None, "busy")})
+
+
+def test_a_controller_looks_unless_it_moves_with_a_block_in_its_hand() -> None:
+    x, y, z = HOME
+    still = _move_to(HOME)
+    away = _move_to((x, y - 0.05, z))
+    carrying = _belief(gripper=True, closed=True)
+    assert needs_image(("home",), _belief(), still)  # at a look pose
+    assert needs_image(("home",), _belief(), frozenset({Mark(("home",), "done")}))
+    assert needs_image(("home",), carrying, still)
+    assert needs_image(("home",), _belief(), away)  # empty-handed over the tables
+    pick = ("pickup", x, y - 0.3, scene.level_z(1))
+    assert needs_image(pick, _belief(), away)  # on its way to it, and servoing
+    assert not needs_image(pick, carrying, away)  # lifting it
+    assert not needs_image(pick, _belief(closed=True), away)  # closing on it
+    assert needs_image(pick, carrying, still)  # lifted, holding still
+    place = ("putdown", x + 0.01, y, scene.level_z(2), 0.0)
+    assert not needs_image(place, carrying, away)  # taking it there, lowering it
+    assert needs_image(place[:4], carrying, away)  # the hand's yaw from what is in view
+    assert needs_image(place, _belief(released=True), away)  # let go: backing off
+
+
+def test_a_controller_in_transit_is_blind_and_says_so() -> None:
+    from robot.controller import ControllerNode
+    from robot.world import Frame
+
+    node = ControllerNode("left")
+    try:
+        b = _belief()
+        seen = vision.Detection("a", (0.5, 0.4, scene.level_z(1)), 0.0, 1, (1.0, 1.0), 30.0, 1.0)
+        b = b.with_(blocks=tuple(_sight(seen, p) for p in (4,)))
+        blind = Frame("left", 1.0, None, b.joints, (0.02, 0.02), (0, 0), (0,) * 7, (0, 0, -10))
+        after = node.observation_update(frozenset({blind}), b)
+        assert not after.looking
+        assert [s.persistence for s in after.blocks] == [3]  # fades as if out of view
+        assert not after.reported()
+        actions = node.select_policy(frozenset({("home",)}))(after)
+        assert any(isinstance(a, Look) for a in actions)
+    finally:
+        node.close()
+
+
+def _sight(d: vision.Detection, p: int):
+    from robot.belief import Sighting
+
+    return Sighting(d.label, *d.position, d.yaw, p)
+
+
+def test_the_minds_eye_steps_only_while_something_changed() -> None:
+    eye = MindsEye()
+    try:
+        eye.step()
+        assert eye.steps == 0  # empty and at rest
+        eye.add("a", (0.5, 0.42, scene.level_z(1) + 0.002), 0.0)
+        eye.add("b", (0.5, 0.42, scene.level_z(2) + 0.004), 0.0)
+        updates = 0
+        while eye.restless:
+            eye.step()
+            updates += 1
+            assert updates < 200, "never came to rest"
+        assert eye.steps > 0 and support_of("b", eye.positions()) == "a"
+        at_rest = eye.positions()
+        eye.step()
+        assert eye.positions() == at_rest and eye.steps == 12 * updates
+        eye.move("b", (0.5, 0.35, scene.level_z(1) + 0.002), 0.0)
+        eye.step()
+        assert eye.steps == 12 * (updates + 1)
+    finally:
+        eye.close()
+
+
+def _segment_hits_box(p, q, lo, hi) -> bool:
+    """The slab test one segment and one box at a time: what ``should_see`` did before."""
+    d = q - p
+    t0, t1 = 0.0, 1.0
+    for k in range(3):
+        if abs(d[k]) < 1e-12:
+            if p[k] < lo[k] or p[k] > hi[k]:
+                return False
+            continue
+        a, b = (lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]
+        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+        if t0 > t1:
+            return False
+    return True
+
+
+def test_sightlines_at_once_agree_with_one_at_a_time() -> None:
+    rng = np.random.default_rng(7)
+    hits = 0
+    for i in range(600):
+        p = rng.uniform(-1, 1, 3)
+        q = rng.uniform(-1, 1, (5, 3))
+        if i % 3 == 0:
+            q[:, i % 2] = p[i % 2]  # parallel to a slab
+        lo = rng.uniform(-1, 0.5, (3, 3))
+        hi = lo + rng.uniform(0.0, 0.8, (3, 3))
+        one_at_a_time = any(
+            _segment_hits_box(p, t, a, b) for t in q for a, b in zip(lo, hi, strict=True)
+        )
+        assert _segments_hit_boxes(p, q, lo, hi) == one_at_a_time
+        hits += one_at_a_time
+    assert 60 < hits < 540  # both answers were tried
+
+
+def test_block_sides_are_lettered_but_never_seen_as_a_top_face() -> None:
+    for label in labels.LABELS:
+        side = cv2.cvtColor(labels.side_image(label), cv2.COLOR_BGR2HSV)
+        assert side[:, :, 1].max() < 0.6 * vision.SAT_MIN
+    ink = labels.side_image("a") < 100
+    assert 0.03 < ink.all(axis=2).mean() < 0.4  # the letter is there
+
+
+def test_rule_text_is_the_whole_rule_as_written() -> None:
+    from robot.video import rule_text
+    from trlang.program import load_program
+
+    program = load_program("programs/towers.tr")
+    source = program.source.splitlines()
+    rules = [r for proc in program.procs.values() for r in proc.rules]
+    long = [r for r in rules if r.span.end_line > r.span.line]
+    assert long, "towers.tr has a rule over several lines"
+    for rule in rules:
+        text = rule_text(rule, source)
+        assert "~>" in text and "#" not in text and "\n" not in text
+    text = rule_text(long[0], source)
+    last = source[long[0].span.end_line - 1].split("#")[0].strip()
+    assert text.endswith(" ".join(last.split())) and len(text) > 60
+
+
+def test_a_recorded_video_is_h264_a_browser_plays(tmp_path) -> None:
+    av = pytest.importorskip("av")
+    from robot.video import Recorder
+
+    path = tmp_path / "v.mp4"
+    recorder = Recorder(path, fps=10)
+    for i in range(12):
+        frame = np.full((720, 1280, 3), 40 + 15 * i, np.uint8)
+        cv2.putText(frame, str(i), (600, 400), 0, 4, (0, 0, 255), 6)
+        recorder.add(frame)
+    recorder.close()
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        assert stream.codec_context.name == "h264"
+        assert stream.codec_context.codec_tag == "avc1"
+        assert stream.codec_context.pix_fmt == "yuv420p"
+        decoded = [f.to_ndarray(format="bgr24") for f in container.decode(stream)]
+    assert len(decoded) == 12 and decoded[0].shape == (720, 1280, 3)
+    assert abs(float(decoded[5].mean()) - float(decoded[0].mean())) > 40  # frames differ
+
+
+def test_status_line_stays_on_one_terminal_line_and_quiet_says_nothing() -> None:
+    from robot.pybullet_run import _Progress
+    from trlang.program import load_program
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    program = load_program("programs/towers.tr")
+    term = Terminal()
+    progress = _Progress(program, term, quiet=False)
+    progress.shown = len("a status line")
+    term.write("a status line")
+    progress.write("[   1.00] an event")
+    assert term.getvalue().endswith("\r" + " " * 13 + "\r[   1.00] an event\n")
+    quiet = io.StringIO()
+    silent = _Progress(program, quiet, quiet=True)
+    silent.write("anything")
+    silent.clear()
+    assert quiet.getvalue() == "" and not silent.live
+    assert math.isfinite(progress.wall0)

@@ -391,6 +391,7 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
             out.write(f"goal: {'; '.join(str(g) for g in scenario.goals)}\n")
             out.write(f"tasks: {', '.join(f'{n} = {format_term(c)}' for n, c in demo.tasks)}\n")
             out.write(demo.rig.hierarchy.describe() + "\n")
+        progress.wall0 = wallclock.perf_counter()  # the status line times the run itself
         try:
             result = simulate_pybullet(demo, time_limit=limit, on_update=on_update)
         finally:

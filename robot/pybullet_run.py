@@ -318,11 +318,11 @@ def compose(demo: Demo, source: list[str]) -> np.ndarray:
     return video.compose(demo.world, demo.eye, demo.agent, source, wrist_views(demo))
 
 
-RECORD_EVERY = 10
-"""Hierarchy updates (of 50 ms) per video frame: 2 frames a simulated second, so that
-recording costs under a quarter more wall time."""
-VIDEO_FPS = 10.0
-"""The video's frame rate: it plays at 5 times the simulated speed."""
+RECORD_EVERY = 15
+"""Hierarchy updates (of 50 ms) per video frame: 4 frames every 3 simulated seconds, so
+that recording costs under a quarter more wall time (``bench/bench_demo.py``)."""
+VIDEO_FPS = 8.0
+"""The video's frame rate: it plays at 6 times the simulated speed."""
 
 
 def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args: Any) -> int:
@@ -332,8 +332,8 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     Prints progress (rules firing, the mind's eye's changes, the person's
     interventions, and a status line: kept up to date on a terminal, else every
     10 simulated seconds) unless quiet, then a summary. ``--record`` writes an
-    H.264 MP4 of ``compose``'s frames, one every ``RECORD_EVERY`` updates. Returns 0 if the goal was reached, 1 if not, 2 if the run could
-    not start.
+    H.264 MP4 of ``compose``'s frames, one every ``RECORD_EVERY`` updates.
+    Returns 0 if the goal was reached, 1 if not, 2 if the run could not start.
     """
     out, err = sys.stdout, sys.stderr
     try:

@@ -18,6 +18,7 @@ browser plays; ``snapshot`` writes one frame to a PNG.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -212,17 +213,26 @@ def _boxed(img: np.ndarray, text: str, org: tuple[int, int], scale: float) -> No
     cv2.putText(img, text, (x, y), FONT, scale, INK, 1, cv2.LINE_AA)
 
 
+@functools.cache
+def _width(text: str) -> int:
+    """The width in pixels of ``text`` in the panel's font; the widths of a line's
+    words and spaces add up to a little more than the line's (never less)."""
+    return int(cv2.getTextSize(text, FONT, TEXT_SCALE, 1)[0][0])
+
+
 def _wrap(text: str, width_px: int, indent: str = "") -> list[str]:
     """``text`` broken at spaces into lines no wider than ``width_px`` in the panel's font."""
     lines: list[str] = []
-    current = ""
+    current, used = "", 0
+    space = _width(" ")
     for word in text.split(" "):
-        trial = f"{current} {word}" if current else word
-        if current and cv2.getTextSize(trial, FONT, TEXT_SCALE, 1)[0][0] > width_px:
+        if current and used + space + _width(word) > width_px:
             lines.append(current)
-            current = indent + word
+            current, used = indent + word, _width(indent) + _width(word)
+        elif current:
+            current, used = f"{current} {word}", used + space + _width(word)
         else:
-            current = trial
+            current, used = word, _width(word)
     if current:
         lines.append(current)
     return lines
@@ -253,7 +263,7 @@ class Recorder:
             stream = self._container.add_stream("libx264", rate=round(self.fps))
             stream.width, stream.height = w - w % 2, h - h % 2
             stream.pix_fmt = "yuv420p"
-            stream.options = {"preset": "veryfast", "crf": "23"}
+            stream.options = {"preset": "superfast", "crf": "23"}
             self._stream = stream
         picture = av.VideoFrame.from_ndarray(
             np.ascontiguousarray(frame[: self._stream.height, : self._stream.width]),

@@ -318,10 +318,10 @@ def compose(demo: Demo, source: list[str]) -> np.ndarray:
     return video.compose(demo.world, demo.eye, demo.agent, source, wrist_views(demo))
 
 
-RECORD_EVERY = 15
-"""Hierarchy updates (of 50 ms) per video frame: 4 frames every 3 simulated seconds, so
-that recording costs under a quarter more wall time (``bench/bench_demo.py``)."""
-VIDEO_FPS = 8.0
+RECORD_EVERY = 20
+"""Hierarchy updates (of 50 ms) per video frame: one a simulated second, so that
+recording costs under a quarter more wall time (``bench/bench_demo.py``)."""
+VIDEO_FPS = 6.0
 """The video's frame rate: it plays at 6 times the simulated speed."""
 
 

@@ -36,8 +36,10 @@ from trlang.runtime.agent import Agent
 from trlang.terms import format_term
 
 WIDTH, HEIGHT = 1280, 720
-VIEW = CameraSpec(640, 400, fov=27.0, near=0.05, far=5.0)
-"""The overview camera: the real world and the mind's eye side by side fill the width."""
+VIEW = CameraSpec(560, 350, fov=27.0, near=0.05, far=5.0)
+"""The overview camera (the real world and the mind's eye, side by side): as large as
+keeps recording under a quarter more wall time, each centred in a half of the frame."""
+SLOT = (640, 400)
 HEADER = 26
 WRIST_ROW = 240
 FONT = cv2.FONT_HERSHEY_COMPLEX_SMALL
@@ -132,11 +134,11 @@ def compose(
         _name_tables(img, pose)
     frame = np.full((HEIGHT, WIDTH, 3), 255, np.uint8)
     _text(frame, f"real world   t = {world.time:7.2f} s", (8, 18), 0.55)
-    _text(frame, "mind's eye (what the robot believes)", (VIEW.width + 8, 18), 0.55)
-    frame[HEADER : HEADER + VIEW.height, : VIEW.width] = real
-    frame[HEADER : HEADER + VIEW.height, VIEW.width : 2 * VIEW.width] = mind
-    frame[HEADER : HEADER + VIEW.height, VIEW.width - 1 : VIEW.width + 1] = 255
-    top = HEADER + VIEW.height
+    _text(frame, "mind's eye (what the robot believes)", (SLOT[0] + 8, 18), 0.55)
+    dx, dy = (SLOT[0] - VIEW.width) // 2, HEADER + (SLOT[1] - VIEW.height) // 2
+    frame[dy : dy + VIEW.height, dx : dx + VIEW.width] = real
+    frame[dy : dy + VIEW.height, SLOT[0] + dx : SLOT[0] + dx + VIEW.width] = mind
+    top = HEADER + SLOT[1]
     wrists = wrists or {}
     for i, arm in enumerate(ARMS):
         panel = _wrist_panel(arm, wrists.get(arm))

@@ -91,8 +91,8 @@ def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -
         snapshot=str(shots),
         quiet=True,
         person_scale=0.2,  # the hindrance at 0.8 s, so that a snapshot is taken
-        time_limit=3.0,
-    )  # 60 updates: a video frame every 15
+        time_limit=3.5,
+    )  # 64 updates (from 0.3 s): a video frame every 20
     assert run_pybullet(program, None, args) == 1
     out = capsys.readouterr().out
     assert "goal NOT reached" in out
@@ -110,7 +110,7 @@ def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -
     shot = cv2.imread(str(pngs[0]))
     assert shot is not None and shot.shape == (720, 1280, 3)
     # the overview, the mind's eye and the text panel are not blank
-    for part in (shot[30:420, :640], shot[30:420, 640:], shot[430:660, 650:]):
+    for part in (shot[60:400, 40:600], shot[60:400, 680:1240], shot[430:660, 650:]):
         assert part.std() > 10
 
 

@@ -9,8 +9,10 @@ The older checkout (``--baseline``, by default 057abe9, the code before issue 20
 taken with ``git archive`` into a temporary directory; each run is a subprocess of
 ``bench/demo_profile.py`` with that checkout (or this one) first on ``PYTHONPATH``,
 one after the other in this one invocation, so that their ratio means something on
-a machine whose load changes. The breakdown is the share of each part in the run's
-wall time (``demo_profile.PARTS``).
+a machine whose load changes; the world's physics, the same work in every run
+that makes the same moves, is also the yardstick of how the load changed between
+them. The breakdown is the share of each part in the run's wall time
+(``demo_profile.PARTS``).
 """
 
 from __future__ import annotations
@@ -140,6 +142,10 @@ def main(argv: list[str] | None = None) -> int:
             base = runs[0][1]
             speedup = (new["sim"] / new["wall"]) / (base["sim"] / base["wall"])
             print(f"  this checkout runs {speedup:.2f} times as fast as {args.baseline}")
+            print(
+                f"  {speedup * physics_yardstick(base, new):.2f} times as fast with the world's "
+                "physics (the same work in both runs) as the yardstick of the machine's load"
+            )
             same = moves(new) == moves(base)
             print(
                 f"  the same moves as {args.baseline}: {'yes' if same else 'NO'} "
@@ -151,13 +157,24 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"   {mark} {' '.join(a):30} {' '.join(b)}")
         if not args.no_record:
             extra = recorded["wall"] / new["wall"] - 1.0
-            print(f"  recording costs {100 * extra:.0f}% more wall time; the video: {codec}")
+            steady = (1.0 + extra) * physics_yardstick(recorded, new) - 1.0
+            print(
+                f"  recording costs {100 * extra:.0f}% more wall time ({100 * steady:.0f}% with "
+                f"the physics as the yardstick); the video: {codec}"
+            )
             print(
                 f"  the recorded run made the same moves: {'yes' if moves(recorded) == moves(new) else 'NO'}"
             )
 
     symbolic(args)
     return 0
+
+
+def physics_yardstick(a: dict[str, Any], b: dict[str, Any]) -> float:
+    """How much faster the machine ran ``a`` than ``b``, judged by the world's physics:
+    the same steps, from the same commands, in every run that makes the same moves."""
+    part = "physics of the world"
+    return float(b["parts"][part][0] / a["parts"][part][0])
 
 
 def video_codec(path: Path) -> str:

@@ -157,11 +157,14 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"   {mark} {' '.join(a):30} {' '.join(b)}")
         if not args.no_record:
             extra = recorded["wall"] / new["wall"] - 1.0
-            steady = (1.0 + extra) * physics_yardstick(recorded, new) - 1.0
+            video_s = recorded["parts"]["composing and encoding the video"][0]
+            within = video_s / (recorded["wall"] - video_s)
             print(
-                f"  recording costs {100 * extra:.0f}% more wall time ({100 * steady:.0f}% with "
-                f"the physics as the yardstick); the video: {codec}"
+                f"  recording: {100 * extra:+.0f}% wall time against the run without it; "
+                f"within its own run {video_s:.1f} s, {100 * within:.0f}% more than the rest "
+                "of that run (the load cannot change between the two)"
             )
+            print(f"  the video: {codec}")
             print(
                 f"  the recorded run made the same moves: {'yes' if moves(recorded) == moves(new) else 'NO'}"
             )
@@ -172,7 +175,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def physics_yardstick(a: dict[str, Any], b: dict[str, Any]) -> float:
     """How much faster the machine ran ``a`` than ``b``, judged by the world's physics:
-    the same steps, from the same commands, in every run that makes the same moves."""
+    the same steps, from the same commands, in every run that makes the same moves (a
+    rough yardstick: a change of load slows some parts more than others)."""
     part = "physics of the world"
     return float(b["parts"][part][0] / a["parts"][part][0])
 

@@ -29,8 +29,16 @@ belief and picks the first rule that applies, so a slip or a nudge is simply
 met by the rule that now applies. Its actions are a ``Move`` (the next pose,
 rate-limited, with the IK solution), a ``Grip`` and a ``Mark`` (the goal's
 progress, which the action update writes into the belief, where a node above
-reads ``status``: idle, busy, done or failed). ``motor_commands`` turns the
-first two into the world's motor commands.
+reads ``status``: idle, busy, done or failed) and a ``Look`` (whether the next
+frame should carry a camera image). ``motor_commands`` turns ``Move``, ``Grip``
+and ``Look`` into the world's commands.
+
+Rendering is the run's main cost, so a controller asks for an image only where
+its policy or the node above uses one (``needs_image``): not while it moves
+with a block in its hand, from lifting it to letting it go. Then it is blind: its
+sightings fade as if nothing were in view (``update_persistence``), and its
+report says it is not looking, so that the node above does not take what it
+is not told of as gone.
 """
 
 from __future__ import annotations
@@ -55,7 +63,15 @@ from robot.belief import (
 from robot.camera import CameraPose, CameraSpec
 from robot.kinematics import ArmModel
 from robot.vision import Detection
-from robot.world import CONTROL_DT, Command, Frame, GripperCommand, JointCommand
+from robot.world import (
+    CONTROL_DT,
+    SAME_POSE,
+    CameraCommand,
+    Command,
+    Frame,
+    GripperCommand,
+    JointCommand,
+)
 from trlang.runtime.hierarchy import HierarchyError, Node, Policy
 
 TRAVEL_Z = scene.TABLE_TOP + 0.30
@@ -117,7 +133,14 @@ class Mark:
     patience: int = 0
 
 
-Action = Move | Grip | Mark
+@dataclass(frozen=True)
+class Look:
+    """Ask for a wrist-camera image in the next frame (taken with ``spec``), or for none."""
+
+    spec: CameraSpec | None
+
+
+Action = Move | Grip | Mark | Look
 
 
 class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
@@ -141,6 +164,9 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         self.detection_listeners: list[Callable[[Frame, CameraPose, list[Detection]], None]] = []
         """Called with each frame, the camera pose it was seen from and what vision found
         in it (a recorder shows them without running vision again); they change nothing."""
+        self._last_seen: tuple[np.ndarray, tuple[float, ...], list[Detection]] | None = None
+        """The last image detected in, its camera pose and what was found: an image given
+        again unchanged (``World.render``) from the same pose needs no second detection."""
 
     def close(self) -> None:
         self.model.close()
@@ -152,11 +178,11 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         return ControllerBelief(arm=(float(pos[0]), float(pos[1]), float(pos[2])), yaw=0.0)
 
     def initial_policy(self) -> Policy[ControllerBelief, Action]:
-        return _idle
+        return partial(self._looking, _idle_goal, None)
 
     def select_policy(self, task_parameters: frozenset[Goal]) -> Policy[ControllerBelief, Action]:
         if not task_parameters:
-            return _idle
+            return self.initial_policy()
         if len(task_parameters) > 1:
             raise HierarchyError(
                 f"{self.name} got {len(task_parameters)} goals at once: {sorted(task_parameters)}"
@@ -171,7 +197,17 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         }.get(kind)
         if policy is None:
             raise HierarchyError(f"{self.name}: unknown goal {goal!r}")
-        return partial(policy, tuple(goal))
+        return partial(self._looking, policy, tuple(goal))
+
+    def _looking(
+        self,
+        policy: Callable[[Goal, ControllerBelief], frozenset[Action]],
+        goal: Goal | None,
+        b: ControllerBelief,
+    ) -> frozenset[Action]:
+        """The policy's actions and a ``Look``: an image next frame if ``needs_image``."""
+        actions = policy(goal, b)
+        return actions | {Look(self.spec if needs_image(goal, b, actions) else None)}
 
     def observation_update(
         self, observations: frozenset[Frame], belief: ControllerBelief
@@ -180,11 +216,7 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         if not frames:
             return belief
         f = max(frames, key=lambda fr: fr.time)
-        pose = self.model.camera(f.joints)
-        detections = vision.detect(f.image, self.spec, pose)
-        for listener in self.detection_listeners:
-            listener(f, pose, detections)
-        blocks = update_persistence(belief.blocks, detections)
+        blocks = update_persistence(belief.blocks, self._detect(f))
         width = f.fingers[0] + f.fingers[1]
         holding = belief.closed and HOLD_WIDTH[0] <= width <= HOLD_WIDTH[1]
         load = (panda.HAND_MASS + (scene.BLOCK_MASS if holding else 0.0)) * GRAVITY
@@ -196,7 +228,33 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             gripper=holding,
             effort=load - f.wrist_force[2],
             settled=settled,
+            looking=f.image is not None,
         )
+
+    @property
+    def last_seen(self) -> tuple[np.ndarray, list[Detection]] | None:
+        """The last image detected in and what was found in it (for pictures of a run)."""
+        return None if self._last_seen is None else (self._last_seen[0], self._last_seen[2])
+
+    def _detect(self, f: Frame) -> list[Detection]:
+        """The blocks in the frame's image (none without one)."""
+        if f.image is None:
+            return []
+        pose = self.model.camera(f.joints)
+        key = (*pose.eye, *pose.forward, *pose.up)
+        last = self._last_seen
+        if (
+            last is not None
+            and last[0] is f.image
+            and all(abs(a - b) <= SAME_POSE for a, b in zip(last[1], key, strict=True))
+        ):
+            found = last[2]
+        else:
+            found = vision.detect(f.image, f.spec or self.spec, pose)
+            self._last_seen = (f.image, key, found)
+        for listener in self.detection_listeners:
+            listener(f, pose, found)
+        return found
 
     def action_update(
         self, actions: frozenset[Action], belief: ControllerBelief
@@ -334,8 +392,29 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         )
 
 
-def _idle(b: ControllerBelief) -> frozenset[Action]:
+def _idle_goal(goal: Goal | None, b: ControllerBelief) -> frozenset[Action]:
     return frozenset({Mark(None, IDLE)})
+
+
+def needs_image(goal: Goal | None, b: ControllerBelief, actions: frozenset[Action]) -> bool:
+    """Whether the frame after ``actions`` should carry a camera image.
+
+    Yes when the arm holds still (a look pose: home, a survey, over a block, the
+    gripper closing), when its hand is empty (servoing onto a block, watching a
+    put-down as it backs off, passing over the tables, whose blocks the node above
+    learns of from what it sees), and all through a put-down whose hand yaw is
+    chosen from what is in view. Moving with a block in the hand (lifting it,
+    taking it to its spot, lowering it) the camera is off: the policy does not look
+    then, and the node above does not use what is seen of a held block.
+    """
+    move = next((a for a in actions if isinstance(a, Move)), None)
+    if move is None or (
+        math.dist(move.position, b.arm) <= SAME_POSE and abs(_wrap(move.yaw - b.yaw)) <= SAME_POSE
+    ):
+        return True
+    if goal and goal[0] == "putdown" and len(goal) == 4:
+        return True
+    return not b.gripper and not (b.closed and goal is not None and goal[0] == "pickup")
 
 
 def _point(goal: Goal) -> tuple[float, float, float]:
@@ -403,6 +482,8 @@ def motor_commands(arm: str) -> Callable[[frozenset[Action]], frozenset[Command]
                 out.add(JointCommand(arm, a.joints))
             elif isinstance(a, Grip):
                 out.add(GripperCommand(arm, a.closed))
+            elif isinstance(a, Look):
+                out.add(CameraCommand(arm, a.spec))
         return frozenset(out)
 
     commands.__name__ = f"motor_commands_{arm}"
@@ -425,6 +506,8 @@ class ArmReport:
     joints: tuple[float, ...] = ()
     """The last commanded joint angles: with ``settled``, where the camera looks."""
     settled: bool = False
+    looking: bool = True
+    """The blocks reported come from a camera looking now (not from before a blind move)."""
 
 
 def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport]]:
@@ -442,6 +525,7 @@ def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport
             b.status,
             b.joints,
             b.settled,
+            b.looking,
         )
         return frozenset({report})
 

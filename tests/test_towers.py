@@ -123,7 +123,7 @@ def test_the_paper_demonstration_copes_with_help_and_hindrance() -> None:
     person = [e for e in result.world.events if e.kind == "person"]
     assert [e.text.split(" (")[0] for e in person] == [
         "move o to left_table at 1",
-        "move l to left_table at 9",
+        "move l to left_table at 8",
         "move c to right_table at 14",
     ]
     assert result.count("person_skipped") == 0
@@ -244,10 +244,10 @@ def test_a_person_covering_the_destination_mid_move() -> None:
     assert result.moves == 5
 
 
-def test_a_move_dropped_half_way_leaves_no_block_in_hand() -> None:
+def test_a_move_whose_place_goes_out_of_reach_puts_its_block_elsewhere() -> None:
     """At the instant the left arm has lifted a (for a on b), the person takes b
-    to the far table: the task's next block is now b, the move of a is dropped
-    with a in hand, and the left arm puts a down before it next picks up."""
+    to the far table: a can no longer go on b, so the task that lifted a puts it
+    on a table in reach (a's own tower's), and only then carries on with b."""
     scenario = parse_scenario(
         """
         world = "two_arm"
@@ -264,8 +264,7 @@ def test_a_move_dropped_half_way_leaves_no_block_in_hand() -> None:
     result = run(scenario)
     assert_finished_cleanly(result)
     done = [e.text for e in result.world.events if e.kind == "done"]
-    assert done[:2] == ["pickup(left, a)", "pickup(right, b)"]
-    assert "putdown(left, shared_table)" in done  # a, off the hand before b is taken on
+    assert done[:3] == ["pickup(left, a)", "putdown(left, left_table)", "pickup(right, b)"]
     assert result.moves == 4
 
 
@@ -358,8 +357,8 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     out = capsys.readouterr().out
     assert code == 0, out
     assert "paper_labcot: goal REACHED at" in out
-    assert "person: move l to left_table at 9" in out  # the interventions, as they happen
-    assert "lab: build([l, a, b], right_table) #4 > put(b, right_table, right_table) #4" in out
+    assert "person: move l to left_table at 8" in out  # the interventions, as they happen
+    assert "lab: build([l, a, b], right_table) #5 > put(b, right_table, right_table, [l, a, b]) #4" in out
     assert "world: started pickup(left, b)" in out
     assert "3 interventions handled" in out and "0 clashes" in out
 
@@ -419,7 +418,9 @@ def test_the_programs_run_on_their_own_as_agents(tmp_path: Path, capsys) -> None
     script.write_text(json.dumps({"time": 0.0, "percepts": facts}) + "\n", encoding="utf-8")
     assert cli.main(["run", str(ROOT / "programs" / "towers.tr"), "--percepts", str(script)]) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
-    assert lines[0]["start"] == ["pickup(left, b)"]  # b first, for LAB, via the shared table
+    # Both arms at once from the start: b for LAB and t for COT, each on its
+    # way to the shared table (the table is held only for each putdown there).
+    assert lines[0]["start"] == ["pickup(left, b)", "pickup(right, t)"]
 
 
 def test_the_pybullet_world_is_dispatched_and_reports_a_bad_scenario(capsys) -> None:

@@ -21,6 +21,12 @@ for like.
     python -m bench.plan_quality [--kind one_arm|two_arm|both] [--per-size N] [--seed S]
     python -m bench.plan_quality --baseline        # the naive baseline's figures too
     python -m bench.plan_quality --scenario paper_labcot     # a baseline run, with events
+    python -m bench.plan_quality --kind two_arm --makespan-blocks 8   # makespans up to 8 blocks
+
+For the two-arm world it also gives the makespan (the simulated time to the
+goal, every action one second) over the exact optimum of ``bench.makespan``,
+beside the optimum move count: on problems of at most ``--makespan-blocks``
+blocks (7 by default; the exact search takes minutes at 8).
 
 The optimum of the two-arm world may keep a block in one hand while the other
 arm works (it picks up two blocks in a row, then puts them down in the best
@@ -37,6 +43,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from bench.makespan import optimal_makespan
 from bench.optimal import _HELD, Problem, _Space, optimal_moves, random_problems
 from robot.blocks import (
     KINDS,
@@ -61,10 +68,11 @@ __all__ = [
     "problem_sets",
     "quality_report",
     "run_reactive",
+    "tr_makespan",
     "tr_program",
 ]
 
-RunProgram = Callable[[Problem], int]
+RunProgram = Callable[[Problem], float]
 ReactivePolicy = Callable[[frozenset], frozenset]
 
 
@@ -78,11 +86,12 @@ class QualityReport:
     worst_ratio: float
     worst: Problem | None
     mean_optimal: float
+    unit: str = "moves"
 
     def __str__(self) -> str:
         return (
-            f"{self.name:<22} {self.count:3d} problems  optimum {self.mean_optimal:5.2f} moves  "
-            f"ratio mean {self.mean_ratio:.3f}  worst {self.worst_ratio:.3f}"
+            f"{self.name:<22} {self.count:3d} problems  optimum {self.mean_optimal:5.2f} "
+            f"{self.unit:<5}  ratio mean {self.mean_ratio:.3f}  worst {self.worst_ratio:.3f}"
         )
 
 
@@ -105,13 +114,15 @@ def evaluate(
     run_program: RunProgram,
     problems: Sequence[Problem],
     name: str,
-    optimum: Callable[[Problem], int] = optimal_moves,
+    optimum: Callable[[Problem], float] = optimal_moves,
+    unit: str = "moves",
 ) -> QualityReport:
     """Mean and worst ratio of ``run_program``'s moves to the optimum over ``problems``.
 
     ``run_program`` must run to the goal; fewer moves than the optimum raises
     ``ValueError`` (the run did not finish, or counted something else).
-    ``optimum`` may be ``one_at_a_time_moves`` instead of ``optimal_moves``.
+    ``optimum`` may be ``one_at_a_time_moves`` instead of ``optimal_moves``, or,
+    with ``tr_makespan`` and ``unit="s"``, ``optimal_makespan``.
     """
     ratios = []
     optima = []
@@ -121,8 +132,8 @@ def evaluate(
         moves = run_program(problem)
         if moves < best:
             raise ValueError(
-                f"{moves} moves is below the optimum {best}: the run cannot have reached "
-                f"the goal of {problem} (or it counts moves differently from world.moves)"
+                f"{moves} {unit} is below the optimum {best}: the run cannot have reached "
+                f"the goal of {problem} (or it counts {unit} differently from the optimum)"
             )
         ratio = moves / best
         if not ratios or ratio > max(ratios):
@@ -137,6 +148,7 @@ def evaluate(
         max(ratios, default=math.nan),
         worst,
         sum(optima) / count if count else math.nan,
+        unit,
     )
 
 
@@ -146,11 +158,12 @@ def quality_report(
     sizes: Iterable[int] = range(4, 9),
     per_size: int = 5,
     seed: int = 0,
-    optimum: Callable[[Problem], int] = optimal_moves,
+    optimum: Callable[[Problem], float] = optimal_moves,
+    unit: str = "moves",
 ) -> list[QualityReport]:
     """``evaluate`` on each set of ``problem_sets``."""
     return [
-        evaluate(run_program, problems, name, optimum)
+        evaluate(run_program, problems, name, optimum, unit)
         for name, problems in problem_sets(kind, sizes, per_size, seed).items()
     ]
 
@@ -356,16 +369,15 @@ def one_at_a_time_moves(problem: Problem) -> int:
 # ---------------------------------------------------------------- the TR programs
 
 
-def tr_program(kind: str, time_limit: float = 600.0) -> RunProgram:
-    """``run_program`` for the tower program of a world kind (``one_arm`` or
-    ``two_arm``): its moves on a problem; raises ``RuntimeError`` if the run
-    does not reach the goal or the arms clash."""
+def _tr_run(kind: str, time_limit: float) -> Callable[[Problem], BlocksWorld]:
+    """Run the tower program of a world kind on a problem: the world at the end;
+    raises ``RuntimeError`` if the run does not reach the goal or the arms clash."""
     from robot.run import name_tasks, simulate
     from trlang.program import load_program
 
     program = load_program(Path(__file__).resolve().parents[1] / program_for(KINDS[kind]))
 
-    def run(problem: Problem) -> int:
+    def run(problem: Problem) -> BlocksWorld:
         world = problem.world()
         result = simulate(
             program, world, name_tasks(problem.tasks()), problem.goals, time_limit=time_limit
@@ -374,9 +386,23 @@ def tr_program(kind: str, time_limit: float = 600.0) -> RunProgram:
             raise RuntimeError(f"{program.file} did not solve {problem}: {world.render()}")
         if world.clashes:
             raise RuntimeError(f"{program.file} made the arms clash on {problem}")
-        return world.moves
+        return world
 
     return run
+
+
+def tr_program(kind: str, time_limit: float = 600.0) -> RunProgram:
+    """``run_program`` for the tower program of a world kind (``one_arm`` or
+    ``two_arm``): its moves on a problem; raises ``RuntimeError`` if the run
+    does not reach the goal or the arms clash."""
+    run = _tr_run(kind, time_limit)
+    return lambda problem: run(problem).moves
+
+
+def tr_makespan(kind: str, time_limit: float = 600.0) -> RunProgram:
+    """As ``tr_program``, but the run's makespan: the simulated time to the goal."""
+    run = _tr_run(kind, time_limit)
+    return lambda problem: run(problem).time
 
 
 def _show_scenario(name: str, step: float) -> None:
@@ -405,6 +431,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--baseline", action="store_true", help="also the naive baseline")
     parser.add_argument("--scenario", help="run the baseline on one scenario and show its events")
     parser.add_argument("--step", type=float, default=0.1)
+    parser.add_argument(
+        "--makespan-blocks",
+        type=int,
+        default=7,
+        help="largest problems whose two-arm makespan is compared with the exact optimum",
+    )
     args = parser.parse_args(argv)
     if args.scenario:
         _show_scenario(args.scenario, args.step)
@@ -423,6 +455,21 @@ def main(argv: Sequence[str] | None = None) -> None:
             print("  against the best plans of whole moves (no block kept in hand meanwhile):")
             reports = quality_report(
                 run, kind, sizes, args.per_size, args.seed, optimum=one_at_a_time_moves
+            )
+            print(format_reports(reports))
+            small = range(sizes.start, min(sizes.stop, args.makespan_blocks + 1))
+            print(
+                f"  makespan / optimal makespan (bench.makespan), problems of "
+                f"{small.start}-{small.stop - 1} blocks:"
+            )
+            reports = quality_report(
+                tr_makespan(kind),
+                kind,
+                small,
+                args.per_size,
+                args.seed,
+                optimum=optimal_makespan,
+                unit="s",
             )
             print(format_reports(reports))
     if args.baseline:

@@ -26,7 +26,7 @@ from bench.optimal import (
     random_problem,
     random_problems,
 )
-from bench.parallelism import both_busy, one_arm_variant
+from bench.parallelism import both_busy, compare, one_arm_variant, optimum
 from bench.plan_quality import one_at_a_time_moves, tr_program
 from robot.blocks import KINDS, BlocksWorld, Edit
 from robot.run import RunResult, name_tasks, run_world, simulate
@@ -157,6 +157,44 @@ def test_one_arm_towers_share_the_arm_move_by_move() -> None:
     holders = [e["task"] for e in trace.events if e["event"] == "acquire"]
     assert set(holders) == {"eaf", "bdc"}
     assert result.moves == optimal_moves(Problem.from_scenario(scenario))
+
+
+def test_each_phase_of_a_move_holds_its_arm_and_one_table() -> None:
+    """A pickup holds its arm and the table it picks from, a putdown its arm and
+    the table it puts on: never both tables of a handover at once."""
+    scenario = load_scenario("paper_labcot")
+    trace = Trace(keep=True)
+    result = run(scenario, trace=trace)
+    assert_finished_cleanly(result)
+    acquired = [e for e in trace.events if e["event"] == "acquire"]
+    assert {e["proc"] for e in acquired} == {"pick_up", "put_down"}
+    for event in acquired:
+        arms = [r for r in event["resources"] if r in ("left", "right")]
+        tables = [r for r in event["resources"] if r.endswith("_table")]
+        assert len(arms) == 1 and len(tables) == 1 and len(event["resources"]) == 2, event
+    first = [e["resources"] for e in acquired if e["time"] == 0.0]
+    assert first == [["left", "left_table"], ["right", "right_table"]]  # both arms at once
+
+
+@pytest.mark.parametrize(("name", "least"), [("independent_sides", 1.8), ("shared_start", 1.3)])
+def test_two_arms_are_faster_than_one_where_the_towers_allow_it(name: str, least: float) -> None:
+    both, alone = compare(name)
+    assert both.clashes == alone.clashes == 0
+    assert alone.time / both.time >= least
+    assert both.time == optimum(name).two_arms  # as soon as any plan could
+
+
+@pytest.mark.parametrize(
+    # The makespans when a move held its arm and both its tables throughout:
+    # 18 s, 16 s and 6 s.
+    ("name", "most"),
+    [("paper_labcot", 16.0), ("independent_crossed", 12.0), ("two_small", 5.0)],
+)
+def test_handovers_no_longer_hold_both_tables(name: str, most: float) -> None:
+    both, _ = compare(name)
+    assert both.clashes == 0
+    assert both.time <= most
+    assert both.overlap > 0  # the arms work at once at times
 
 
 # ---------------------------------------------------------------- a person who keeps interfering
@@ -358,7 +396,10 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     assert code == 0, out
     assert "paper_labcot: goal REACHED at" in out
     assert "person: move l to left_table at 8" in out  # the interventions, as they happen
-    assert "lab: build([l, a, b], right_table) #5 > put(b, right_table, right_table, [l, a, b]) #4" in out
+    assert (
+        "lab: build([l, a, b], right_table) #5 > put(b, right_table, right_table, [l, a, b]) #4"
+        in out
+    )
     assert "world: started pickup(left, b)" in out
     assert "3 interventions handled" in out and "0 clashes" in out
 

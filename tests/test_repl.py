@@ -307,14 +307,14 @@ def test_listing_all_and_one(seeker):
 def test_listing_relations():
     repl = Repl(load("towers.tr"))
     table = repl.handle("listing").splitlines()
-    assert table[0] == "rel reaches/2           4 clauses, lines 36-39"
-    assert "rel clear/1             1 clause, line 56" in table
-    assert "atomic proc pick_up/4   2 rules, lines 188-191" in table
-    assert len(table) == 27
-    assert repl.handle("listing clear") == "56  clear(B) <= not on(_, B)"
+    assert table[0] == "rel reaches/2           4 clauses, lines 38-41"
+    assert "rel clear/1             1 clause, line 61" in table
+    assert "atomic proc pick_up/4   3 rules, lines 208-213" in table
+    assert len(table) == 31
+    assert repl.handle("listing clear") == "61  clear(B) <= not on(_, B)"
     waits = repl.handle("listing waits_home").splitlines()  # one clause over three lines
-    assert [ln.split()[0] for ln in waits] == ["114", "115", "116"]
-    assert waits[0] == "114  " + (PROGRAMS / "towers.tr").read_text().splitlines()[113]
+    assert [ln.split()[0] for ln in waits] == ["125", "126", "127"]
+    assert waits[0] == "125  " + (PROGRAMS / "towers.tr").read_text().splitlines()[124]
 
 
 # ---------------------------------------------------------------- reload
@@ -437,7 +437,7 @@ def test_reload_with_tasks_given_and_in_a_world():
     assert world.handle("help reload") == (
         "reload           (without --world only: in a world, quit and start again)"
     )
-    assert world.handle("listing clear") == "56  clear(B) <= not on(_, B)"
+    assert world.handle("listing clear") == "61  clear(B) <= not on(_, B)"
 
 
 def test_reload_drops_a_task_given_that_no_longer_fits(tmp_path):
@@ -598,20 +598,20 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     assert "t=0.0: start pickup(left, c)" in lines
     assert "X = b" in lines  # the percepts come from the world
     # ab first clears b: c goes to the shared table (unpile, rule 5)
-    assert any("unpile(b, left_table, [], [a, b]): rule 5 (line 164)" in ln for ln in lines)
+    assert any("unpile(b, left_table, [], [a, b]): rule 5 (line 184)" in ln for ln in lines)
     # the first step: the pickup runs for its second, and the program goes on
     i = lines.index("t=0.0: world: started pickup(left, c)")
-    assert lines[i + 1 : i + 5] == [
+    assert lines[i + 1 : i + 4] == [
         "t=1.0: world: done pickup(left, c)",
         "t=1.0: layout: left_table: [b]  shared_table: [a]  right_table: [d]  left holds c",
-        "t=1.0: stop pickup(left, c)",  # the pickup's resources released, then
-        "t=1.0: start putdown(left, shared_table)",  # the putdown's acquired
+        "t=1.0: stop pickup(left, c), start putdown(left, shared_table)",
     ]
     assert "B = c" in lines
-    # after the second step b is clear: ab has changed rule, it now carries a onto b
+    # once c is lifted b is clear: ab has changed rule, it carries a onto b (the
+    # left arm starts on it once it has put c down)
     assert "t=2.0: stop putdown(left, shared_table), start pickup(left, a)" in lines
     assert any(
-        "carry(a, b, left_table, [a, b]): rule 1 (line 171) fired at t=2.0" in ln for ln in lines
+        "carry(a, b, left_table, [a, b]): rule 1 (line 191) fired at t=1.0" in ln for ln in lines
     )
     percept_errors = [ln for ln in lines if "percepts come from the world" in ln]
     assert len(percept_errors) == 2 and percept_errors[0].startswith("error: on/2 is a percept")
@@ -623,7 +623,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
         "t=2.0: stop pickup(left, a), start pickup(right, c)",
         "actions: pickup(right, c)",
     ]
-    assert any("build([a, b], left_table): rule 3 (line 138) fired at t=2.0" in ln for ln in lines)
+    assert any("build([a, b], left_table): rule 2 (line 154) fired at t=2.0" in ln for ln in lines)
     assert "error: cannot move c onto b: b is not clear (a is on it)" in lines
     assert "error: cannot move zz onto left_table: 'zz' is not a block name" in lines
     assert "goal not reached: [a, b] on left_table; [c, d] on right_table" in lines
@@ -702,7 +702,7 @@ def test_world_help_and_no_world(seeker, capsys):
     assert "percepts come from the world" in repl.handle("help +")
     assert repl.handle("help move").startswith("move BLOCK PLACE")
     assert repl.handle("+lifted(a, [a, b])") == "no action change\nactions: pickup(left, c)"
-    assert "belief  lifted(a, b)" in repl.handle("beliefs lifted(_, _)")  # beliefs still work
+    assert "belief  lifted(a, [a, b])" in repl.handle("beliefs lifted(_, _)")  # beliefs still work
     assert repl.handle("move a") == "error: move takes a block and a place: move a left_table"
     assert repl.handle("pause").startswith("paused at t=0.0 (the world moves")
     assert seeker.handle("move a b").startswith("error: move is the person's hand in a world")

@@ -123,7 +123,7 @@ def test_the_paper_demonstration_copes_with_help_and_hindrance() -> None:
     person = [e for e in result.world.events if e.kind == "person"]
     assert [e.text.split(" (")[0] for e in person] == [
         "move o to left_table at 1",
-        "move l to left_table at 8",
+        "move l to left_table at 7",
         "move c to right_table at 14",
     ]
     assert result.count("person_skipped") == 0
@@ -188,7 +188,7 @@ def test_two_arms_are_faster_than_one_where_the_towers_allow_it(name: str, least
     # The makespans when a move held its arm and both its tables throughout:
     # 18 s, 16 s and 6 s.
     ("name", "most"),
-    [("paper_labcot", 16.0), ("independent_crossed", 12.0), ("two_small", 5.0)],
+    [("paper_labcot", 12.0), ("independent_crossed", 11.0), ("two_small", 5.0)],
 )
 def test_handovers_no_longer_hold_both_tables(name: str, most: float) -> None:
     both, _ = compare(name)
@@ -395,7 +395,7 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     out = capsys.readouterr().out
     assert code == 0, out
     assert "paper_labcot: goal REACHED at" in out
-    assert "person: move l to left_table at 8" in out  # the interventions, as they happen
+    assert "person: move l to left_table at 7" in out  # the interventions, as they happen
     assert (
         "lab: build([l, a, b], right_table) #5 > put(b, right_table, right_table, [l, a, b]) #4"
         in out

@@ -42,7 +42,7 @@ from trlang.program import compile_source
 
 TOWERS = Path(__file__).resolve().parent.parent / "programs" / "towers.tr"
 #: the procedures of towers.tr, renamed in each copy
-PROCS = ("build", "put", "unpile", "carry", "move", "stow")
+PROCS = ("build", "put", "unpile", "carry", "move", "pick_up", "courier", "deliver", "put_down")
 MARK = "# -------------------------------------------------------------- procedures"
 
 

@@ -29,9 +29,10 @@ beside the optimum move count: on problems of at most ``--makespan-blocks``
 blocks (7 by default; the exact search takes minutes at 8).
 
 The optimum of the two-arm world may keep a block in one hand while the other
-arm works (it picks up two blocks in a row, then puts them down in the best
-order); a move of the tower programs is one pickup and its putdown, task-atomic,
-so they never do that, and the two-arm ratios include the moves this costs.
+arm works and use it to save a move (it picks up two blocks in a row, then
+puts them down in the best order); a move of the tower programs is planned as
+one pickup and its putdown, so they never do that, and the two-arm ratios
+include the moves this costs.
 """
 
 from __future__ import annotations

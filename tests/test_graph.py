@@ -137,11 +137,14 @@ def test_the_towers_graph() -> None:
     procs = [n.lines[0] for n in graph.nodes if n.kind in ("proc", "atomic")]
     assert procs == [
         "build(Bs, T)",
-        "put(B, S, T)",
-        "unpile(Y, T, Seen)",
-        "carry(B, S, T)",
-        "atomic move(A, X, P, F, D)",
-        "atomic stow(A, X, P, D)",
+        "put(B, S, T, Bs)",
+        "unpile(Y, T, Seen, Bs)",
+        "carry(B, S, T, Bs)",
+        "move(A, X, P, F, D, Bs)",
+        "atomic pick_up(A, X, F, Bs)",
+        "courier(A)",
+        "deliver(A, X, P)",
+        "atomic put_down(A, X, P, D)",
     ]
     # the two tasks are the roots, and call build
     tasks = [n for n in graph.nodes if n.kind == "task"]
@@ -154,28 +157,34 @@ def test_the_towers_graph() -> None:
         targets[e.src].add(by_id[e.dst].lines[0])
     assert all(targets[t.id] == {"build(Bs, T)"} for t in tasks)
     assert not any(by_id[e.dst].kind == "task" for e in graph.edges)
-    # atomic procedures hold the arm and the tables (a place may be a table)
-    assert labels["atomic move(A, X, P, F, D)"].lines[1] == "holds arm (A), table (P, F, D)"
-    assert labels["atomic stow(A, X, P, D)"].lines[1] == "holds arm (A), table (P, D)"
-    # the calls, by rule
+    # each phase of a move holds its arm and one table (a place may be a table)
+    assert labels["atomic pick_up(A, X, F, Bs)"].lines[1] == "holds arm (A), table (F)"
+    assert labels["atomic put_down(A, X, P, D)"].lines[1] == "holds arm (A), table (P, D)"
+    # the calls, by rule, and the courier started by the pickup
     calls = {
         (by_id[e.src].lines[0].split("(")[0], by_id[e.dst].lines[0].split("(")[0]): e.label
         for e in graph.edges
-        if e.kind == "call"
+        if e.kind in ("call", "start")
     }
     assert calls == {
-        ("build", "atomic stow"): "rules 1, 5",
+        ("build", "atomic put_down"): "rule 1",
         ("build", "unpile"): "rule 3",
-        ("build", "put"): "rule 4",
+        ("build", "move"): "rule 4",
+        ("build", "put"): "rule 5",
         ("put", "unpile"): "rules 2, 3",
         ("put", "carry"): "rule 4",
         ("unpile", "unpile"): "rules 2, 3",
-        ("unpile", "atomic move"): "rule 5",
-        ("carry", "atomic move"): "rules 1, 2",
+        ("unpile", "move"): "rule 5",
+        ("carry", "move"): "rules 1, 2",
+        ("move", "atomic pick_up"): "rule 3",
+        ("atomic pick_up", "courier"): "start_task, rule 2",
+        ("courier", "deliver"): "rule 1",
+        ("courier", "atomic put_down"): "rule 2",
+        ("deliver", "atomic put_down"): "rules 1, 2",
     }
     # relations: those the guards use, and those these call
-    used = {by_id[e.dst].lines[0] for e in graph.edges if e.src == labels["carry(B, S, T)"].id}
-    assert used == {"atomic move(A, X, P, F, D)", "table_of/2", "arm_for/5"}
+    used = {by_id[e.dst].lines[0] for e in graph.edges if e.src == labels["carry(B, S, T, Bs)"].id}
+    assert used == {"move(A, X, P, F, D, Bs)", "table_of/2", "arm_for/5"}
     arm_for = labels["arm_for/5"].id
     assert {by_id[e.dst].lines[0] for e in graph.edges if e.src == arm_for} == {
         "reaches/2",

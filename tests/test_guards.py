@@ -547,13 +547,13 @@ high(B)             <= above(B, b1)
 def test_a_relation_whose_clause_asks_for_some_fact_keeps_its_answers() -> None:
     # a positive call with _ for all but one ground argument is an existence
     # test in a rule's guard, but stays a call in a relation's clause, so that
-    # rests_on/2 (holding(_, X)), and standing/2 over a whole tower, keep
-    # their answers in programs/towers.tr (bench/bench_scaling.py)
+    # free/1 (on(P, _)) and placeable/2 (on(X, _)) keep their answers in
+    # programs/towers.tr (bench/bench_scaling.py)
     towers = Path(__file__).resolve().parents[1] / "programs" / "towers.tr"
     program = compile_source(towers.read_text(encoding="utf-8"), "towers.tr")
     accelerate(program)
     inline = {name for (name, _), rel in program.relations.items() if rel.accel.inline}
-    assert {"rests_on", "standing", "next"}.isdisjoint(inline)
+    assert {"free", "placeable"}.isdisjoint(inline)
     assert {"arm_for", "reaches"} <= inline
 
 

@@ -138,7 +138,9 @@ def test_tasks_topic_shows_stacks_rules_and_resources(tmp_path: Path) -> None:
     source = program.source.splitlines()
     waiting = False
     for _, message in tasks:
-        assert [t["name"] for t in message["tasks"]] == ["lab", "cot"]
+        names = [t["name"] for t in message["tasks"]]
+        # the two towers, then each arm's courier once it has lifted a block
+        assert names[:2] == ["lab", "cot"] and set(names[2:]) <= {"left_hand", "right_hand"}
         for task in message["tasks"]:
             frames = task["stack"]
             assert frames[0]["call"] == task["call"]

@@ -26,7 +26,7 @@ from bench.optimal import (
     random_problem,
     random_problems,
 )
-from bench.parallelism import both_busy, one_arm_variant
+from bench.parallelism import both_busy, compare, one_arm_variant, optimum
 from bench.plan_quality import one_at_a_time_moves, tr_program
 from robot.blocks import KINDS, BlocksWorld, Edit
 from robot.run import RunResult, name_tasks, run_world, simulate
@@ -123,7 +123,7 @@ def test_the_paper_demonstration_copes_with_help_and_hindrance() -> None:
     person = [e for e in result.world.events if e.kind == "person"]
     assert [e.text.split(" (")[0] for e in person] == [
         "move o to left_table at 1",
-        "move l to left_table at 9",
+        "move l to left_table at 7",
         "move c to right_table at 14",
     ]
     assert result.count("person_skipped") == 0
@@ -157,6 +157,44 @@ def test_one_arm_towers_share_the_arm_move_by_move() -> None:
     holders = [e["task"] for e in trace.events if e["event"] == "acquire"]
     assert set(holders) == {"eaf", "bdc"}
     assert result.moves == optimal_moves(Problem.from_scenario(scenario))
+
+
+def test_each_phase_of_a_move_holds_its_arm_and_one_table() -> None:
+    """A pickup holds its arm and the table it picks from, a putdown its arm and
+    the table it puts on: never both tables of a handover at once."""
+    scenario = load_scenario("paper_labcot")
+    trace = Trace(keep=True)
+    result = run(scenario, trace=trace)
+    assert_finished_cleanly(result)
+    acquired = [e for e in trace.events if e["event"] == "acquire"]
+    assert {e["proc"] for e in acquired} == {"pick_up", "put_down"}
+    for event in acquired:
+        arms = [r for r in event["resources"] if r in ("left", "right")]
+        tables = [r for r in event["resources"] if r.endswith("_table")]
+        assert len(arms) == 1 and len(tables) == 1 and len(event["resources"]) == 2, event
+    first = [e["resources"] for e in acquired if e["time"] == 0.0]
+    assert first == [["left", "left_table"], ["right", "right_table"]]  # both arms at once
+
+
+@pytest.mark.parametrize(("name", "least"), [("independent_sides", 1.8), ("shared_start", 1.3)])
+def test_two_arms_are_faster_than_one_where_the_towers_allow_it(name: str, least: float) -> None:
+    both, alone = compare(name)
+    assert both.clashes == alone.clashes == 0
+    assert alone.time / both.time >= least
+    assert both.time == optimum(name).two_arms  # as soon as any plan could
+
+
+@pytest.mark.parametrize(
+    # The makespans when a move held its arm and both its tables throughout:
+    # 18 s, 16 s and 6 s.
+    ("name", "most"),
+    [("paper_labcot", 12.0), ("independent_crossed", 11.0), ("two_small", 5.0)],
+)
+def test_handovers_no_longer_hold_both_tables(name: str, most: float) -> None:
+    both, _ = compare(name)
+    assert both.clashes == 0
+    assert both.time <= most
+    assert both.overlap > 0  # the arms work at once at times
 
 
 # ---------------------------------------------------------------- a person who keeps interfering
@@ -244,10 +282,10 @@ def test_a_person_covering_the_destination_mid_move() -> None:
     assert result.moves == 5
 
 
-def test_a_move_dropped_half_way_leaves_no_block_in_hand() -> None:
+def test_a_move_whose_place_goes_out_of_reach_puts_its_block_elsewhere() -> None:
     """At the instant the left arm has lifted a (for a on b), the person takes b
-    to the far table: the task's next block is now b, the move of a is dropped
-    with a in hand, and the left arm puts a down before it next picks up."""
+    to the far table: a can no longer go on b, so the task that lifted a puts it
+    on a table in reach (a's own tower's), and only then carries on with b."""
     scenario = parse_scenario(
         """
         world = "two_arm"
@@ -264,8 +302,7 @@ def test_a_move_dropped_half_way_leaves_no_block_in_hand() -> None:
     result = run(scenario)
     assert_finished_cleanly(result)
     done = [e.text for e in result.world.events if e.kind == "done"]
-    assert done[:2] == ["pickup(left, a)", "pickup(right, b)"]
-    assert "putdown(left, shared_table)" in done  # a, off the hand before b is taken on
+    assert done[:3] == ["pickup(left, a)", "putdown(left, left_table)", "pickup(right, b)"]
     assert result.moves == 4
 
 
@@ -358,8 +395,11 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     out = capsys.readouterr().out
     assert code == 0, out
     assert "paper_labcot: goal REACHED at" in out
-    assert "person: move l to left_table at 9" in out  # the interventions, as they happen
-    assert "lab: build([l, a, b], right_table) #4 > put(b, right_table, right_table) #4" in out
+    assert "person: move l to left_table at 7" in out  # the interventions, as they happen
+    assert (
+        "lab: build([l, a, b], right_table) #5 > put(b, right_table, right_table, [l, a, b]) #4"
+        in out
+    )
     assert "world: started pickup(left, b)" in out
     assert "3 interventions handled" in out and "0 clashes" in out
 
@@ -419,7 +459,9 @@ def test_the_programs_run_on_their_own_as_agents(tmp_path: Path, capsys) -> None
     script.write_text(json.dumps({"time": 0.0, "percepts": facts}) + "\n", encoding="utf-8")
     assert cli.main(["run", str(ROOT / "programs" / "towers.tr"), "--percepts", str(script)]) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
-    assert lines[0]["start"] == ["pickup(left, b)"]  # b first, for LAB, via the shared table
+    # Both arms at once from the start: b for LAB and t for COT, each on its
+    # way to the shared table (the table is held only for each putdown there).
+    assert lines[0]["start"] == ["pickup(left, b)", "pickup(right, t)"]
 
 
 def test_the_pybullet_world_is_dispatched_and_reports_a_bad_scenario(capsys) -> None:

@@ -1559,6 +1559,13 @@ def _runaways(*templates: str) -> Callable[[], None]:
     return reproduce
 
 
+def test_a_procedure_on_a_growing_term_reaches_the_stack_limit_at_once() -> None:
+    """p(X) calling p(f(X, 2)): each call's argument is ground as built, found
+    so in one walk (``ground_value``), not two: the reference reaches the
+    stack's limit in well under a second (it took 2.5 s, over 5 s loaded)."""
+    _runaways("proc_grow")()
+
+
 @pytest.mark.parametrize(
     "command", ["step 99999999999999999999", "run 1e300", "run 1000000", "run"]
 )
@@ -1603,16 +1610,6 @@ KNOWN.extend(
             "whole term at every update)",
             _runaways("belief_grow"),
             given=r"template='belief_grow'",
-            skip=True,
-        ),
-        Known(
-            "procedure_on_a_growing_term",
-            "a procedure calling itself on a term one level deeper each call (p(X) calls "
-            "p(f(X, 2))): the reference engine takes 2.5 s alone, over 5 s on a loaded "
-            "machine, to reach the stack's limit (is_ground and _no_vars walk the whole "
-            "term at each of the 1000 levels; the fast engine takes 0.02 s)",
-            _runaways("proc_grow"),
-            given=r"template='proc_grow'",
             skip=True,
         ),
         Known(

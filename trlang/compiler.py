@@ -40,6 +40,7 @@ from trlang.terms import (
     is_ground,
     list_items,
     make_list,
+    no_vars,
     resolve,
     resolve_all,
     undo,
@@ -206,6 +207,9 @@ def constant_value(node: ast.TermNode) -> tuple[bool, object]:
 
 def ground_value(t: Term, what: str) -> Term:
     """``resolve(t)``, insisting that the result is ground."""
+    t = deref(t)
+    if type(t) is tuple and no_vars(t):  # (ground as it is: one walk, not two)
+        return t
     value = resolve(t)
     if not is_ground(value):
         raise TRRuntimeError(f"{what} {format_term(value)} is not ground")

@@ -132,7 +132,7 @@ def resolve(t: Term) -> Term:
     """The term with every bound variable replaced by its value (list tails
     iteratively, so that long lists do not exhaust Python's stack)."""
     t = deref(t)
-    if type(t) is not tuple or _no_vars(t):
+    if type(t) is not tuple or no_vars(t):
         return t
     if t[0] == CONS and len(t) == 3:
         items = []
@@ -172,14 +172,14 @@ def resolve_all(terms: Iterable[Term]) -> list[Term]:
     return out
 
 
-def _no_vars(t: tuple) -> bool:
+def no_vars(t: tuple) -> bool:
     """Whether a compound term holds no variable at all (bound or not): then
     it is its own resolved, ground form and need not be copied."""
     while True:
         last = len(t) - 1
         for i in range(1, last):
             x = t[i]
-            if type(x) is Var or (type(x) is tuple and not _no_vars(x)):
+            if type(x) is Var or (type(x) is tuple and not no_vars(x)):
                 return False
         x = t[last]
         if type(x) is Var:
@@ -197,7 +197,7 @@ def ground_or_none(t: Term) -> Term:
         return None
     if tt is not tuple:
         return t
-    if _no_vars(t):
+    if no_vars(t):
         return t
     if t[0] == CONS and len(t) == 3:
         items = []

@@ -20,6 +20,7 @@ import sys
 import time as wallclock
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import IO, Any
 
@@ -31,7 +32,8 @@ from robot.controller import report_sensing
 from robot.demo_person import ScenarioPerson
 from robot.rig import Rig
 from robot.scenario import Scenario, ScenarioError, load_scenario
-from robot.spatial import ARMS, MindsEye, SpatialNode, arm_goals, support_of, tr_facts
+from robot.spatial import ARMS, MindsEye, SpatialNode, arm_goals, support_of, tr_facts, why_not
+from robot.stall import STALL_AFTER, StallWatch, describe_stall
 from robot.world import World
 from trlang.program import Program
 from trlang.runtime.agent import Agent
@@ -174,6 +176,8 @@ class DemoResult:
     interventions: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     layout: dict[str, str] = field(default_factory=dict)
+    stalled: str | None = None
+    """The ``stalled:`` line if the run stalled (``robot.stall``), else None."""
 
     @property
     def ratio(self) -> float:
@@ -186,14 +190,26 @@ def simulate_pybullet(
     *,
     time_limit: float = TIME_LIMIT,
     on_update: Callable[[Demo], None] | None = None,
+    stall_after: float = STALL_AFTER,
 ) -> DemoResult:
-    """Run ``demo`` until it has finished or ``time_limit`` simulated seconds."""
+    """Run ``demo`` until it has finished, ``time_limit`` simulated seconds, or a stall
+    (``robot.stall``: the program's actions unchanged and the person idle for a minute)."""
     t0 = wallclock.perf_counter()
+    watch = StallWatch(demo.start_time, stall_after)
+    seen_person = len(demo.person.log)
+    stalled: str | None = None
     while demo.world.time < time_limit:
         demo.update()
         if on_update is not None:
             on_update(demo)
         if demo.finished():
+            break
+        now = demo.world.time
+        watch.observe(now, frozenset(demo.agent.actions), len(demo.person.log) > seen_person)
+        seen_person = len(demo.person.log)
+        if watch.stalled(now, reached=demo.reached(), edits_to_come=bool(demo.person.pending)):
+            explain = partial(why_not, demo.eye)
+            stalled = describe_stall(demo.agent, watch.quiet_for(now), explain)
             break
     wall = wallclock.perf_counter() - t0
     eye = demo.eye
@@ -209,6 +225,7 @@ def simulate_pybullet(
         interventions=[f"[{i.time:7.2f}] {i.text}" for i in log if i.applied],
         skipped=[f"[{i.time:7.2f}] {i.text}" for i in log if not i.applied],
         layout=real_layout(demo.world),
+        stalled=stalled,
     )
 
 
@@ -272,8 +289,9 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
 
     Prints progress (rules firing, the mind's eye's changes, the person's
     interventions, a status line every 10 simulated seconds) unless quiet, then
-    a summary. Returns 0 if the goal was reached, 1 if not, 2 if the run could
-    not start.
+    a summary. The run ends at ``--time-limit`` simulated seconds, or with a
+    ``stalled:`` line once it stalls (``robot.stall``). Returns 0 if the goal
+    was reached, 1 if not (stalled or out of time), 2 if the run could not start.
     """
     out, err = sys.stdout, sys.stderr
     try:
@@ -367,3 +385,7 @@ def _summary(result: DemoResult, name: str, demo: Demo, out: IO[str]) -> None:
         out.write("  tasks at the end:\n")
         for line in demo.agent.describe_tasks().splitlines():
             out.write(f"    {line}\n")
+        if result.stalled:
+            out.write(result.stalled + "\n")
+        else:
+            out.write(f"time limit: {result.sim_time:.2f} s simulated, without the goal\n")

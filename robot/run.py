@@ -20,7 +20,11 @@ to the step.
 The run stops when the goal holds and everything is quiet: no action
 commanded or running and no person edit still to come (so that a scripted
 hindrance after the towers first stand is still seen and repaired), or at a
-time limit. ``simulate`` is the same loop as a library call, which the tests
+time limit, or when it is stalled (``robot.stall``): without the goal, nothing
+can change any more, or the program's actions have not changed and the person
+has not acted for a minute of simulated time with no edit still to come. A
+stall is an error: the run ends with a ``stalled:`` line naming what each
+task waits for. ``simulate`` is the same loop as a library call, which the tests
 and benchmarks use; ``run_world`` adds the progress output and the summary.
 """
 
@@ -33,6 +37,7 @@ from pathlib import Path
 from typing import IO
 
 from robot.blocks import BlocksWorld, BlocksWorldNode, GoalTower, WorldEvent, goal_reached
+from robot.stall import STALL_AFTER, StallWatch, describe_stall
 from trlang.program import Program
 from trlang.runtime.agent import Agent
 from trlang.runtime.hierarchy import Connection, Hierarchy
@@ -195,6 +200,8 @@ class RunResult:
     time: float
     updates: int
     rejected: list[str] = field(default_factory=list)
+    stalled: str | None = None
+    """The ``stalled:`` line if the run stalled (``robot.stall``), else None."""
 
     @property
     def moves(self) -> int:
@@ -216,6 +223,7 @@ def simulate(
     report: Callable[[str], None] | None = None,
     on_update: Callable[[BlocksWorld, Agent], None] | None = None,
     engine: str = "fast",
+    stall_after: float = STALL_AFTER,
 ) -> RunResult:
     """Run ``program`` with ``tasks`` on ``world`` (mutated in place) until the
     ``goals`` hold and all is quiet, or ``time_limit`` simulated seconds.
@@ -244,17 +252,32 @@ def simulate(
     )
     active = hierarchy.start()
     agent = active.node("tr").belief
+    watch = StallWatch(world.time, stall_after)
+    seen_events = 0
     reached = quiet = False
+    stalled: str | None = None
+
+    def explain(action: object) -> str | None:
+        return _why_not_done(world, action)
+
     while True:
         before = world.time
         active.update()
         if on_update is not None:
             on_update(world, agent)
+        new_events = world.events[seen_events:]
+        seen_events = len(world.events)
+        watch.observe(
+            world.time, frozenset(agent.actions), any(e.kind == "person" for e in new_events)
+        )
         reached = goal_reached(world, goals)
         quiet = not agent.actions and not world.running() and not world.pending_edits()
         if reached and quiet:
             break
         if world.time >= time_limit:
+            break
+        if watch.stalled(world.time, reached=reached, edits_to_come=bool(world.pending_edits())):
+            stalled = describe_stall(agent, watch.quiet_for(world.time), explain)
             break
         if world.time == before and world.next_event_time() is None and agent.next_timer() is None:
             # Nothing can change any more: the world is idle and the program has
@@ -264,9 +287,23 @@ def simulate(
                 on_update(world, agent)
             if world.time == before and world.next_event_time() is None:
                 reached = goal_reached(world, goals)
+                if not reached:
+                    reason = f"at {world.time:.2f} s nothing can change any more"
+                    stalled = describe_stall(agent, reason, explain)
                 break
     world.set_actions(frozenset(), world.time)
-    return RunResult(world, agent, reached, quiet, world.time, active.steps, sensing.rejected)
+    return RunResult(
+        world, agent, reached, quiet, world.time, active.steps, sensing.rejected, stalled
+    )
+
+
+def _why_not_done(world: BlocksWorld, action: object) -> str | None:
+    """The world's last word on ``action``: why it ignored it, if it did."""
+    text = format_term(action) + ": "
+    for event in reversed(world.events):
+        if event.kind in ("ignored", "failed") and event.text.startswith(text):
+            return f"the world {event.kind} it: {event.text[len(text) :]}"
+    return None
 
 
 # ---------------------------------------------------------------- trc run --world
@@ -373,8 +410,10 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     program event as a JSON line. The symbolic world is deterministic, so
     ``--seed`` changes nothing here (the PyBullet world uses it).
 
-    Exit status 0 if the goal was reached, 1 if not, 2 if the run could not
-    start (no such world or scenario).
+    The run ends at ``--time-limit`` simulated seconds (default 600), or
+    earlier with a ``stalled:`` line if it stalls (``robot.stall``).
+    Exit status 0 if the goal was reached, 1 if not (stalled or out of time),
+    2 if the run could not start (no such world or scenario).
     """
     out = sys.stdout
     err = sys.stderr
@@ -438,6 +477,7 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
             report=report,
             on_update=on_update,
             engine=getattr(args, "engine", "fast"),
+            time_limit=getattr(args, "time_limit", None) or TIME_LIMIT,
         )
     finally:
         if trace_file is not None:
@@ -474,3 +514,7 @@ def _summary(result: RunResult, name: str, out: IO[str]) -> None:
         out.write("  tasks at the end:\n")
         for line in result.agent.describe_tasks().splitlines():
             out.write(f"    {line}\n")
+    if result.stalled:
+        out.write(result.stalled + "\n")
+    elif not result.reached:
+        out.write(f"time limit: {result.time:.2f} s simulated, without the goal\n")

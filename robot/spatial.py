@@ -411,6 +411,40 @@ def task_goal(eye: MindsEye, arm: str, command: Command) -> Goal | None:
     return None
 
 
+def why_not(eye: MindsEye, action: object) -> str | None:
+    """Why the spatial node is not carrying out the TR node's ``action`` (for a stall's
+    report), or None if it is, or has done it."""
+    if not (isinstance(action, tuple) and len(action) == 3 and action[1] in ARMS):
+        return None
+    kind, arm, target = (str(part) for part in action)
+    job = eye.jobs[arm]
+    if job is None or job.command != (kind, arm, target):
+        return "not started by the spatial node"
+    if job.phase != "refused":
+        return None if job.phase == "done" else f"the {arm} arm is at its {job.phase} phase"
+    believed = set(eye.blocks) | set(scene.TABLES)
+    if kind == "pickup":
+        if eye.held[arm] or eye.pending[arm]:
+            why = f"the {arm} hand is not empty"
+        elif target not in eye.blocks:
+            why = f"{target} is not in the mind's eye"
+        elif table_under(eye, target) not in scene.REACH[arm]:
+            why = f"{target} is on no table the {arm} arm reaches"
+        else:
+            why = f"{target} is not clear"
+    elif eye.held[arm] is None:
+        why = f"the {arm} hand holds nothing"
+    elif target not in believed:
+        why = f"{target} is not in the mind's eye"
+    elif target in scene.TABLES and target in scene.REACH[arm]:
+        why = f"no free spot on {target}"
+    elif target in scene.TABLES or table_under(eye, target) not in scene.REACH[arm]:
+        why = f"{target} is not reached by the {arm} arm"
+    else:
+        why = f"{target} is not clear"
+    return f"refused by the spatial node: {why}"
+
+
 # -- the node ------------------------------------------------------------------------------
 
 

@@ -244,6 +244,19 @@ TASK_HELP = (
     "run this task instead of the program's task declarations, e.g. "
     "main=seek or lab='build([l, a, b], right_table)' (repeatable)"
 )
+
+
+def _seconds(text: str) -> float:
+    """A positive, finite number of seconds (``--time-limit``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (0.0 < value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds: {text!r}")
+    return value
+
+
 ENGINE_HELP = (
     "the evaluator: the fast one (the default), or the reference evaluator, "
     "which follows LANGUAGE.md with no optimisation (the same output and trace, slower)"
@@ -296,7 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a program as an agent or on a simulated world",
         description="Run a program: as a stand-alone agent speaking JSON lines "
         "(--percepts), or on a simulated world (--world). Exit 0, 1 on errors in the "
-        "program (or a world's goal not reached), 2 if it cannot start, 3 if a task "
+        "program (or a world's goal not reached: stalled or out of time), 2 if it cannot start, 3 if a task "
         "ended with an error.",
     )
     run.add_argument("program", metavar="PROGRAM.tr", help="the TR program to run")
@@ -332,6 +345,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet",
         action="store_true",
         help="print the world's summary only, not its progress (trc -q hides warnings)",
+    )
+    world.add_argument(
+        "--time-limit",
+        type=_seconds,
+        metavar="SECONDS",
+        help="end the run after this many simulated seconds (default 600); a run also ends, "
+        "with a 'stalled:' line, once nothing has changed for 60 s without the goal",
     )
     output = run.add_argument_group("recording and output")
     output.add_argument(

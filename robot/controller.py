@@ -10,6 +10,10 @@ its own kinematic model (``kinematics.ArmModel``).
 Its task parameters are quantitative goals from the node above:
 
 - ``("home",)``: go to the home pose over its own table (and look).
+- ``("travel", z)``, beside any goal: the grasp point's height for moving
+  sideways (``TRAVEL_Z`` if none is given). The node above knows the scene
+  and sets it over the highest stack it believes in, so that the hand never
+  sweeps through a stack; home and look poses are at that height too.
 - ``("look", x, y)``: go to travel height over (x, y), the hand square to the
   robot, and hold still there (a survey, so that the node above learns a table
   no arm's home overlooks).
@@ -135,8 +139,7 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         self.spec = spec or CameraSpec()
         self.dt = dt
         self.model = ArmModel(scene.ARM_BASES[arm])
-        cx, cy = scene.TABLES[scene.HOME_TABLE[arm]].centre
-        self.home = (cx, cy, TRAVEL_Z)
+        self.home = scene.TABLES[scene.HOME_TABLE[arm]].centre
 
     def close(self) -> None:
         self.model.close()
@@ -151,13 +154,14 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         return _idle
 
     def select_policy(self, task_parameters: frozenset[Goal]) -> Policy[ControllerBelief, Action]:
-        if not task_parameters:
+        heights = [float(str(g[1])) for g in task_parameters if len(g) == 2 and g[0] == "travel"]
+        goals = [g for g in task_parameters if not (len(g) == 2 and g[0] == "travel")]
+        if not goals:
             return _idle
-        if len(task_parameters) > 1:
-            raise HierarchyError(
-                f"{self.name} got {len(task_parameters)} goals at once: {sorted(task_parameters)}"
-            )
-        (goal,) = task_parameters
+        if len(goals) > 1:
+            raise HierarchyError(f"{self.name} got {len(goals)} goals at once: {sorted(goals)}")
+        travel = max(heights, default=TRAVEL_Z)
+        (goal,) = goals
         kind = goal[0] if goal else None
         policy = {
             "home": self._home,
@@ -167,7 +171,7 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         }.get(kind)
         if policy is None:
             raise HierarchyError(f"{self.name}: unknown goal {goal!r}")
-        return partial(policy, tuple(goal))
+        return partial(policy, tuple(goal), travel)
 
     def observation_update(
         self, observations: frozenset[Frame], belief: ControllerBelief
@@ -213,17 +217,22 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
     # -- motion -----------------------------------------------------------------------
 
     def _move(
-        self, b: ControllerBelief, target: tuple[float, float, float], yaw: float, speed: float
+        self,
+        b: ControllerBelief,
+        target: tuple[float, float, float],
+        yaw: float,
+        speed: float,
+        travel: float,
     ) -> Move:
-        """One control period's step towards ``target``: straight up to travel height
-        before going sideways, sideways at travel height, then straight down."""
+        """One control period's step towards ``target``: straight up to ``travel``
+        height before going sideways, sideways at that height, then straight down."""
         cur = np.asarray(b.arm)
         tgt = np.asarray(target, float)
         lateral = float(np.linalg.norm(tgt[:2] - cur[:2]))
-        if lateral > 0.03 and cur[2] < TRAVEL_Z - 1e-3:
-            via = np.array([cur[0], cur[1], TRAVEL_Z])
+        if lateral > 0.03 and cur[2] < travel - 1e-3:
+            via = np.array([cur[0], cur[1], travel])
         elif lateral > 0.03:
-            via = np.array([tgt[0], tgt[1], max(TRAVEL_Z, tgt[2])])
+            via = np.array([tgt[0], tgt[1], max(travel, tgt[2])])
         else:
             via = tgt
         step = via - cur
@@ -238,20 +247,21 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
 
     # -- policies ---------------------------------------------------------------------
 
-    def _home(self, goal: Goal, b: ControllerBelief) -> frozenset[Action]:
-        if _at(b, self.home, 0.0) and b.settled:
+    def _home(self, goal: Goal, travel: float, b: ControllerBelief) -> frozenset[Action]:
+        home = (self.home[0], self.home[1], travel)
+        if _at(b, home, 0.0) and b.settled:
             return frozenset({Mark(goal, DONE)})
-        return frozenset({self._move(b, self.home, 0.0, SPEED), Mark(goal, BUSY)})
+        return frozenset({self._move(b, home, 0.0, SPEED, travel), Mark(goal, BUSY)})
 
-    def _look(self, goal: Goal, b: ControllerBelief) -> frozenset[Action]:
+    def _look(self, goal: Goal, travel: float, b: ControllerBelief) -> frozenset[Action]:
         if len(goal) < 3:
             raise HierarchyError(f"goal {goal!r} needs a position (x, y)")
-        at = (float(goal[1]), float(goal[2]), TRAVEL_Z)
+        at = (float(goal[1]), float(goal[2]), travel)
         if _at(b, at, 0.0) and b.settled:
             return frozenset({Mark(goal, DONE)})
-        return frozenset({self._move(b, at, 0.0, SPEED), Mark(goal, BUSY)})
+        return frozenset({self._move(b, at, 0.0, SPEED, travel), Mark(goal, BUSY)})
 
-    def _pickup(self, goal: Goal, b: ControllerBelief) -> frozenset[Action]:
+    def _pickup(self, goal: Goal, travel: float, b: ControllerBelief) -> frozenset[Action]:
         target = _point(goal)
         if b.goal != goal:
             b = b.with_(released=False, attempts=0, patience=0, status=BUSY)
@@ -259,10 +269,10 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             return frozenset({Mark(goal, b.status, attempts=b.attempts)})
         mark = partial(Mark, goal, BUSY, attempts=b.attempts)
         if b.gripper:  # got it: lift straight up
-            up = (b.arm[0], b.arm[1], TRAVEL_Z)
+            up = (b.arm[0], b.arm[1], travel)
             if _at(b, up, b.yaw) and b.settled:
                 return frozenset({Grip(True), Mark(goal, DONE, attempts=b.attempts)})
-            return frozenset({self._move(b, up, b.yaw, LIFT), Grip(True), mark()})
+            return frozenset({self._move(b, up, b.yaw, LIFT, travel), Grip(True), mark()})
         if b.closed:  # closing, or closed on nothing
             if b.patience < GRASP_WAIT:
                 return frozenset({Grip(True), mark(patience=b.patience + 1)})
@@ -271,12 +281,12 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             return frozenset({Grip(False), Mark(goal, status, attempts=attempts)})
         seen = _nearest(b, target)
         if seen is None:  # look from above the goal
-            look = (target[0], target[1], TRAVEL_Z)
+            look = (target[0], target[1], travel)
             if _at(b, look, b.yaw) and b.settled:
                 if b.patience >= LOOK_WAIT:
                     return frozenset({Mark(goal, FAILED, attempts=b.attempts)})
                 return frozenset({mark(patience=b.patience + 1)})
-            return frozenset({self._move(b, look, b.yaw, SPEED), Grip(False), mark()})
+            return frozenset({self._move(b, look, b.yaw, SPEED, travel), Grip(False), mark()})
         grip_at = (seen.x, seen.y, seen.z - GRASP_OFFSET)
         height = b.arm[2] - grip_at[2]
         yaw = _hand_yaw(b, grip_at, seen.yaw, keep=height < CHOOSE_ABOVE, skip=seen.label)
@@ -289,9 +299,9 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         else:
             aim = grip_at
         speed = DESCEND if height > 0.03 else APPROACH
-        return frozenset({self._move(b, aim, yaw, speed), Grip(False), mark()})
+        return frozenset({self._move(b, aim, yaw, speed, travel), Grip(False), mark()})
 
-    def _putdown(self, goal: Goal, b: ControllerBelief) -> frozenset[Action]:
+    def _putdown(self, goal: Goal, travel: float, b: ControllerBelief) -> frozenset[Action]:
         target = _point(goal)
         yaw = float(goal[4]) if len(goal) > 4 else None
         if b.goal != goal:
@@ -303,7 +313,11 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             if _at(b, up, b.yaw) and b.settled and not b.gripper:
                 return frozenset({Grip(False), Mark(goal, DONE, released=True)})
             return frozenset(
-                {self._move(b, up, b.yaw, DESCEND), Grip(False), Mark(goal, BUSY, released=True)}
+                {
+                    self._move(b, up, b.yaw, DESCEND, travel),
+                    Grip(False),
+                    Mark(goal, BUSY, released=True),
+                }
             )
         if not b.gripper:
             return frozenset({Mark(goal, FAILED)})
@@ -318,12 +332,13 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             keep = b.arm[2] - hover[2] < CHOOSE_ABOVE
             hand_yaw = _hand_yaw(b, hover, b.yaw, keep=keep, skip=_held(b))
         if not _at(b, hover, hand_yaw, 1e-3) and b.arm[2] > hover[2] + 1e-4:
-            return frozenset({self._move(b, hover, hand_yaw, SPEED), Grip(True), Mark(goal, BUSY)})
+            move = self._move(b, hover, hand_yaw, SPEED, travel)
+            return frozenset({move, Grip(True), Mark(goal, BUSY)})
         bottom = (target[0], target[1], z_rest - FEEL_DEPTH)
         if b.arm[2] <= bottom[2] + 1e-4 and b.settled:  # felt nothing: no support there
             return frozenset({Grip(True), Mark(goal, FAILED)})
         return frozenset(
-            {self._move(b, bottom, hand_yaw, CONTACT_SPEED), Grip(True), Mark(goal, BUSY)}
+            {self._move(b, bottom, hand_yaw, CONTACT_SPEED, travel), Grip(True), Mark(goal, BUSY)}
         )
 
 

@@ -193,7 +193,8 @@ def simulate_pybullet(
     stall_after: float = STALL_AFTER,
 ) -> DemoResult:
     """Run ``demo`` until it has finished, ``time_limit`` simulated seconds, or a stall
-    (``robot.stall``: the program's actions unchanged and the person idle for a minute)."""
+    (``robot.stall``: the program's percepts and actions unchanged and the person idle
+    for a minute)."""
     t0 = wallclock.perf_counter()
     watch = StallWatch(demo.start_time, stall_after)
     seen_person = len(demo.person.log)
@@ -205,7 +206,8 @@ def simulate_pybullet(
         if demo.finished():
             break
         now = demo.world.time
-        watch.observe(now, frozenset(demo.agent.actions), len(demo.person.log) > seen_person)
+        state = frozenset(demo.agent.actions) | frozenset(demo.eye.facts())
+        watch.observe(now, state, len(demo.person.log) > seen_person)
         seen_person = len(demo.person.log)
         if watch.stalled(now, reached=demo.reached(), edits_to_come=bool(demo.person.pending)):
             explain = partial(why_not, demo.eye)

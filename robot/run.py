@@ -21,8 +21,9 @@ The run stops when the goal holds and everything is quiet: no action
 commanded or running and no person edit still to come (so that a scripted
 hindrance after the towers first stand is still seen and repaired), or at a
 time limit, or when it is stalled (``robot.stall``): without the goal, nothing
-can change any more, or the program's actions have not changed and the person
-has not acted for a minute of simulated time with no edit still to come. A
+can change any more, or the program's percepts and actions have not changed
+and the person has not acted for a minute of simulated time with no edit
+still to come. A
 stall is an error: the run ends with a ``stalled:`` line naming what each
 task waits for. ``simulate`` is the same loop as a library call, which the tests
 and benchmarks use; ``run_world`` adds the progress output and the summary.
@@ -267,9 +268,8 @@ def simulate(
             on_update(world, agent)
         new_events = world.events[seen_events:]
         seen_events = len(world.events)
-        watch.observe(
-            world.time, frozenset(agent.actions), any(e.kind == "person" for e in new_events)
-        )
+        state = frozenset(agent.actions) | frozenset(world.percepts())
+        watch.observe(world.time, state, any(e.kind == "person" for e in new_events))
         reached = goal_reached(world, goals)
         quiet = not agent.actions and not world.running() and not world.pending_edits()
         if reached and quiet:

@@ -12,8 +12,22 @@ commanded pose, gripper, goal status).
   reports for ``MISS_LIMIT`` updates is removed; any other block is kept
   (object permanence). The block in a hand is taken out of the physics and
   carried with the hand; the camera's sighting of it is ignored.
+  A block seen above the table with nothing believed under it is *anchored*:
+  held where seen, its support unknown (a stack seen from above shows only its
+  top face).
 - Action update: gravity settles what it believes (a block created a little
   high comes to rest on the one below).
+- Active perception (``peeks``): while an anchored block stands on a table,
+  and once no arm is in the middle of a job, an arm that reaches that table
+  takes the block off (to a free spot on its own table, else on the stack's,
+  clear of the stack), then looks where it was, so that the camera sees the
+  block under it: anchored in turn if it too stands on the unknown, until the
+  bottom of the stack is seen. The TR node's commands on that table wait
+  meanwhile (those on other tables go on).
+- Safe motion: every goal goes with a travel height (``travel_height``), the
+  grasp point's height for moving sideways: ``CLEARANCE`` over the highest
+  believed top face (at least ``TRAVEL_Z``), and ``SAFE_Z`` while the first
+  survey is on, so that the hand never sweeps through a stack.
 - Task-parameter function and policies: the TR node's durative
   ``pickup(Arm, Block)`` / ``putdown(Arm, Place)`` become a *job* per arm: the
   controller goal computed once from the mind's eye when the command starts
@@ -22,7 +36,10 @@ commanded pose, gripper, goal status).
   after a put-down, the way home over the arm's own table, where the camera
   refreshes the model. The job goes on while the command stays on.
 - Sensing upward (``tr_facts``): the scene abstracted into BLOCKS.md's
-  ``on(Block, Place)`` and ``holding(Arm, Block)``. A put-down completes for
+  ``on(Block, Place)`` and ``holding(Arm, Block)``. A block not yet identified
+  is not told: an anchored block, and whatever stands on it, has no ``on``
+  fact until its support is seen (the TR node never hears a wrong
+  ``on(top, table)``); the block a peek holds is ``holding(Arm, Block)``. A put-down completes for
   the TR node only when its arm is home again: until then its block is still
   reported held, so the program keeps the tables it holds until that arm is
   clear of them.
@@ -61,6 +78,16 @@ DWELL = 6
 SETTLE_STEPS = 12
 SPOT_GAP = 0.085
 """The least distance (m) between a put-down spot on a table and any believed block."""
+TIGHT_GAP = 0.068
+"""On a crowded table, the least distance (m) between a put-down spot and a block:
+1.8 cm between their sides."""
+FINGER_ROOM = 0.005
+"""On a crowded table, the least room (m) the fingers need beside the neighbours."""
+CLEARANCE = 0.05
+"""How far (m) the grasp point travels above the highest believed top face: a block in
+the hand hangs 2 cm below it, so 3 cm to spare."""
+SAFE_Z = scene.TABLE_TOP + 0.36
+"""Travel height while a table is still unknown (the first survey): clear of a 6-high stack."""
 
 Goal = tuple[object, ...]
 Command = tuple[str, str, str]
@@ -80,6 +107,8 @@ class Job:
     goal: Goal | None
     phase: str
     dwell: int = 0
+    at: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """A peek's block as first seen: where to look once it is off its stack."""
 
 
 class MindsEye:
@@ -95,8 +124,14 @@ class MindsEye:
         self.blocks: dict[str, int] = {}
         self.anchored: set[str] = set()
         """Blocks seen standing above the table on something not (yet) believed in: held
-        where seen (static) rather than dropped by gravity, and told to the TR node as
-        standing on the table under them until their support is seen."""
+        where seen (static) rather than dropped by gravity, and not told to the TR node
+        (nor anything on them) until their support is seen: the gap under them is
+        unknown, and the spatial node looks into it (``peeks``)."""
+        self.peeks: dict[str, Job | None] = {arm: None for arm in ARMS}
+        """Active perception in hand per arm: taking an anchored block off its unknown
+        support, to a free spot, so that the camera sees what is under it."""
+        self.peeked = 0
+        """Blocks moved to see under them (not the TR node's moves)."""
         self.held: dict[str, str | None] = {arm: None for arm in ARMS}
         self.ghosts: dict[str, int] = {}
         """A collision-free copy of each held block, carried with its hand (to be drawn)."""
@@ -211,18 +246,30 @@ class MindsEye:
 
     def layout(self) -> dict[str, str]:
         """Block -> what it stands on (a block right under it, or a table), for every
-        block in the physics that stands on something; an anchored block on the table
-        under it."""
+        block in the physics that stands on something known: an anchored block, and
+        whatever stands on it, is left out (its support is not identified yet)."""
         positions = self.positions()
         out = {}
-        for label, (x, y, _) in positions.items():
+        for label in positions:
             place = support_of(label, positions)
-            if place is None and label in self.anchored:
-                table = scene.table_at(x, y)
-                place = table.name if table else None
             if place is not None:
                 out[label] = place
+        for label in sorted(out):
+            below, seen = label, set()
+            while below in out and below not in seen:
+                seen.add(below)
+                below = out[below]
+            if below not in scene.TABLES:
+                del out[label]
         return out
+
+    def travel_height(self) -> float:
+        """The grasp point's height for moving sideways: over the highest believed top
+        face with ``CLEARANCE`` to spare, and at ``SAFE_Z`` while a table is unsurveyed."""
+        if any(self.survey.values()):
+            return SAFE_Z
+        tops = [z + scene.BLOCK_SIZE / 2 for _, _, z in self.positions().values()]
+        return max([TRAVEL_Z, *(top + CLEARANCE for top in tops)])
 
     def reported_held(self) -> dict[str, str]:
         """Arm -> the block the TR node is told it holds."""
@@ -338,25 +385,37 @@ def _obstacles(eye: MindsEye, skip: tuple[str, ...]) -> list[grasp.Obstacle]:
     ]
 
 
-def free_spot(eye: MindsEye, table: str, skip: tuple[str, ...] = ()) -> tuple[float, float] | None:
+def free_spot(
+    eye: MindsEye,
+    table: str,
+    skip: tuple[str, ...] = (),
+    avoid: tuple[tuple[float, float, float], ...] = (),
+) -> tuple[float, float] | None:
     """A clear spot on ``table`` for a block: the grid point farthest from the believed
-    blocks (and the hand clearest of them), ties to the table's centre; None if full."""
+    blocks and the ``avoid`` points (top faces of stacks not fully known), and the hand
+    clearest of them, ties to the table's centre. On a crowded table, a finer grid and
+    ``TIGHT_GAP``, where a hand yaw keeps the fingers clear; None if full."""
     (x0, x1), (y0, y1) = scene.TABLES[table].block_region()
     cx, cy = scene.TABLES[table].centre
     at_z = scene.level_z(1) - GRASP_OFFSET
-    obstacles = _obstacles(eye, skip)
-    best, best_score = None, None
-    for x in np.linspace(x0, x1, 7):
-        for y in np.linspace(y0, y1, 7):
-            gap = min((math.hypot(x - ox, y - oy) for ox, oy, _ in obstacles), default=1.0)
-            if gap < SPOT_GAP:
-                continue
-            at = (float(x), float(y), at_z)
-            clear = max(grasp.clearance(c, at, obstacles) for c in grasp.candidates(0.0))
-            score = (round(min(gap, 0.12) + min(clear, 0.0), 4), -math.hypot(x - cx, y - cy))
-            if best_score is None or score > best_score:
-                best, best_score = (float(x), float(y)), score
-    return best
+    obstacles = _obstacles(eye, skip) + list(avoid)
+    for least_gap, points in ((SPOT_GAP, 7), (TIGHT_GAP, 13)):
+        best, best_score = None, None
+        for x in np.linspace(x0, x1, points):
+            for y in np.linspace(y0, y1, points):
+                gap = min((math.hypot(x - ox, y - oy) for ox, oy, _ in obstacles), default=1.0)
+                if gap < least_gap:
+                    continue
+                at = (float(x), float(y), at_z)
+                clear = max(grasp.clearance(c, at, obstacles) for c in grasp.candidates(0.0))
+                if least_gap < SPOT_GAP and clear < FINGER_ROOM:
+                    continue
+                score = (round(min(gap, 0.12) + min(clear, 0.0), 4), -math.hypot(x - cx, y - cy))
+                if best_score is None or score > best_score:
+                    best, best_score = (float(x), float(y)), score
+        if best is not None:
+            return best
+    return None
 
 
 def table_under(eye: MindsEye, label: str) -> str | None:
@@ -494,7 +553,7 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
             self._grip(eye, arm, r)
             eye.carry(arm, r)
         held = {label for label in eye.held.values() if label}
-        held |= {eye.jobs[arm].command[2] for arm in ARMS if _picking(eye, arm)}
+        held |= {job.command[2] for job in map(partial(_pick_job, eye), ARMS) if job}
         sighted: set[str] = set()
         for arm in ARMS:
             r = reports.get(arm)
@@ -524,8 +583,8 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
         """Follow the gripper: a block taken (the one the job picks, else the nearest),
         or let go (a put-down's block stays reported held until its job ends)."""
         if r.gripper and eye.held[arm] is None:
-            job = eye.jobs[arm]
-            if _picking(eye, arm):
+            job = _pick_job(eye, arm)
+            if job is not None:
                 # The fingers may touch the block for a moment and slip: the block is
                 # taken only when the controller's pick is done, lifted with it.
                 if r.goal == job.goal and r.status == DONE and job.command[2] in eye.blocks:
@@ -543,14 +602,44 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
     # -- policy ----------------------------------------------------------------------------
 
     def _policy(self, commands: Mapping[str, Command], eye: MindsEye) -> frozenset[tuple]:
-        out: set[tuple] = set()
-        surveying = any(eye.survey.values())
-        for arm in ARMS:
-            if surveying:
+        out: set[tuple] = {("goal", arm, ("travel", eye.travel_height())) for arm in ARMS}
+        if any(eye.survey.values()):
+            for arm in ARMS:
                 out |= self._survey(eye, arm)
-            else:
-                out |= self._arm_policy(eye, arm, commands.get(arm))
+            return frozenset(out)
+        peeks = dict(eye.peeks)
+        if not any(peeks.values()) and all(_arm_idle(eye, arm) for arm in ARMS):
+            peeks.update(_peeks_to_start(eye))
+        peeked = {_peek_table(eye, job) for job in peeks.values() if job is not None}
+        for arm in ARMS:
+            job = peeks[arm]
+            if job is not None:
+                out |= self._peek(eye, arm, job)
+                continue
+            cmd = commands.get(arm)
+            if cmd is not None and peeked & _command_tables(eye, cmd):
+                out.add(("goal", arm, ("home",)))  # the TR command waits for the look
+                continue
+            out |= self._arm_policy(eye, arm, cmd)
         return frozenset(out)
+
+    def _peek(self, eye: MindsEye, arm: str, job: Job) -> set[tuple]:
+        """Active perception: take the anchored block off (``act``), put it on a free
+        spot (``place``), then look where it was (``look``) so that the camera sees what
+        is under it; a block seen there without support starts the next peek."""
+        r = eye.reports[arm]
+        status = r.status if r is not None and r.goal == job.goal else None
+        if job.phase == "act" and status == DONE:
+            job = replace(job, goal=_peek_putdown(eye, arm, job), phase="place")
+        elif (job.phase == "act" and status == FAILED) or (
+            job.phase == "place" and status in (DONE, FAILED)
+        ):
+            job = replace(job, goal=("look", job.at[0], job.at[1]), phase="look", dwell=0)
+        elif job.phase == "look" and status == DONE:
+            if job.dwell >= DWELL:
+                return {("peek", arm, None), ("goal", arm, job.goal)}
+            job = replace(job, dwell=job.dwell + 1)
+        return {("peek", arm, job), ("goal", arm, job.goal)}
 
     def _survey(self, eye: MindsEye, arm: str) -> set[tuple]:
         r = eye.reports[arm]
@@ -620,6 +709,16 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
                 if a[2] is not None and (old is None or old.command != a[2].command):
                     if a[2].command[0] != "look":
                         eye.events.append(f"spatial: {_show_job(a[1], a[2])}")
+            elif a[0] == "peek":
+                old = eye.peeks[a[1]]
+                eye.peeks[a[1]] = a[2]
+                if old is None and a[2] is not None:
+                    eye.events.append(
+                        f"spatial: {a[2].command[2]} stands on something unseen: the {a[1]} "
+                        f"arm takes it off to look under it"
+                    )
+                elif old is not None and old.phase == "place" and a[2] and a[2].phase == "look":
+                    eye.peeked += 1
             elif a[0] == "flush":
                 eye.pending[a[1]] = None
             elif a[0] == "survey_done":
@@ -640,10 +739,81 @@ def _show_job(arm: str, job: Job) -> str:
     return f"{kind}({arm}, {target}) -> {job.goal[0]} at ({xyz}){yaw}"
 
 
-def _picking(eye: MindsEye, arm: str) -> bool:
-    """Whether ``arm`` is in the middle of a pick (its camera sees the block rise with it)."""
+def _pick_job(eye: MindsEye, arm: str) -> Job | None:
+    """The job (the TR node's pick-up or a peek) whose pick ``arm`` is in the middle
+    of (its camera sees the block rise with it), if any."""
+    peek = eye.peeks[arm]
+    if peek is not None and peek.phase == "act":
+        return peek
     job = eye.jobs[arm]
-    return job is not None and job.command[0] == "pickup" and job.phase == "act"
+    if job is not None and job.command[0] == "pickup" and job.phase == "act":
+        return job
+    return None
+
+
+def _arm_idle(eye: MindsEye, arm: str) -> bool:
+    """Whether ``arm`` is free for a peek: empty-handed and no TR job under way."""
+    job = eye.jobs[arm]
+    busy = job is not None and job.phase not in ("done", "refused")
+    return eye.held[arm] is None and eye.pending[arm] is None and not busy
+
+
+def _peeks_to_start(eye: MindsEye) -> dict[str, Job]:
+    """A peek for each table with an anchored block (its highest first), by an arm that
+    reaches it (its own table's arm first), one per arm and per table."""
+    started: dict[str, Job] = {}
+    tables: set[str] = set()
+    by_height = sorted(eye.anchored, key=lambda label: (-eye.pose(label)[0][2], label))
+    for label in by_height:
+        (x, y, z), _ = eye.pose(label)
+        table = scene.table_at(x, y)
+        if table is None or table.name in tables:
+            continue
+        arms = [a for a in ARMS if table.name in scene.REACH[a] and a not in started]
+        arms.sort(key=lambda a: (scene.HOME_TABLE[a] != table.name, _crowd(eye, a)))
+        if not arms:
+            continue
+        arm = arms[0]
+        tables.add(table.name)
+        started[arm] = Job(("peek", arm, label), ("pickup", x, y, z), "act", at=(x, y, z))
+    return started
+
+
+def _crowd(eye: MindsEye, arm: str) -> int:
+    """How many believed blocks stand on ``arm``'s own table."""
+    home = scene.TABLES[scene.HOME_TABLE[arm]]
+    return sum(1 for x, y, _ in eye.positions().values() if home.contains(x, y))
+
+
+def _peek_table(eye: MindsEye, job: Job) -> str | None:
+    table = scene.table_at(job.at[0], job.at[1])
+    return table.name if table else None
+
+
+def _command_tables(eye: MindsEye, cmd: Command) -> set[str | None]:
+    """The tables a TR command works on (as far as the mind's eye knows)."""
+    target = cmd[2]
+    return {target if target in scene.TABLES else table_under(eye, target)}
+
+
+def _peek_putdown(eye: MindsEye, arm: str, job: Job) -> Goal:
+    """Where a peek puts its block: a free spot on the arm's own table, else on the
+    stack's table (clear of the stack, whose blocks below are not believed in yet), else
+    back where it was. (The arm's own table first: a stack on the shared table, which
+    both arms need, would crowd it.)"""
+    label = job.command[2]
+    r = eye.reports[arm]
+    current = r.yaw if r is not None else 0.0
+    column = (job.at[0], job.at[1], job.at[2] + scene.BLOCK_SIZE / 2)
+    x, y, z = job.at
+    for table in (scene.HOME_TABLE[arm], _peek_table(eye, job)):
+        spot = free_spot(eye, table, skip=(label,), avoid=(column,)) if table else None
+        if spot is not None:
+            x, y, z = spot[0], spot[1], scene.level_z(1)
+            break
+    at = (x, y, z - GRASP_OFFSET)
+    yaw = grasp.choose_hand_yaw(current, at, [*_obstacles(eye, (label,)), column], current)
+    return ("putdown", x, y, z, yaw)
 
 
 def _nearest(eye: MindsEye, at: tuple[float, float, float]) -> str | None:

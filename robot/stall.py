@@ -2,10 +2,12 @@
 
 A tower program that waits for a block its world will never show it (one the
 robot's mind's eye lost, say) idles for ever; a run must end there and say why.
-``StallWatch`` is told after every update which actions the program commands
-and whether the person has just acted; the run is *stalled* once neither has
-changed for ``STALL_AFTER`` simulated seconds, no person edit is still to come
-and the goal does not hold. ``describe_stall`` is the ``stalled:`` line: what
+``StallWatch`` is told after every update what the program senses and
+commands (its percepts and actions) and whether the person has just acted;
+the run is *stalled* once none of these has changed for ``STALL_AFTER``
+simulated seconds, no person edit is still to come and the goal does not hold.
+(The percepts count: a robot looking for a hidden block changes what the
+program believes while the program waits for it.) ``describe_stall`` is the ``stalled:`` line: what
 each task waits for (the resources it queues for, the action it keeps on, or
 the rule it rests in), so that the user sees where to look.
 
@@ -26,8 +28,8 @@ from trlang.terms import format_term
 __all__ = ["STALL_AFTER", "StallWatch", "describe_stall", "describe_tasks_waiting"]
 
 STALL_AFTER = 60.0
-"""Simulated seconds without a change of the program's actions or a person's edit
-after which a run without its goal is stalled (a robot's pick-and-place takes a few)."""
+"""Simulated seconds without a change of the program's percepts or actions or a person's
+edit after which a run without its goal is stalled (a robot's pick-and-place takes a few)."""
 
 
 class StallWatch:
@@ -36,13 +38,13 @@ class StallWatch:
     def __init__(self, start: float = 0.0, after: float = STALL_AFTER) -> None:
         self.after = after
         self.since = start
-        self._actions: frozenset[object] | None = None
+        self._state: frozenset[object] | None = None
 
-    def observe(self, time: float, actions: frozenset[object], person_acted: bool) -> None:
-        """After an update at ``time``: the program's current ``actions``, and whether
-        the person did something since the last update."""
-        if actions != self._actions or person_acted:
-            self._actions = actions
+    def observe(self, time: float, state: frozenset[object], person_acted: bool) -> None:
+        """After an update at ``time``: the program's current percepts and actions
+        (``state``), and whether the person did something since the last update."""
+        if state != self._state or person_acted:
+            self._state = state
             self.since = time
 
     def stalled(self, time: float, *, reached: bool, edits_to_come: bool) -> bool:

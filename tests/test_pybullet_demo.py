@@ -62,7 +62,7 @@ def _demo(name: str, limit: float) -> None:
         assert result.reached, f"{name}: not reached in {limit} s: {result.layout}"
         assert not failures, failures
         assert result.moves >= len(scenario.goals)
-        assert result.interventions, "the person never acted"
+        assert result.interventions or not scenario.edits, "the person never acted"
         assert all(h is None for h in demo.eye.held.values())
     print(
         f"\n{name}: {result.moves} moves, {result.sim_time:.1f} s simulated, "
@@ -77,6 +77,14 @@ def test_two_small_completes_on_the_robot() -> None:
 @pytest.mark.slow
 def test_paper_demonstration_completes_on_the_robot() -> None:
     _demo("paper_labcot", 400.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["independent_sides", "shared_start", "independent_crossed"])
+def test_every_two_arm_scenario_completes_on_the_robot(name: str) -> None:
+    """Stacks seen only from the top (independent_sides: 3 high; shared_start: 6 high on
+    the shared table, taller than the old fixed travel height) are looked under first."""
+    _demo(name, 400.0)
 
 
 def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -> None:

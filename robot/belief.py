@@ -13,7 +13,9 @@ its command, the goal being worked on and its status.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+
+import numpy as np
 
 from robot import panda
 from robot.vision import Detection
@@ -66,6 +68,8 @@ class ControllerBelief:
     """During a pick-up: grasps tried that closed on nothing."""
     patience: int = 0
     """Updates spent looking for a block that is not (yet) seen."""
+    depth: np.ndarray | None = field(default=None, compare=False, repr=False)
+    """The last frame's depth image (``Frame.depth``), for the node above."""
 
     def block(self, label: str) -> Sighting | None:
         return next((s for s in self.blocks if s.label == label), None)

@@ -111,12 +111,16 @@ def render(
     spec: CameraSpec,
     pose: CameraPose,
     hidden: Iterable[int] = (),
+    depth_out: list[np.ndarray] | None = None,
 ) -> np.ndarray:
     """A BGR uint8 image of ``sim`` seen by the camera, the ``hidden`` bodies left out.
 
     Hiding the arms (alpha 0 on every link for the render) is what makes the
     wrist cameras fast: TinyRenderer skips invisible shapes, and the Panda
-    meshes are most of the scene's triangles.
+    meshes are most of the scene's triangles. With ``depth_out``, the depth of
+    each pixel along the camera's axis (metres) is appended to it: what a depth
+    camera beside the colour one measures, by which a nearer surface in the way
+    (a hand) tells occlusion from absence.
     """
     restore = []
     for body in hidden:
@@ -124,7 +128,7 @@ def render(
             restore.append((body, shape[1], shape[7]))
             sim.changeVisualShape(body, shape[1], rgbaColor=(0, 0, 0, 0))
     try:
-        _, _, rgba, _, _ = sim.getCameraImage(
+        _, _, rgba, depth, _ = sim.getCameraImage(
             spec.width,
             spec.height,
             viewMatrix=pose.view_matrix(sim),
@@ -141,4 +145,8 @@ def render(
         for body, link, colour in restore:
             sim.changeVisualShape(body, link, rgbaColor=colour)
     img = np.reshape(np.asarray(rgba, np.uint8), (spec.height, spec.width, 4))
+    if depth_out is not None:
+        buffer = np.reshape(np.asarray(depth, np.float32), (spec.height, spec.width))
+        near, far = spec.near, spec.far
+        depth_out.append(far * near / (far - (far - near) * buffer))
     return np.ascontiguousarray(img[:, :, 2::-1])

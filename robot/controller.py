@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
@@ -193,6 +193,7 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             gripper=holding,
             effort=load - f.wrist_force[2],
             settled=settled,
+            depth=f.depth,
         )
 
     def action_update(
@@ -433,6 +434,8 @@ class ArmReport:
     joints: tuple[float, ...] = ()
     """The last commanded joint angles: with ``settled``, where the camera looks."""
     settled: bool = False
+    depth: np.ndarray | None = field(default=None, compare=False, repr=False)
+    """The camera's depth image: what is nearer than a block that is not seen."""
 
 
 def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport]]:
@@ -450,6 +453,7 @@ def report_sensing(arm: str) -> Callable[[ControllerBelief], frozenset[ArmReport
             b.status,
             b.joints,
             b.settled,
+            b.depth,
         )
         return frozenset({report})
 

@@ -9,8 +9,9 @@ commanded pose, gripper, goal status).
 - Observation update: a block a camera reports is created, or moved, in the
   mind's eye; a block a camera should see (in its field of view, its top face
   not hidden by another believed block or a held one) but that no camera
-  reports for ``MISS_LIMIT`` updates is removed; any other block is kept
-  (object permanence). The block in a hand is taken out of the physics and
+  reports for ``MISS_LIMIT`` updates is removed, unless the real camera's
+  depth image shows a nearer surface where its top face should be (a hand in
+  the way: ``hidden_by_nearer``); any other block is kept (object permanence). The block in a hand is taken out of the physics and
   carried with the hand; the camera's sighting of it is ignored.
   A block seen above the table with nothing believed under it is *anchored*:
   held where seen, its support unknown (a stack seen from above shows only its
@@ -72,6 +73,8 @@ CREATE_LIFT = 0.002
 """Blocks are created this much above where they were seen; gravity brings them down."""
 LOOK_HEIGHT = TRAVEL_Z - 0.05
 """Only a camera at least this high (and still) is trusted to say a block is gone."""
+OCCLUDER_GAP = 0.02
+"""A surface this much (m) nearer the camera than a block's top face is in the way."""
 BORDER_PX = 6.0
 DWELL = 6
 """Updates to stay at a look pose once there, so that what is in view reaches persistence 4."""
@@ -374,6 +377,27 @@ def should_see(eye: MindsEye, arm: str, label: str) -> bool:
     return True
 
 
+def hidden_by_nearer(eye: MindsEye, arm: str, label: str) -> bool:
+    """Whether ``arm``'s real camera shows a surface nearer than ``label``'s top face
+    where the face should be (a hand between camera and block, say), by its depth image:
+    then not seeing the block says nothing about it. Without a depth image, False."""
+    cam, report = eye.cameras[arm], eye.reports[arm]
+    depth = report.depth if report is not None else None
+    if cam is None or depth is None or label not in eye.blocks:
+        return False
+    pos, yaw = eye.pose(label)
+    points = _top_points(pos, yaw, 0.7)
+    expected = (points - cam.eye) @ cam.forward
+    uv = np.rint(cam.project(eye.spec, points)).astype(int)
+    h, w = depth.shape
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+    if not inside.any():
+        return False
+    measured = depth[uv[inside, 1], uv[inside, 0]]
+    nearer = measured < expected[inside] - OCCLUDER_GAP
+    return bool(nearer.sum() * 2 > inside.sum())
+
+
 # -- choosing places -----------------------------------------------------------------------
 
 
@@ -569,7 +593,10 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
                     eye.place(s.label, pos, s.yaw)
                 eye.misses[s.label] = 0
         for label in sorted(set(eye.blocks) - sighted - held):
-            if any(should_see(eye, arm, label) for arm in ARMS):
+            looking = [arm for arm in ARMS if should_see(eye, arm, label)]
+            if looking and all(hidden_by_nearer(eye, arm, label) for arm in looking):
+                continue  # occluded (a hand in the way): neither seen nor missed
+            if looking:
                 eye.misses[label] = eye.misses.get(label, 0) + 1
                 if eye.misses[label] >= MISS_LIMIT:
                     eye.remove(label)

@@ -69,6 +69,8 @@ class Frame:
     finger_forces: tuple[float, float]
     joint_torques: tuple[float, ...]
     wrist_force: tuple[float, float, float]
+    depth: np.ndarray | None = field(default=None, repr=False)
+    """Per pixel, the distance (m) along the camera's axis to the nearest surface."""
 
 
 class Actor(Protocol):
@@ -230,10 +232,14 @@ class World:
         link7 = self.sim.getLinkState(body, panda.WRIST_JOINT - 1, computeForwardKinematics=1)
         rot = camera.quat_matrix(link7[5])
         force = rot @ np.asarray(wrist[:3])
+        hidden = (*self.arms.values(), self.floor)
+        depth: list[np.ndarray] = []
+        image = camera.render(self.sim, self.spec, self.hand_camera(arm), hidden, depth)
         return Frame(
             arm=arm,
             time=self.time,
-            image=self.render(arm),
+            image=image,
+            depth=depth[0],
             joints=tuple(s[0] for s in states),
             fingers=(fingers[0][0], fingers[1][0]),
             finger_forces=(fingers[0][3], fingers[1][3]),

@@ -17,6 +17,7 @@ from robot import scene
 from robot.controller import TRAVEL_Z
 from robot.spatial import (
     CLEARANCE,
+    MISS_LIMIT,
     SAFE_Z,
     SPOT_GAP,
     MindsEye,
@@ -131,5 +132,30 @@ def test_the_robot_looks_under_a_stack_before_telling_the_tr_node() -> None:
                 ("on", "y", "right_table"),
                 ("on", "z", "right_table"),
             ]
+        finally:
+            spatial.close()
+
+
+def test_a_hand_over_a_block_is_occlusion_not_absence() -> None:
+    """A hand held between the right camera and a block for 2 s (many times the
+    updates after which a block in plain view that is not seen is removed): the depth
+    image shows it nearer than the block, so the block stays believed; once the hand
+    is gone, a block the person takes away is removed as before."""
+    x, y = RIGHT
+    rig, spatial, _ = _rig([("k", (x, y, scene.level_z(1)))])
+    with rig:
+        try:
+            _run(rig, 4.0, until=lambda eye: not any(eye.survey.values()))
+            _run(rig, 1.0)
+            assert "k" in _eye(rig).blocks
+            hand = rig.world.add_occluder((x, y, scene.TABLE_TOP + 0.15))
+            _run(rig, 2.0)
+            eye = _eye(rig)
+            assert "k" in eye.blocks, "occluded by the hand, yet removed"
+            assert eye.facts() == [("on", "k", "right_table")]
+            rig.world.remove_occluder(hand)
+            rig.world.remove_block("k")
+            _run(rig, 0.05 * (MISS_LIMIT + 6))
+            assert "k" not in _eye(rig).blocks
         finally:
             spatial.close()

@@ -25,6 +25,11 @@ commanded pose, gripper, goal status).
   block under it: anchored in turn if it too stands on the unknown, until the
   bottom of the stack is seen. The TR node's commands on that table wait
   meanwhile (those on other tables go on).
+- Keeping track (``looks``): an arm with no TR command looks at a table it
+  reaches that no still, high camera has looked at for ``STALE_AFTER``
+  updates (the shared table, which no home overlooks), unless the other arm
+  works there; a block missed where a camera looks makes every other table
+  stale at once, so that the idle arms look for it there.
 - Safe motion: every goal goes with a travel height (``travel_height``), the
   grasp point's height for moving sideways: ``CLEARANCE`` over the highest
   believed top face (at least ``TRAVEL_Z``), and ``SAFE_Z`` while the first
@@ -73,6 +78,9 @@ CREATE_LIFT = 0.002
 """Blocks are created this much above where they were seen; gravity brings them down."""
 LOOK_HEIGHT = TRAVEL_Z - 0.05
 """Only a camera at least this high (and still) is trusted to say a block is gone."""
+STALE_AFTER = 400
+"""Updates (20 s) after which a table nothing has looked at is looked at again by an idle
+arm that reaches it: the person may have put a block there."""
 OCCLUDER_GAP = 0.02
 """A surface this much (m) nearer the camera than a block's top face is in the way."""
 BORDER_PX = 6.0
@@ -135,6 +143,11 @@ class MindsEye:
         support, to a free spot, so that the camera sees what is under it."""
         self.peeked = 0
         """Blocks moved to see under them (not the TR node's moves)."""
+        self.looked: dict[str, int] = {name: 0 for name in scene.TABLES}
+        """Per table, the update at which a still, high camera last looked at it (a block
+        lost from view sets the others' back, so that idle arms look for it there)."""
+        self.looks: dict[str, Job | None] = {arm: None for arm in ARMS}
+        """An idle arm's look at a table (``STALE_AFTER``)."""
         self.held: dict[str, str | None] = {arm: None for arm in ARMS}
         self.ghosts: dict[str, int] = {}
         """A collision-free copy of each held block, carried with its hand (to be drawn)."""
@@ -599,10 +612,21 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
             if looking:
                 eye.misses[label] = eye.misses.get(label, 0) + 1
                 if eye.misses[label] >= MISS_LIMIT:
+                    x, y, _ = eye.pose(label)[0]
+                    gone_from = scene.table_at(x, y)
+                    for name in eye.looked:  # look for it at the other tables
+                        if gone_from is None or name != gone_from.name:
+                            eye.looked[name] = -STALE_AFTER
                     eye.remove(label)
                     eye.events.append(f"mind's eye: {label} not where a camera looks, removed")
             else:
                 eye.misses[label] = 0
+        for arm in ARMS:
+            r = reports.get(arm)
+            if eye.cameras[arm] is not None and r is not None:
+                table = scene.table_at(r.position[0], r.position[1])
+                if table is not None:
+                    eye.looked[table.name] = eye.updates
         eye.updates += 1
         return eye
 
@@ -637,11 +661,20 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
         peeks = dict(eye.peeks)
         if not any(peeks.values()) and all(_arm_idle(eye, arm) for arm in ARMS):
             peeks.update(_peeks_to_start(eye))
-        peeked = {_peek_table(eye, job) for job in peeks.values() if job is not None}
+        looks = {arm: eye.looks[arm] if commands.get(arm) is None else None for arm in ARMS}
+        for arm in ARMS:
+            if peeks[arm] is None and commands.get(arm) is None and looks[arm] is None:
+                looks[arm] = _look_to_start(eye, arm, commands, {**peeks, **looks})
+        out |= {("look", arm, None) for arm in ARMS if looks[arm] is None and eye.looks[arm]}
+        peeked = {_peek_table(eye, job) for job in (*peeks.values(), *looks.values()) if job}
         for arm in ARMS:
             job = peeks[arm]
             if job is not None:
                 out |= self._peek(eye, arm, job)
+                continue
+            look = looks[arm]
+            if look is not None:
+                out |= self._look(eye, arm, look)
                 continue
             cmd = commands.get(arm)
             if cmd is not None and peeked & _command_tables(eye, cmd):
@@ -649,6 +682,15 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
                 continue
             out |= self._arm_policy(eye, arm, cmd)
         return frozenset(out)
+
+    def _look(self, eye: MindsEye, arm: str, job: Job) -> set[tuple]:
+        """An idle arm looks at a table (still, for ``DWELL`` updates), then is done."""
+        r = eye.reports[arm]
+        if r is not None and r.goal == job.goal and r.status == DONE:
+            if job.dwell >= DWELL:
+                return {("look", arm, None), ("goal", arm, ("home",))}
+            job = replace(job, dwell=job.dwell + 1)
+        return {("look", arm, job), ("goal", arm, job.goal)}
 
     def _peek(self, eye: MindsEye, arm: str, job: Job) -> set[tuple]:
         """Active perception: take the anchored block off (``act``), put it on a free
@@ -746,6 +788,8 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
                     )
                 elif old is not None and old.phase == "place" and a[2] and a[2].phase == "look":
                     eye.peeked += 1
+            elif a[0] == "look":
+                eye.looks[a[1]] = a[2]
             elif a[0] == "flush":
                 eye.pending[a[1]] = None
             elif a[0] == "survey_done":
@@ -804,6 +848,32 @@ def _peeks_to_start(eye: MindsEye) -> dict[str, Job]:
         tables.add(table.name)
         started[arm] = Job(("peek", arm, label), ("pickup", x, y, z), "act", at=(x, y, z))
     return started
+
+
+def _look_to_start(
+    eye: MindsEye, arm: str, commands: Mapping[str, Command], busy: Mapping[str, Job | None]
+) -> Job | None:
+    """A look by idle ``arm`` at a table it reaches that nothing has looked at for
+    ``STALE_AFTER`` updates (the stalest first), unless the other arm works there."""
+    if not _arm_idle(eye, arm):
+        return None
+    stale = [
+        name
+        for name in scene.REACH[arm]
+        if eye.updates - eye.looked[name] > STALE_AFTER and name != scene.HOME_TABLE[arm]
+    ]
+    for name in sorted(stale, key=lambda t: (eye.looked[t], t)):
+        in_use = False
+        for other in (a for a in ARMS if a != arm):
+            job, elsewhere = eye.jobs[other], busy.get(other)
+            cmds = [c for c in (commands.get(other), job.command if job else None) if c]
+            in_use |= any(name in _command_tables(eye, c) for c in cmds)
+            in_use |= elsewhere is not None and _peek_table(eye, elsewhere) == name
+        if not in_use:
+            x, y = scene.TABLES[name].centre
+            z = scene.level_z(1)
+            return Job(("look", arm, name), ("look", x, y), "act", at=(x, y, z))
+    return None
 
 
 def _crowd(eye: MindsEye, arm: str) -> int:

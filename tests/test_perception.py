@@ -159,3 +159,36 @@ def test_a_hand_over_a_block_is_occlusion_not_absence() -> None:
             assert "k" not in _eye(rig).blocks
         finally:
             spatial.close()
+
+
+def test_a_block_moved_to_and_within_the_shared_table_is_found_again(monkeypatch) -> None:
+    """Keeping track (item 2): a block the person takes from the left table to the
+    shared table, which no arm's home overlooks, is missed at the left table, so an idle
+    arm looks for it at the others; and a table nothing has looked at for a while is
+    looked at again, so a block moved within the shared table is found where it went."""
+    import robot.spatial
+
+    monkeypatch.setattr(robot.spatial, "STALE_AFTER", 80)
+    lx, ly = scene.TABLES["left_table"].centre
+    sx, sy = SHARED
+    rig, spatial, _ = _rig([("k", (lx, ly, scene.level_z(1)))])
+    with rig:
+        try:
+            _run(rig, 4.0, until=lambda eye: not any(eye.survey.values()))
+            _run(rig, 2.0)
+            assert _eye(rig).facts() == [("on", "k", "left_table")]
+            rig.world.move_block("k", (sx + 0.05, sy, scene.level_z(1) + 0.001), 0.0)
+            _run(rig, 8.0, until=lambda eye: eye.facts() == [("on", "k", "shared_table")])
+            eye = _eye(rig)
+            assert eye.facts() == [("on", "k", "shared_table")]
+            assert math.dist(eye.pose("k")[0], rig.world.block_pose("k")[0]) < 0.01
+            _run(rig, 3.0, until=lambda eye: not any(eye.looks.values()))
+            rig.world.move_block("k", (sx - 0.05, sy - 0.04, scene.level_z(1) + 0.001), 0.0)
+
+            def found(eye: MindsEye) -> bool:
+                return math.dist(eye.pose("k")[0], rig.world.block_pose("k")[0]) < 0.01
+
+            _run(rig, 12.0, until=lambda eye: "k" in eye.blocks and found(eye))
+            assert "k" in _eye(rig).blocks and found(_eye(rig))
+        finally:
+            spatial.close()

@@ -41,6 +41,8 @@ person edits (in script order), then waiting commands are retried.
 
 from __future__ import annotations
 
+import math
+import random
 import re
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
@@ -149,12 +151,17 @@ def goal_reached(world: BlocksWorld, goals: Iterable[GoalTower]) -> bool:
 
 @dataclass(frozen=True)
 class Edit:
-    """A scripted person's change to the world: ``move``, ``add`` or ``remove`` a block.
+    """A scripted person's change to the world: ``move``, ``add`` or ``remove`` a block,
+    pass a ``hand`` over a table, or make a ``random`` move.
 
     The text form is ``move BLOCK to PLACE at TIME``, ``add BLOCK to PLACE at
-    TIME`` or ``remove BLOCK at TIME``. An edit applies only if legal at its
-    time (the block clear and not engaged by an arm, the place a table or a
-    clear, unengaged block); otherwise it is skipped and reported.
+    TIME``, ``remove BLOCK at TIME`` or ``pass hand over TABLE at TIME for
+    SECONDS``. An edit applies only if legal at its time (the block clear and
+    not engaged by an arm, the place a table or a clear, unengaged block);
+    otherwise it is skipped and reported. A hand changes no block (in the
+    symbolic world it does nothing; on the robot it hides the table's blocks
+    from its cameras). A ``random`` edit (from a scenario's ``[random_person]``)
+    is a legal move drawn when it is due, from its ``seed``.
     """
 
     time: float
@@ -162,32 +169,66 @@ class Edit:
     block: str
     place: str | None = None
     note: str = ""
+    duration: float = 0.0
+    """How long a hand stays (seconds)."""
+    seed: int = 0
+    """A random move's seed."""
 
     _PATTERN = re.compile(
         r"\s*(?:(?P<op>move|add)\s+(?P<block>\S+)\s+to\s+(?P<place>\S+)"
-        r"|(?P<rm>remove)\s+(?P<rblock>\S+))\s+at\s+(?P<time>[-+0-9.eE]+)\s*\Z"
+        r"|(?P<rm>remove)\s+(?P<rblock>\S+)"
+        r"|(?P<hand>pass\s+hand)\s+over\s+(?P<table>\S+))"
+        r"\s+at\s+(?P<time>[-+0-9.eE]+)(?:\s+for\s+(?P<duration>[-+0-9.eE]+))?\s*\Z"
     )
 
     @classmethod
     def parse(cls, text: str, note: str = "") -> Edit:
         """Read the text form; raises ``ValueError`` naming what is wrong."""
         m = cls._PATTERN.match(text)
-        if m is None:
+        if m is None or bool(m["hand"]) != (m["duration"] is not None):
             raise ValueError(
                 f"bad person edit {text!r}: expected 'move B to P at T', "
-                "'add B to P at T' or 'remove B at T'"
+                "'add B to P at T', 'remove B at T' or 'pass hand over TABLE at T for D'"
             )
         try:
             time = float(m["time"])
+            duration = float(m["duration"]) if m["duration"] is not None else 0.0
         except ValueError:
             raise ValueError(f"bad time in person edit {text!r}") from None
+        if not (math.isfinite(time) and time >= 0.0):
+            raise ValueError(f"bad time in person edit {text!r}: must be 0 or more")
+        if m["hand"]:
+            if not (math.isfinite(duration) and duration > 0.0):
+                raise ValueError(f"bad duration in person edit {text!r}: must be positive")
+            return cls(time, "hand", "", m["table"], note, duration=duration)
         if m["rm"]:
             return cls(time, "remove", m["rblock"], None, note)
         return cls(time, m["op"], m["block"], m["place"], note)
 
     def __str__(self) -> str:
+        if self.op == "hand":
+            return f"pass hand over {self.place} at {self.time:g} for {self.duration:g}"
+        if self.op == "random":
+            return f"random move at {self.time:g}"
         where = f" to {self.place}" if self.place is not None else ""
         return f"{self.op} {self.block}{where} at {self.time:g}"
+
+
+def random_move(
+    seed: int, on: Mapping[str, str], tables: Iterable[str], untouchable: Iterable[str]
+) -> tuple[str, str] | None:
+    """A legal move for a random person: a clear block the arms leave alone, to a table
+    or a clear block (not where it is), drawn from ``seed``; None if there is none."""
+    rng = random.Random(seed)
+    busy = set(untouchable)
+    covered = set(on.values())
+    clear = sorted(b for b in on if b not in covered and b not in busy)
+    if not clear:
+        return None
+    block = rng.choice(clear)
+    places = [t for t in sorted(tables) if on[block] != t]
+    places += [b for b in clear if b != block and b != on[block]]
+    return (block, rng.choice(places)) if places else None
 
 
 @dataclass(frozen=True)
@@ -608,6 +649,16 @@ class BlocksWorld:
 
     def _apply_edit(self, edit: Edit) -> None:
         note = f" ({edit.note})" if edit.note else ""
+        if edit.op == "hand":  # nothing here sees a hand
+            self._event("person", f"{edit}{note}")
+            return
+        if edit.op == "random":
+            move = random_move(edit.seed, self._on, self.kind.tables, self._engaged())
+            if move is None:
+                self._event("person_skipped", f"{edit}{note}: no legal move")
+                return
+            edit = Edit(edit.time, "move", move[0], move[1], edit.note or "random")
+            note = f" ({edit.note})"
         problem = self._edit_problem(edit)
         if problem:
             self._event("person_skipped", f"{edit}{note}: {problem}")

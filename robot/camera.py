@@ -112,6 +112,7 @@ def render(
     pose: CameraPose,
     hidden: Iterable[int] = (),
     depth_out: list[np.ndarray] | None = None,
+    light: tuple[tuple[float, float, float], float, float, bool] | None = None,
 ) -> np.ndarray:
     """A BGR uint8 image of ``sim`` seen by the camera, the ``hidden`` bodies left out.
 
@@ -120,8 +121,10 @@ def render(
     meshes are most of the scene's triangles. With ``depth_out``, the depth of
     each pixel along the camera's axis (metres) is appended to it: what a depth
     camera beside the colour one measures, by which a nearer surface in the way
-    (a hand) tells occlusion from absence.
+    (a hand) tells occlusion from absence. ``light`` is (direction, ambient,
+    diffuse, shadows) if not the default light from straight above.
     """
+    direction, ambient, diffuse, shadows = light or ((0.0, 0.0, 1.0), 0.6, 0.4, False)
     restore = []
     for body in hidden:
         for shape in sim.getVisualShapeData(body):
@@ -134,10 +137,10 @@ def render(
             viewMatrix=pose.view_matrix(sim),
             projectionMatrix=spec.projection(sim),
             renderer=sim.ER_TINY_RENDERER,
-            shadow=0,
-            lightDirection=(0.0, 0.0, 1.0),
-            lightAmbientCoeff=0.6,
-            lightDiffuseCoeff=0.4,
+            shadow=int(shadows),
+            lightDirection=direction,
+            lightAmbientCoeff=ambient,
+            lightDiffuseCoeff=diffuse,
             lightSpecularCoeff=0.0,
             flags=sim.ER_NO_SEGMENTATION_MASK,
         )

@@ -18,10 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot import panda, scene
-from robot.blocks import Edit
+from robot.blocks import Edit, random_move
 from robot.spatial import support_of
 from robot.world import World
 
+HAND_HEIGHT = 0.22
+"""How high (m) over the table top a passing hand is held: under the cameras (at least
+0.3 m up), over a 4-high stack."""
 ENGAGE_RADIUS = 0.10
 """A hand this near a block (in x, y) and low is working on it: the person keeps off."""
 
@@ -43,19 +46,47 @@ class ScenarioPerson:
         self.scale = scale
         self.rng = np.random.default_rng(seed + 1000)
         self.log: list[Intervention] = []
+        self.hands: list[tuple[float, int]] = []
+        """Hands held over a table: until when, and the occluder's body."""
 
     def next_time(self) -> float | None:
         return self.pending[0].time * self.scale if self.pending else None
 
     def act(self, world: World) -> None:
+        for until, body in list(self.hands):
+            if world.time + 1e-9 >= until:
+                world.remove_occluder(body)
+                self.hands.remove((until, body))
         while self.pending and self.pending[0].time * self.scale <= world.time + 1e-9:
             edit = self.pending.pop(0)
+            if edit.op == "random":
+                edit = self._draw(world, edit)
             problem = self._apply(world, edit)
             note = f" ({edit.note})" if edit.note else ""
             text = f"{edit}{note}" + (f": skipped, {problem}" if problem else "")
             self.log.append(Intervention(world.time, edit, problem is None, text))
 
+    def _draw(self, world: World, edit: Edit) -> Edit:
+        """A random edit made a legal move now (or left random: then it is skipped)."""
+        positions = {b: world.block_pose(b)[0] for b in sorted(world.blocks)}
+        layout = {b: support_of(b, positions) for b in positions}
+        on = {b: p for b, p in layout.items() if p is not None}
+        untouchable = [b for b in on if self._untouchable(world, b, positions)]
+        move = random_move(edit.seed, on, scene.TABLES, untouchable)
+        if move is None:
+            return edit
+        return Edit(edit.time, "move", move[0], move[1], edit.note or "random")
+
     def _apply(self, world: World, edit: Edit) -> str | None:
+        if edit.op == "random":
+            return "no legal move"
+        if edit.op == "hand":
+            if edit.place not in scene.TABLES:
+                return f"{edit.place} is not a table"
+            x, y = scene.TABLES[edit.place].centre
+            body = world.add_occluder((x, y, scene.TABLE_TOP + HAND_HEIGHT))
+            self.hands.append((world.time + edit.duration, body))
+            return None
         positions = {b: world.block_pose(b)[0] for b in sorted(world.blocks)}
         if edit.op == "add":
             if edit.block in positions:

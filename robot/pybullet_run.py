@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 import time as wallclock
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import IO, Any
@@ -27,7 +27,7 @@ from typing import IO, Any
 import numpy as np
 
 from robot import scene
-from robot.blocks import GoalTower, towers_stand
+from robot.blocks import TABLE, GoalTower, towers_stand
 from robot.controller import report_sensing
 from robot.demo_person import ScenarioPerson
 from robot.rig import Rig
@@ -52,15 +52,66 @@ PROGRESS_EVERY = 10.0
 """Simulated seconds between progress lines."""
 
 
+ONE_ARM_TABLE = "left_table"
+"""The one-arm world (BLOCKS.md: arm ``left``, one table ``table``) on the robot: the
+left arm and its own table; the right arm stays at home."""
+
+
+def on_the_robot(scenario: Scenario) -> Scenario:
+    """The scenario in the robot's tables: a one-arm world's ``table`` is ``left_table``."""
+    if scenario.kind.name != "one_arm":
+        return scenario
+
+    def rename(place: str | None) -> str | None:
+        return ONE_ARM_TABLE if place == TABLE else place
+
+    return replace(
+        scenario,
+        on={b: str(rename(p)) for b, p in scenario.on.items()},
+        goals=tuple(GoalTower(g.blocks, ONE_ARM_TABLE) for g in scenario.goals),
+        edits=tuple(replace(e, place=rename(e.place)) for e in scenario.edits),
+    )
+
+
+def one_arm_facts(eye: MindsEye) -> frozenset:
+    """phi_{spatial,tr} for the one-arm world: the left arm and its table, as ``table``."""
+    out = set()
+    for fact in eye.facts():
+        if fact[0] == "on" and fact[2] in scene.TABLES:
+            if fact[2] == ONE_ARM_TABLE:
+                out.add(("on", fact[1], TABLE))
+        elif fact[0] == "on" or fact[1] == "left":
+            out.add(fact)
+    return frozenset(out)
+
+
+def one_arm_commands(actions: frozenset) -> frozenset:
+    """psi_{tr,spatial} for the one-arm world: ``table`` is the left arm's own table."""
+    return frozenset(
+        (a[0], a[1], ONE_ARM_TABLE if a[2] == TABLE else a[2])
+        if isinstance(a, tuple) and len(a) == 3
+        else a
+        for a in actions
+    )
+
+
 def build_world(scenario: Scenario, seed: int = 0) -> World:
     """The real world in the scenario's initial layout: each stack at a random spot
-    of its table, turned a little (seeded)."""
-    if scenario.kind.name != "two_arm":
-        raise ScenarioError(f"{scenario.name}: the PyBullet robot is the two-arm world")
+    of its table, turned by up to the scenario's ``conditions.yaw`` (seeded), its
+    cameras as the conditions say."""
+    scenario = on_the_robot(scenario)
     if scenario.holding:
         raise ScenarioError(f"{scenario.name}: the PyBullet robot starts with empty hands")
     rng = np.random.default_rng(seed)
+    conditions = scenario.conditions
     world = World()
+    light = conditions.light
+    world.set_camera_conditions(
+        light=(light.direction, light.ambient, light.diffuse, conditions.shadows),
+        gain=conditions.brightness,
+        pixel_noise=conditions.pixel_noise,
+        seed=seed + 2000,
+    )
     stacks: dict[str, list[list[str]]] = {}
     bottoms = [b for b, p in scenario.on.items() if p in scene.TABLES]
     for bottom in sorted(bottoms):
@@ -74,7 +125,7 @@ def build_world(scenario: Scenario, seed: int = 0) -> World:
     for table in sorted(stacks):
         spots = scene.scatter(rng, len(stacks[table]), table, min_dist=0.1)
         for (x, y), stack in zip(spots, stacks[table], strict=True):
-            yaw = float(rng.uniform(-0.25, 0.25))
+            yaw = float(rng.uniform(-conditions.yaw, conditions.yaw))
             for level, label in enumerate(stack, start=1):
                 world.add_block(label, (x, y, scene.level_z(level) + 0.0005), yaw)
     world.settle(0.3)
@@ -113,8 +164,10 @@ class Demo:
     ) -> None:
         from robot.run import name_tasks
 
-        self.scenario = scenario
         self.tasks = list(tasks) if tasks is not None else name_tasks(scenario.tasks())
+        self.one_arm = scenario.kind.name == "one_arm"
+        scenario = on_the_robot(scenario)
+        self.scenario = scenario
         self.world = build_world(scenario, seed)
         self.person = ScenarioPerson(scenario.edits if person else (), seed, person_scale)
         self.world.actors.append(self.person)
@@ -131,7 +184,11 @@ class Demo:
             Connection(f"{arm}_controller", self.spatial.name, report_sensing(arm), arm_goals(arm))
             for arm in ARMS
         ]
-        connections.append(Connection(self.spatial.name, self.tr.name, tr_facts, frozenset))
+        if self.one_arm:
+            up = Connection(self.spatial.name, self.tr.name, one_arm_facts, one_arm_commands)
+        else:
+            up = Connection(self.spatial.name, self.tr.name, tr_facts, frozenset)
+        connections.append(up)
         self.rig = Rig(self.world, [self.spatial, self.tr], connections)
         self.start_time = self.world.time
 
@@ -151,7 +208,8 @@ class Demo:
 
     def finished(self) -> bool:
         """The towers stand, the program rests and the person is done."""
-        return not self.agent.actions and not self.person.pending and self.reached()
+        person = self.person.pending or self.person.hands
+        return not self.agent.actions and not person and self.reached()
 
     def close(self) -> None:
         self.spatial.close()
@@ -209,7 +267,8 @@ def simulate_pybullet(
         state = frozenset(demo.agent.actions) | frozenset(demo.eye.facts())
         watch.observe(now, state, len(demo.person.log) > seen_person)
         seen_person = len(demo.person.log)
-        if watch.stalled(now, reached=demo.reached(), edits_to_come=bool(demo.person.pending)):
+        to_come = bool(demo.person.pending or demo.person.hands)
+        if watch.stalled(now, reached=demo.reached(), edits_to_come=to_come):
             explain = partial(why_not, demo.eye)
             stalled = describe_stall(demo.agent, watch.quiet_for(now), explain)
             break

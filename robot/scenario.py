@@ -30,14 +30,35 @@ lists of BLOCKS.md)::
     [[person]]                        # optional, any number
     do = "move o to left_table at 1"  # or "add B to P at T" / "remove B at T"
     help = "why it helps"             # or hinder = "..." or note = "..."
+    # do = "pass hand over right_table at 4 for 3": a hand between the table's
+    # cameras and its blocks for 3 s (on the robot; the symbolic world sees no hand)
+
+    [random_person]                   # optional: random legal moves by the person
+    moves = 3                         # how many
+    seed = 7                          # which (the same seed, the same moves)
+    from = 2.0                        # at random times between these (seconds)
+    to = 10.0
+
+    [conditions]                      # optional, the PyBullet robot's world only
+    yaw = 0.6                         # each initial stack turned by a random angle in
+                                      # +-yaw radians, from the run's seed (default 0.25)
+    brightness = 0.5                  # camera image gain (default 1)
+    pixel_noise = 8.0                 # sigma of Gaussian pixel noise, 0 to 255 (default 0)
+    shadows = true                    # shadows in the camera images (default false)
+    light = { direction = [1.0, 0.5, 2.0], ambient = 0.5, diffuse = 0.5 }
+                                      # the camera's light (default: from straight above,
+                                      # ambient 0.6, diffuse 0.4)
 
 Person edits follow ``robot.blocks.Edit``: applied only if legal at their
 time (the block clear and not engaged by an arm, the place a table or a
-clear block that no arm is engaged with), else skipped and reported.
+clear block that no arm is engaged with), else skipped and reported. Their
+times are the symbolic world's; the robot runs them ``PERSON_SCALE`` times
+later (a hand's duration is the robot's own seconds).
 """
 
 from __future__ import annotations
 
+import random
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -96,6 +117,26 @@ def program_for(kind: WorldKind) -> str:
 
 
 @dataclass(frozen=True)
+class Light:
+    """The cameras' light: direction (towards the light), ambient and diffuse parts."""
+
+    direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    ambient: float = 0.6
+    diffuse: float = 0.4
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """What a scenario sets about the robot's world beyond the layout (``[conditions]``)."""
+
+    yaw: float = 0.25
+    brightness: float = 1.0
+    pixel_noise: float = 0.0
+    light: Light = Light()
+    shadows: bool = False
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A loaded, checked scenario."""
 
@@ -108,6 +149,7 @@ class Scenario:
     edits: tuple[Edit, ...] = ()
     duration: float = 1.0
     path: Path | None = field(default=None, compare=False)
+    conditions: Conditions = Conditions()
 
     def blocks(self) -> tuple[str, ...]:
         return tuple(sorted([*self.on, *self.holding.values()]))
@@ -177,7 +219,7 @@ def _strings(value: object, what: str) -> list[str]:
 
 def _build(data: dict, name: str, path: Path | None) -> Scenario:
     unknown = set(data) - {"name", "description", "world", "duration", "layout", "holding"}
-    unknown -= {"goal", "person"}
+    unknown -= {"goal", "person", "random_person", "conditions"}
     if unknown:
         raise ValueError(f"unknown keys {sorted(unknown)}")
     kind_name = data.get("world", "two_arm")
@@ -233,6 +275,11 @@ def _build(data: dict, name: str, path: Path | None) -> Scenario:
         notes = [f"{k}: {entry[k]}" for k in ("help", "hinder") if k in entry]
         notes += [entry["note"]] if "note" in entry else []
         edit = Edit.parse(entry["do"], "; ".join(notes))
+        if edit.op == "hand":
+            if not kind.is_table(edit.place):
+                raise ValueError(f"person edit {entry['do']!r}: {edit.place!r} is not a table")
+            edits.append(edit)
+            continue
         if not is_block_name(edit.block):
             raise ValueError(f"person edit {entry['do']!r}: {edit.block!r} is not a block name")
         if edit.op != "add" and edit.block not in known:
@@ -241,6 +288,8 @@ def _build(data: dict, name: str, path: Path | None) -> Scenario:
             raise ValueError(f"person edit {entry['do']!r}: {edit.place!r} is not a place")
         known.add(edit.block)
         edits.append(edit)
+
+    edits += _random_person(data.get("random_person"))
 
     return Scenario(
         name=str(data.get("name", name)),
@@ -252,4 +301,78 @@ def _build(data: dict, name: str, path: Path | None) -> Scenario:
         edits=tuple(sorted(edits, key=lambda e: e.time)),
         duration=duration,
         path=path,
+        conditions=_conditions(data.get("conditions")),
     )
+
+
+def _number(table: dict, key: str, where: str, default: float, low: float, high: float) -> float:
+    """``table[key]`` as a number in [low, high] (``default`` if absent)."""
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{where}.{key} must be a number, not {value!r}")
+    if not (low <= float(value) <= high):
+        raise ValueError(f"{where}.{key} must be between {low:g} and {high:g}, not {value!r}")
+    return float(value)
+
+
+def _conditions(table: object) -> Conditions:
+    if table is None:
+        return Conditions()
+    if not isinstance(table, dict):
+        raise ValueError("[conditions] must be a table")
+    unknown = set(table) - {"yaw", "brightness", "pixel_noise", "light", "shadows"}
+    if unknown:
+        raise ValueError(f"unknown keys in [conditions]: {sorted(unknown)}")
+    shadows = table.get("shadows", False)
+    if not isinstance(shadows, bool):
+        raise ValueError(f"conditions.shadows must be true or false, not {shadows!r}")
+    light = Light()
+    if "light" in table:
+        spec = table["light"]
+        if not isinstance(spec, dict) or set(spec) - {"direction", "ambient", "diffuse"}:
+            raise ValueError("conditions.light takes direction = [x, y, z], ambient, diffuse")
+        direction = spec.get("direction", list(light.direction))
+        if (
+            not isinstance(direction, list)
+            or len(direction) != 3
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in direction)
+            or not any(direction)
+        ):
+            raise ValueError(
+                f"conditions.light.direction must be three numbers, not all 0: {direction!r}"
+            )
+        light = Light(
+            (float(direction[0]), float(direction[1]), float(direction[2])),
+            _number(spec, "ambient", "conditions.light", light.ambient, 0.0, 1.0),
+            _number(spec, "diffuse", "conditions.light", light.diffuse, 0.0, 1.0),
+        )
+    return Conditions(
+        yaw=_number(table, "yaw", "conditions", 0.25, 0.0, 3.1416),
+        brightness=_number(table, "brightness", "conditions", 1.0, 0.05, 4.0),
+        pixel_noise=_number(table, "pixel_noise", "conditions", 0.0, 0.0, 255.0),
+        light=light,
+        shadows=shadows,
+    )
+
+
+def _random_person(table: object) -> list[Edit]:
+    """``[random_person]``: ``moves`` random edits at random times in [from, to]."""
+    if table is None:
+        return []
+    if not isinstance(table, dict):
+        raise ValueError("[random_person] must be a table")
+    unknown = set(table) - {"moves", "seed", "from", "to"}
+    if unknown or "moves" not in table:
+        raise ValueError("[random_person] takes moves, seed, from and to (moves is needed)")
+    moves, seed = table["moves"], table.get("seed", 0)
+    for key, value in (("moves", moves), ("seed", seed)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"random_person.{key} must be a whole number >= 0, not {value!r}")
+    start = _number(table, "from", "random_person", 0.0, 0.0, 1e6)
+    end = _number(table, "to", "random_person", start + 10.0, start, 1e6)
+    rng = random.Random(seed)
+    times = sorted(rng.uniform(start, end) for _ in range(moves))
+    return [
+        Edit(round(t, 3), "random", "", None, "random person", seed=seed * 1000 + k)
+        for k, t in enumerate(times)
+    ]

@@ -105,6 +105,10 @@ class World:
             self.arms[name] = body
         self.blocks: dict[str, int] = {}
         self.occluders: list[int] = []
+        self.light: tuple[tuple[float, float, float], float, float, bool] | None = None
+        self.gain = 1.0
+        self.pixel_noise = 0.0
+        self._noise = np.random.default_rng(0)
         self.actors = list(actors)
         self.time = 0.0
         self.steps = 0
@@ -143,6 +147,22 @@ class World:
         """Ground truth: a block's centre and yaw (for tests and the person, never a controller)."""
         pos, quat = self.sim.getBasePositionAndOrientation(self.blocks[label])
         return tuple(pos), self.sim.getEulerFromQuaternion(quat)[2]
+
+    def set_camera_conditions(
+        self,
+        *,
+        light: tuple[tuple[float, float, float], float, float, bool] | None = None,
+        gain: float = 1.0,
+        pixel_noise: float = 0.0,
+        seed: int = 0,
+    ) -> None:
+        """How the wrist cameras see: the light (direction, ambient, diffuse, shadows;
+        None for straight above), an image gain, and the sigma of Gaussian pixel noise
+        (0 to 255, drawn from ``seed``)."""
+        self.light = light
+        self.gain = gain
+        self.pixel_noise = pixel_noise
+        self._noise = np.random.default_rng(seed)
 
     def add_occluder(
         self,
@@ -234,7 +254,13 @@ class World:
         force = rot @ np.asarray(wrist[:3])
         hidden = (*self.arms.values(), self.floor)
         depth: list[np.ndarray] = []
-        image = camera.render(self.sim, self.spec, self.hand_camera(arm), hidden, depth)
+        pose = self.hand_camera(arm)
+        image = camera.render(self.sim, self.spec, pose, hidden, depth, self.light)
+        if self.gain != 1.0 or self.pixel_noise > 0.0:
+            shaded = image.astype(np.float32) * self.gain
+            if self.pixel_noise > 0.0:
+                shaded += self._noise.normal(0.0, self.pixel_noise, image.shape)
+            image = np.clip(shaded, 0, 255).astype(np.uint8)
         return Frame(
             arm=arm,
             time=self.time,

@@ -134,8 +134,57 @@ _ONE = "[layout]\nleft_table = [['a']]\n[[goal]]\ntower = ['a']\ntable = 'left_t
         (_ONE + "[[person]]\ndo = 'move a to floor at 1'", "not a place"),
         ("colour = 'red'", "unknown keys"),
         ("[layout", "Expected"),
+        (_ONE + "[[person]]\ndo = 'pass hand over moon at 1 for 2'", "'moon' is not a table"),
+        (_ONE + "[[person]]\ndo = 'pass hand over left_table at 1'", "bad person edit"),
+        (_ONE + "[[person]]\ndo = 'pass hand over left_table at 1 for 0'", "bad duration"),
+        (_ONE + "[[person]]\ndo = 'remove a at 1 for 2'", "bad person edit"),
+        (_ONE + "[conditions]\nyaw = -0.1", "conditions.yaw must be between 0"),
+        (_ONE + "[conditions]\nbrightness = 'half'", "conditions.brightness must be a number"),
+        (_ONE + "[conditions]\npixel_noise = 256", "pixel_noise must be between 0 and 255"),
+        (_ONE + "[conditions]\nshadows = 'yes'", "shadows must be true or false"),
+        (_ONE + "[conditions]\nlight = { direction = [0, 0, 0] }", "not all 0"),
+        (_ONE + "[conditions]\nlight = { ambient = 2 }", "ambient must be between 0 and 1"),
+        (_ONE + "[conditions]\nlight = { colour = 1 }", "conditions.light takes"),
+        (_ONE + "[conditions]\nfog = true", "unknown keys in \\[conditions\\]"),
+        (_ONE + "[random_person]\nseed = 3", "moves is needed"),
+        (_ONE + "[random_person]\nmoves = 2.5", "random_person.moves must be a whole"),
+        (_ONE + "[random_person]\nmoves = 2\nfrom = 5\nto = 1", "random_person.to must be"),
     ],
 )
 def test_malformed_scenarios_are_refused(body: str, reason: str) -> None:
     with pytest.raises(ScenarioError, match=reason):
         parse_scenario(body, "bad")
+
+
+def test_conditions_hand_and_random_person_are_read() -> None:
+    text = _ONE + (
+        "[[person]]\ndo = 'pass hand over left_table at 2 for 3.5'\n"
+        "[random_person]\nmoves = 3\nseed = 4\nfrom = 1\nto = 9\n"
+        "[conditions]\nyaw = 0.7\nbrightness = 0.5\npixel_noise = 8\nshadows = true\n"
+        "light = { direction = [1, 0, 2], ambient = 0.3 }\n"
+    )
+    scenario = parse_scenario(text, "ok")
+    c = scenario.conditions
+    assert (c.yaw, c.brightness, c.pixel_noise, c.shadows) == (0.7, 0.5, 8.0, True)
+    assert c.light.direction == (1.0, 0.0, 2.0)
+    assert (c.light.ambient, c.light.diffuse) == (0.3, 0.4)
+    hand = [e for e in scenario.edits if e.op == "hand"]
+    assert [(e.place, e.time, e.duration) for e in hand] == [("left_table", 2.0, 3.5)]
+    randoms = [e for e in scenario.edits if e.op == "random"]
+    assert len(randoms) == 3 and all(1.0 <= e.time <= 9.0 for e in randoms)
+    assert parse_scenario(text, "ok").edits == scenario.edits  # the same seed, the same
+
+
+def test_a_random_person_makes_legal_moves_the_same_way_each_time() -> None:
+    text = _ONE.replace("[['a']]", "[['a'], ['b'], ['c']]") + (
+        "[random_person]\nmoves = 4\nseed = 11\nfrom = 0.5\nto = 3\n"
+    )
+    runs = []
+    for _ in range(2):
+        world = parse_scenario(text, "r").make_world()
+        world.advance(4.0)
+        moved = [e.text for e in world.events if e.kind in ("person", "person_skipped")]
+        runs.append(moved)
+    assert runs[0] == runs[1]
+    assert len(runs[0]) == 4
+    assert all(t.startswith("move ") for t in runs[0]), runs[0]

@@ -114,12 +114,10 @@ def cases(
     """The first ``runs`` of scenarios x conditions x seeds, conditions varying fastest,
     then scenarios, so that a short sweep still sees every condition."""
     out = []
-    for seed, k in itertools.product(seeds, range(len(scenarios) * len(conditions))):
-        condition = conditions[k % len(conditions)]
-        scenario = scenarios[(k // len(conditions) + k) % len(scenarios)]
-        out.append((scenario, condition, seed, limit))
-    unique = list(dict.fromkeys(out))
-    return unique[:runs]
+    rounds = range(len(scenarios))
+    for seed, q, r in itertools.product(seeds, rounds, range(len(conditions))):
+        out.append((scenarios[(q + r) % len(scenarios)], conditions[r], seed, limit))
+    return out[:runs]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -147,6 +147,8 @@ class MindsEye:
         """Per table, the update at which a still, high camera last looked at it (a block
         lost from view sets the others' back, so that idle arms look for it there)."""
         self.looks: dict[str, Job | None] = {arm: None for arm in ARMS}
+        self.fallen: set[str] = set()
+        """Blocks seen on the floor (on no table), reported once each."""
         """An idle arm's look at a table (``STALE_AFTER``)."""
         self.held: dict[str, str | None] = {arm: None for arm in ARMS}
         self.ghosts: dict[str, int] = {}
@@ -605,6 +607,16 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
                 elif math.dist(eye.pose(s.label)[0], s.position) > MOVE_TOLERANCE:
                     eye.place(s.label, pos, s.yaw)
                 eye.misses[s.label] = 0
+                fallen = s.z < scene.TABLE_TOP
+                if fallen and s.label not in eye.fallen:
+                    eye.events.append(
+                        f"mind's eye: {s.label} lies on the floor, on no table: no arm "
+                        f"reaches it, and the TR node is not told of it"
+                    )
+                if fallen:
+                    eye.fallen.add(s.label)
+                else:
+                    eye.fallen.discard(s.label)
         for label in sorted(set(eye.blocks) - sighted - held):
             looking = [arm for arm in ARMS if should_see(eye, arm, label)]
             if looking and all(hidden_by_nearer(eye, arm, label) for arm in looking):

@@ -192,3 +192,25 @@ def test_a_block_moved_to_and_within_the_shared_table_is_found_again(monkeypatch
             assert "k" in _eye(rig).blocks and found(_eye(rig))
         finally:
             spatial.close()
+
+
+def test_a_block_knocked_to_the_floor_is_noticed_and_not_told() -> None:
+    """A block that falls off the left table is seen where it lies, on the floor: the
+    mind's eye follows it there, says so, and tells the TR node nothing of it (the
+    floor is no table, and no arm reaches it)."""
+    lx, ly = scene.TABLES["left_table"].centre
+    rig, spatial, _ = _rig([("k", (lx, ly, scene.level_z(1))), ("m", (lx - 0.06, ly, 0.43))])
+    with rig:
+        try:
+            _run(rig, 4.0, until=lambda eye: not any(eye.survey.values()))
+            _run(rig, 1.0)
+            assert _eye(rig).facts() == [("on", "k", "left_table"), ("on", "m", "left_table")]
+            floor = (lx, ly - 0.21, scene.BLOCK_SIZE / 2 + 0.001)  # (between two tables)
+            rig.world.move_block("k", floor, 0.0)
+            _run(rig, 3.0, until=lambda eye: "k" in eye.fallen)
+            eye = _eye(rig)
+            assert "k" in eye.fallen
+            assert eye.facts() == [("on", "m", "left_table")]
+            assert eye.pose("k")[0][2] < scene.TABLE_TOP
+        finally:
+            spatial.close()

@@ -13,7 +13,7 @@ import cv2
 import pytest
 
 from robot.pybullet_run import Demo, run_pybullet, simulate_pybullet
-from robot.scenario import load_scenario
+from robot.scenario import load_scenario, scenario_names
 from trlang.program import load_program
 
 PERSON_GRACE = 15.0
@@ -51,8 +51,8 @@ def _check_agreement(demo: Demo, seen: dict[str, int], failures: list[str]) -> N
 
 
 def _demo(name: str, limit: float) -> None:
-    program = load_program("programs/towers.tr")
     scenario = load_scenario(name)
+    program = load_program(scenario.program())
     seen = {"moves": 0}
     failures: list[str] = []
     with Demo(program, scenario, seed=0) as demo:
@@ -79,11 +79,15 @@ def test_paper_demonstration_completes_on_the_robot() -> None:
     _demo("paper_labcot", 400.0)
 
 
+ROBOT_SCENARIOS = [n for n in scenario_names() if n not in ("two_small", "paper_labcot")]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["independent_sides", "shared_start", "independent_crossed"])
-def test_every_two_arm_scenario_completes_on_the_robot(name: str) -> None:
-    """Stacks seen only from the top (independent_sides: 3 high; shared_start: 6 high on
-    the shared table, taller than the old fixed travel height) are looked under first."""
+@pytest.mark.parametrize("name", ROBOT_SCENARIOS)
+def test_every_scenario_completes_on_the_robot(name: str) -> None:
+    """Every shipped scenario, one-arm ones included. Stacks seen only from the top
+    (independent_sides: 3 high; shared_start: 6 high on the shared table, taller than the
+    old fixed travel height; five_high; buried_eight) are looked under first."""
     _demo(name, 400.0)
 
 

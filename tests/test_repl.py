@@ -725,8 +725,11 @@ def test_pybullet_world_opens(capsys, monkeypatch, tmp_path):
     )
     lines = out.splitlines()
     assert any(ln.startswith("pybullet world, scenario two_small") for ln in lines)
-    assert "t=0.45: start pickup(left, c)" in lines  # the program sees the cameras' view
+    assert "t=0.45: mind's eye: c seen by the left camera, created" in lines
+    # c is seen on top of b, which no camera sees: the program is not told that c
+    # stands on the table (it does not), and does not pick it up on that falsehood
+    assert not any("start pickup(left, c)" in ln for ln in lines)
     assert any(ln.startswith("t=0.5: real world: left_table: [c,b]") for ln in lines)
-    assert any(ln.startswith("mind's eye: left_table: [c]") for ln in lines)
+    assert "mind's eye: left_table: -  shared_table: [a]  right_table: [d]" in lines
     assert any(ln.startswith("error: on/2 is a percept") for ln in lines)
     assert any(ln.startswith("t=0.5: person: moved a onto right_table") for ln in lines)

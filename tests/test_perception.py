@@ -101,14 +101,13 @@ def test_a_put_down_spot_keeps_off_a_stack_not_yet_known(eye) -> None:
 
 
 def test_the_robot_looks_under_a_stack_before_telling_the_tr_node() -> None:
-    """A 3-high stack on the right table, seen from above: its top alone is visible.
-    With no command from the TR node, the right arm takes the top blocks off until the
-    bottom one is seen; the mind's eye then holds all three, each where it really is,
-    and the facts never said a block stood on the table when it did not."""
+    """A 2-high stack on the right table, seen from above: its top alone is visible.
+    With no command from the TR node, the right arm takes the top block off until the
+    bottom one is seen; the mind's eye then holds both, each where it really is, and
+    the facts never said a block stood on the table when it did not. (The same goes on
+    down a taller stack: the slow tests run 3-, 5- and 6-high ones.)"""
     x, y = RIGHT
-    stack = [("z", (x, y, scene.level_z(1))), ("y", (x, y, scene.level_z(2)))]
-    stack.append(("x", (x, y, scene.level_z(3))))
-    rig, spatial, _ = _rig(stack)
+    rig, spatial, _ = _rig([("z", (x, y, scene.level_z(1))), ("x", (x, y, scene.level_z(2)))])
     wrong: list[str] = []
 
     def record(eye: MindsEye) -> bool:
@@ -116,22 +115,18 @@ def test_the_robot_looks_under_a_stack_before_telling_the_tr_node() -> None:
         for fact in eye.facts():
             if fact[0] == "on" and support_of(fact[1], real) not in (None, fact[2]):
                 wrong.append(f"{rig.world.time:.2f}: told {fact}")
-        return set(eye.blocks) == {"x", "y", "z"} and not any(eye.peeks.values())
+        return set(eye.blocks) == {"x", "z"} and not any(eye.peeks.values())
 
     with rig:
         try:
-            _run(rig, 40.0, until=record)
+            _run(rig, 30.0, until=record)
             eye = _eye(rig)
-            assert set(eye.blocks) == {"x", "y", "z"}
-            assert eye.peeked == 2
-            for label in "xyz":
+            assert set(eye.blocks) == {"x", "z"}
+            assert eye.peeked == 1
+            for label in "xz":
                 assert math.dist(eye.pose(label)[0], rig.world.block_pose(label)[0]) < 0.01
             assert wrong == []
-            assert eye.facts() == [
-                ("on", "x", "right_table"),
-                ("on", "y", "right_table"),
-                ("on", "z", "right_table"),
-            ]
+            assert eye.facts() == [("on", "x", "right_table"), ("on", "z", "right_table")]
         finally:
             spatial.close()
 

@@ -160,8 +160,11 @@ class MindsEye:
         self.jobs: dict[str, Job | None] = {arm: None for arm in ARMS}
         self.misses: dict[str, int] = {}
         self.survey: dict[str, tuple[tuple[float, float], ...]] = {arm: () for arm in ARMS}
-        if survey:  # the shared table is no arm's home: the left arm looks at it first
-            self.survey["left"] = (scene.TABLES["shared_table"].centre,)
+        if survey:  # every table is looked at, still, before any block is put on one:
+            # each arm's own, and the shared table (no arm's home) by the left arm
+            for arm in ARMS:
+                self.survey[arm] = (scene.TABLES[scene.HOME_TABLE[arm]].centre,)
+            self.survey["left"] += (scene.TABLES["shared_table"].centre,)
         self.events: list[str] = []
         """Creations, removals and job changes, for progress output (the runner drains it)."""
         self.updates = 0

@@ -12,7 +12,7 @@ import types
 import cv2
 import pytest
 
-from robot.pybullet_run import Demo, run_pybullet, simulate_pybullet
+from robot.pybullet_run import PERSON_SCALE, Demo, run_pybullet, simulate_pybullet
 from robot.scenario import load_scenario, scenario_names
 from trlang.program import load_program
 
@@ -50,12 +50,12 @@ def _check_agreement(demo: Demo, seen: dict[str, int], failures: list[str]) -> N
             failures.append(f"{now:.2f}: {label} is {d * 100:.1f} cm off in the mind's eye")
 
 
-def _demo(name: str, limit: float) -> None:
+def _demo(name: str, limit: float, person_scale: float = PERSON_SCALE) -> None:
     scenario = load_scenario(name)
     program = load_program(scenario.program())
     seen = {"moves": 0}
     failures: list[str] = []
-    with Demo(program, scenario, seed=0) as demo:
+    with Demo(program, scenario, seed=0, person_scale=person_scale) as demo:
         result = simulate_pybullet(
             demo, time_limit=limit, on_update=lambda d: _check_agreement(d, seen, failures)
         )
@@ -71,7 +71,9 @@ def _demo(name: str, limit: float) -> None:
 
 
 def test_two_small_completes_on_the_robot() -> None:
-    _demo("two_small", 120.0)
+    # The hindrance (a to the far table) once the towers stand: at the usual scale it
+    # comes while the left arm is taking a, and is rightly skipped.
+    _demo("two_small", 120.0, person_scale=9.0)
 
 
 @pytest.mark.slow

@@ -15,7 +15,6 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from robot.sim import Sim
@@ -112,29 +111,36 @@ def render(
     spec: CameraSpec,
     pose: CameraPose,
     hidden: Iterable[int] = (),
+    depth_out: list[np.ndarray] | None = None,
+    light: tuple[tuple[float, float, float], float, float, bool] | None = None,
 ) -> np.ndarray:
     """A BGR uint8 image of ``sim`` seen by the camera, the ``hidden`` bodies left out.
 
     Hiding the arms (alpha 0 on every link for the render) is what makes the
     wrist cameras fast: TinyRenderer skips invisible shapes, and the Panda
-    meshes are most of the scene's triangles.
+    meshes are most of the scene's triangles. With ``depth_out``, the depth of
+    each pixel along the camera's axis (metres) is appended to it: what a depth
+    camera beside the colour one measures, by which a nearer surface in the way
+    (a hand) tells occlusion from absence. ``light`` is (direction, ambient,
+    diffuse, shadows) if not the default light from straight above.
     """
+    direction, ambient, diffuse, shadows = light or ((0.0, 0.0, 1.0), 0.6, 0.4, False)
     restore = []
     for body in hidden:
         for shape in sim.getVisualShapeData(body):
             restore.append((body, shape[1], shape[7]))
             sim.changeVisualShape(body, shape[1], rgbaColor=(0, 0, 0, 0))
     try:
-        _, _, rgba, _, _ = sim.getCameraImage(
+        _, _, rgba, depth, _ = sim.getCameraImage(
             spec.width,
             spec.height,
             viewMatrix=pose.view_matrix(sim),
             projectionMatrix=spec.projection(sim),
             renderer=sim.ER_TINY_RENDERER,
-            shadow=0,
-            lightDirection=(0.0, 0.0, 1.0),
-            lightAmbientCoeff=0.6,
-            lightDiffuseCoeff=0.4,
+            shadow=int(shadows),
+            lightDirection=direction,
+            lightAmbientCoeff=ambient,
+            lightDiffuseCoeff=diffuse,
             lightSpecularCoeff=0.0,
             flags=sim.ER_NO_SEGMENTATION_MASK,
         )
@@ -142,4 +148,8 @@ def render(
         for body, link, colour in restore:
             sim.changeVisualShape(body, link, rgbaColor=colour)
     img = np.reshape(np.asarray(rgba, np.uint8), (spec.height, spec.width, 4))
-    return cv2.cvtColor(img, cv2.COLOR_RGBA2BGR)
+    if depth_out is not None:
+        buffer = np.reshape(np.asarray(depth, np.float32), (spec.height, spec.width))
+        near, far = spec.near, spec.far
+        depth_out.append(far * near / (far - (far - near) * buffer))
+    return np.ascontiguousarray(img[:, :, 2::-1])

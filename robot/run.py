@@ -20,7 +20,12 @@ to the step.
 The run stops when the goal holds and everything is quiet: no action
 commanded or running and no person edit still to come (so that a scripted
 hindrance after the towers first stand is still seen and repaired), or at a
-time limit. ``simulate`` is the same loop as a library call, which the tests
+time limit, or when it is stalled (``robot.stall``): without the goal, nothing
+can change any more, or the program's percepts and actions have not changed
+and the person has not acted for a minute of simulated time with no edit
+still to come. A
+stall is an error: the run ends with a ``stalled:`` line naming what each
+task waits for. ``simulate`` is the same loop as a library call, which the tests
 and benchmarks use; ``run_world`` adds the progress output and the summary.
 """
 
@@ -33,6 +38,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from robot.blocks import BlocksWorld, BlocksWorldNode, GoalTower, WorldEvent, goal_reached
+from robot.stall import STALL_AFTER, StallWatch, describe_stall
 from trlang.errors import TRError
 from trlang.program import Program
 from trlang.runtime.agent import Agent
@@ -308,6 +314,8 @@ class RunResult:
     time: float
     updates: int
     rejected: list[str] = field(default_factory=list)
+    stalled: str | None = None
+    """The ``stalled:`` line if the run stalled (``robot.stall``), else None."""
 
     @property
     def moves(self) -> int:
@@ -330,6 +338,7 @@ def simulate(
     on_update: Callable[[BlocksWorld, Agent], None] | None = None,
     engine: str = "fast",
     observers: Sequence[Callable[[str, frozenset], None]] = (),
+    stall_after: float = STALL_AFTER,
 ) -> RunResult:
     """Run ``program`` with ``tasks`` on ``world`` (mutated in place) until the
     ``goals`` hold and all is quiet, or ``time_limit`` simulated seconds.
@@ -344,11 +353,22 @@ def simulate(
     active.observers.extend(observers)
     agent: Agent = active.node("tr").belief
     rule = StopRule(time_limit)
+    watch = StallWatch(world.time, stall_after)
+    seen_events = 0
+    stalled: str | None = None
+
+    def explain(action: object) -> str | None:
+        return _why_not_done(world, action)
+
     while True:
         before = world.time
         active.update()
         if on_update is not None:
             on_update(world, agent)
+        new_events = world.events[seen_events:]
+        seen_events = len(world.events)
+        state = frozenset(agent.actions) | frozenset(world.percepts())
+        watch.observe(world.time, state, any(e.kind == "person" for e in new_events))
         running = bool(world.running()) or bool(world.pending_edits())
         if rule.done(
             before=before,
@@ -359,11 +379,39 @@ def simulate(
             quiet=not agent.actions and not running,
         ):
             break
+        if watch.stalled(
+            world.time,
+            reached=goal_reached(world, goals),
+            edits_to_come=bool(world.pending_edits()),
+        ):
+            stalled = describe_stall(agent, watch.quiet_for(world.time), explain)
+            break
     world.set_actions(frozenset(), world.time)
     reached = goal_reached(world, goals)
+    if stalled is None and not reached and world.time < time_limit:
+        # (the stop rule found that nothing can change any more)
+        stalled = describe_stall(
+            agent, f"at {world.time:.2f} s nothing can change any more", explain
+        )
     return RunResult(
-        world, agent, reached, rule.quiet, world.time, active.steps, built.sensing.rejected
+        world,
+        agent,
+        reached,
+        rule.quiet,
+        world.time,
+        active.steps,
+        built.sensing.rejected,
+        stalled,
     )
+
+
+def _why_not_done(world: BlocksWorld, action: object) -> str | None:
+    """The world's last word on ``action``: why it ignored it, if it did."""
+    text = format_term(action) + ": "
+    for event in reversed(world.events):
+        if event.kind in ("ignored", "failed") and event.text.startswith(text):
+            return f"the world {event.kind} it: {event.text[len(text) :]}"
+    return None
 
 
 class StopRule:
@@ -538,8 +586,10 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     for Foxglove (``robot.run_log``). The symbolic world is deterministic, so
     ``--seed`` changes nothing here (the PyBullet world uses it).
 
-    Exit status 0 if the goal was reached, 1 if not, 2 if the run could not
-    start (no such world or scenario).
+    The run ends at ``--time-limit`` simulated seconds (default 600), or
+    earlier with a ``stalled:`` line if it stalls (``robot.stall``).
+    Exit status 0 if the goal was reached, 1 if not (stalled or out of time),
+    2 if the run could not start (no such world or scenario).
     """
     out = sys.stdout
     err = sys.stderr
@@ -625,6 +675,7 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
             on_update=on_update,
             engine=getattr(args, "engine", "fast"),
             observers=[recorder.observe] if recorder is not None else [],
+            time_limit=getattr(args, "time_limit", None) or TIME_LIMIT,
         )
         if recorder is not None:
             recorder.update(result.world, result.agent)  # (the actions stopped at the end)
@@ -706,3 +757,7 @@ def print_summary(result: RunResult | Summary, name: str, out: IO[str]) -> None:
         out.write("  tasks at the end:\n")
         for line in s.tasks.splitlines():
             out.write(f"    {line}\n")
+    if result.stalled:
+        out.write(result.stalled + "\n")
+    elif not result.reached:
+        out.write(f"time limit: {result.time:.2f} s simulated, without the goal\n")

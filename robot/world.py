@@ -86,6 +86,8 @@ class Frame:
     joint_torques: tuple[float, ...]
     wrist_force: tuple[float, float, float]
     spec: CameraSpec | None = None
+    depth: np.ndarray | None = field(default=None, repr=False)
+    """Per pixel, the distance (m) along the camera's axis to the nearest surface."""
 
 
 class Actor(Protocol):
@@ -120,6 +122,10 @@ class World:
             self.arms[name] = body
         self.blocks: dict[str, int] = {}
         self.occluders: list[int] = []
+        self.light: tuple[tuple[float, float, float], float, float, bool] | None = None
+        self.gain = 1.0
+        self.pixel_noise = 0.0
+        self._noise = np.random.default_rng(0)
         self.actors = list(actors)
         self.time = 0.0
         self.steps = 0
@@ -127,7 +133,9 @@ class World:
         self._closed = {name: False for name in ARMS}
         self._camera: dict[str, CameraSpec | None] = {name: self.spec for name in ARMS}
         """Each wrist camera's order (``CameraCommand``): an image with this spec, or none."""
-        self._last_image: dict[str, tuple[tuple[float, ...], CameraSpec, np.ndarray]] = {}
+        self._last_image: dict[
+            str, tuple[tuple[float, ...], CameraSpec, np.ndarray, np.ndarray]
+        ] = {}
         self.renders = 0
         """Wrist-camera images rendered (not counting the ones given again unchanged)."""
         for name in ARMS:
@@ -163,6 +171,22 @@ class World:
         """Ground truth: a block's centre and yaw (for tests and the person, never a controller)."""
         pos, quat = self.sim.getBasePositionAndOrientation(self.blocks[label])
         return tuple(pos), self.sim.getEulerFromQuaternion(quat)[2]
+
+    def set_camera_conditions(
+        self,
+        *,
+        light: tuple[tuple[float, float, float], float, float, bool] | None = None,
+        gain: float = 1.0,
+        pixel_noise: float = 0.0,
+        seed: int = 0,
+    ) -> None:
+        """How the wrist cameras see: the light (direction, ambient, diffuse, shadows;
+        None for straight above), an image gain, and the sigma of Gaussian pixel noise
+        (0 to 255, drawn from ``seed``)."""
+        self.light = light
+        self.gain = gain
+        self.pixel_noise = pixel_noise
+        self._noise = np.random.default_rng(seed)
 
     def add_occluder(
         self,
@@ -244,7 +268,8 @@ class World:
 
     def render(self, arm: str, spec: CameraSpec | None = None) -> np.ndarray:
         """The wrist camera's BGR image (read-only); the arms (and the floor, never looked
-        at) left out. The camera's last image again if nothing in its scene has moved."""
+        at) left out. The camera's last image again if nothing in its scene has moved;
+        its depth image is ``last_depth(arm)``."""
         spec = spec or self.spec
         state = self.sim.getLinkState(self.arms[arm], panda.HAND_LINK, computeForwardKinematics=1)
         pose = CameraPose.from_link(state[4], state[5])
@@ -253,11 +278,27 @@ class World:
         if last is not None and last[1] == spec and _same(last[0], key):
             return last[2]
         hidden = (*self.arms.values(), self.floor)
-        image = camera.render(self.sim, spec, pose, hidden)
+        depth: list[np.ndarray] = []
+        image = camera.render(self.sim, spec, pose, hidden, depth, self.light)
         image.flags.writeable = False
-        self._last_image[arm] = (key, spec, image)
+        self._last_image[arm] = (key, spec, image, depth[0])
         self.renders += 1
         return image
+
+    def last_depth(self, arm: str) -> np.ndarray | None:
+        """The depth image of the arm's last render (metres along the camera's axis)."""
+        last = self._last_image.get(arm)
+        return None if last is None else last[3]
+
+    def _shaded(self, image: np.ndarray) -> np.ndarray:
+        """The image under the scenario's conditions: its gain, its pixel noise (fresh
+        noise each frame, from the world's seed)."""
+        if self.gain == 1.0 and self.pixel_noise <= 0.0:
+            return image
+        shaded = image.astype(np.float32) * self.gain
+        if self.pixel_noise > 0.0:
+            shaded += self._noise.normal(0.0, self.pixel_noise, image.shape)
+        return np.clip(shaded, 0, 255).astype(np.uint8)
 
     def _scene_key(
         self, spec: CameraSpec, pose: CameraPose, hand: Sequence[float]
@@ -287,10 +328,13 @@ class World:
         link7 = self.sim.getLinkState(body, panda.WRIST_JOINT - 1, computeForwardKinematics=1)
         rot = camera.quat_matrix(link7[5])
         force = rot @ np.asarray(wrist[:3])
+        spec = self._camera[arm]
+        image = self._shaded(self.render(arm, spec)) if spec else None
         return Frame(
             arm=arm,
             time=self.time,
-            image=self.render(arm, spec) if (spec := self._camera[arm]) else None,
+            image=image,
+            depth=self.last_depth(arm) if spec else None,
             joints=tuple(s[0] for s in states),
             fingers=(fingers[0][0], fingers[1][0]),
             finger_forces=(fingers[0][3], fingers[1][3]),

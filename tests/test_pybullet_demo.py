@@ -12,8 +12,8 @@ import types
 import cv2
 import pytest
 
-from robot.pybullet_run import Demo, run_pybullet, simulate_pybullet
-from robot.scenario import load_scenario
+from robot.pybullet_run import PERSON_SCALE, Demo, run_pybullet, simulate_pybullet
+from robot.scenario import load_scenario, scenario_names
 from trlang.program import load_program
 
 PERSON_GRACE = 15.0
@@ -50,19 +50,19 @@ def _check_agreement(demo: Demo, seen: dict[str, int], failures: list[str]) -> N
             failures.append(f"{now:.2f}: {label} is {d * 100:.1f} cm off in the mind's eye")
 
 
-def _demo(name: str, limit: float) -> None:
-    program = load_program("programs/towers.tr")
+def _demo(name: str, limit: float, person_scale: float = PERSON_SCALE) -> None:
     scenario = load_scenario(name)
+    program = load_program(scenario.program())
     seen = {"moves": 0}
     failures: list[str] = []
-    with Demo(program, scenario, seed=0) as demo:
+    with Demo(program, scenario, seed=0, person_scale=person_scale) as demo:
         result = simulate_pybullet(
             demo, time_limit=limit, on_update=lambda d: _check_agreement(d, seen, failures)
         )
         assert result.reached, f"{name}: not reached in {limit} s: {result.layout}"
         assert not failures, failures
         assert result.moves >= len(scenario.goals)
-        assert result.interventions, "the person never acted"
+        assert result.interventions or not scenario.edits, "the person never acted"
         assert all(h is None for h in demo.eye.held.values())
     print(
         f"\n{name}: {result.moves} moves, {result.sim_time:.1f} s simulated, "
@@ -71,12 +71,26 @@ def _demo(name: str, limit: float) -> None:
 
 
 def test_two_small_completes_on_the_robot() -> None:
-    _demo("two_small", 120.0)
+    # The hindrance (a to the far table) once the towers stand: at the usual scale it
+    # comes while the left arm is taking a, and is rightly skipped.
+    _demo("two_small", 120.0, person_scale=9.0)
 
 
 @pytest.mark.slow
 def test_paper_demonstration_completes_on_the_robot() -> None:
     _demo("paper_labcot", 400.0)
+
+
+ROBOT_SCENARIOS = [n for n in scenario_names() if n not in ("two_small", "paper_labcot")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ROBOT_SCENARIOS)
+def test_every_scenario_completes_on_the_robot(name: str) -> None:
+    """Every shipped scenario, one-arm ones included. Stacks seen only from the top
+    (independent_sides: 3 high; shared_start: 6 high on the shared table, taller than the
+    old fixed travel height; five_high; buried_eight) are looked under first."""
+    _demo(name, 400.0)
 
 
 def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -> None:

@@ -712,6 +712,8 @@ class Summary:
     rejected: int
     tasks: str
     """The program's tasks at the end (``Agent.describe_tasks``), '' if none."""
+    stalled: str | None = None
+    """The ``stalled:`` line (``robot.stall``; in process only, so far)."""
 
     @classmethod
     def of(cls, result: RunResult) -> Summary:
@@ -730,6 +732,7 @@ class Summary:
             ignored=result.count("ignored"),
             rejected=len(result.rejected),
             tasks=result.agent.describe_tasks() if result.agent.tasks else "",
+            stalled=result.stalled,
         )
 
 
@@ -757,7 +760,7 @@ def print_summary(result: RunResult | Summary, name: str, out: IO[str]) -> None:
         out.write("  tasks at the end:\n")
         for line in s.tasks.splitlines():
             out.write(f"    {line}\n")
-    if result.stalled:
-        out.write(result.stalled + "\n")
-    elif not result.reached:
-        out.write(f"time limit: {result.time:.2f} s simulated, without the goal\n")
+    if s.stalled:
+        out.write(s.stalled + "\n")
+    elif not s.reached:
+        out.write(f"time limit: {s.time:.2f} s simulated, without the goal\n")

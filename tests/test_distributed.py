@@ -194,7 +194,9 @@ def test_a_frozen_node_is_told_from_the_one_waiting_for_it() -> None:
 def test_free_running_a_killed_node_is_reported_within_two_seconds() -> None:
     data, _ = driver("fault", "kill", "tr", "3", "free")
     assert data["nodes"] == ["tr"]
-    assert "node 'tr' died" in data["fault"]
+    # (whichever the coordinator notices first: the Zenoh session vanishing, or
+    # the process it started exiting)
+    assert re.search(r"node 'tr' (died|exited with status -9)", data["fault"]), data["fault"]
     assert data["wall_to_report"] <= 2.0
     assert_gone(data["pids"])
 

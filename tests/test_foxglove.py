@@ -188,7 +188,7 @@ def test_pybullet_recording_matches_the_world(tmp_path: Path, monkeypatch, capsy
         seed=0,
         quiet=False,  # (the progress output drains the mind's eye's events)
         person_scale=0.2,  # (the person's hindrance at 0.8 s)
-        time_limit=2.5,
+        time_limit=7.0,  # (the first command at 6.15 s: the survey, and a look under c)
         trace=str(trace),
         mcap=str(path),
     )
@@ -216,7 +216,9 @@ def test_pybullet_recording_matches_the_world(tmp_path: Path, monkeypatch, capsy
 
     believed = entities(got["/minds_eye/scene"][-1][1])
     end = real[max(real)]
-    for label in ("a", "c", "d"):  # the blocks the cameras have seen by then
+    # the blocks the cameras have seen by then, standing (c is in the left hand:
+    # the spatial node took it off b to look under it)
+    for label in ("a", "d"):
         p = believed[f"block_{label}"].cubes[0].pose.position
         assert math.dist((p.x, p.y, p.z), end[label][0]) < 0.01, label
 

@@ -32,7 +32,7 @@ from robot.blocks import TABLE, GoalTower, towers_stand
 from robot.controller import report_sensing
 from robot.demo_person import ScenarioPerson
 from robot.rig import Rig
-from robot.run import open_run_log, open_trace_file
+from robot.run import close_outputs, open_outputs
 from robot.scenario import Scenario, ScenarioError, load_scenario
 from robot.spatial import ARMS, MindsEye, SpatialNode, arm_goals, support_of, tr_facts, why_not
 from robot.stall import STALL_AFTER, StallWatch, describe_stall
@@ -42,7 +42,7 @@ from trlang.program import Program
 from trlang.runtime.agent import Agent
 from trlang.runtime.hierarchy import Connection
 from trlang.runtime.tr_node import TRNode, as_text
-from trlang.runtime.trace import Trace, json_writer
+from trlang.runtime.trace import Trace
 from trlang.terms import format_term
 
 __all__ = ["Demo", "DemoResult", "build_world", "real_layout", "run_pybullet", "simulate_pybullet"]
@@ -430,26 +430,14 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     trace = Trace()
     trace.listeners.append(progress.trace_event)
     try:
-        log = open_run_log(args, robot=True)
+        log, trace_file = open_outputs(args, trace, robot=True)
     except TRError as e:
         print(f"trc run: {e}", file=err)
         return 2
     try:
-        trace_file = open_trace_file(getattr(args, "trace", None))
-    except OSError as e:
-        print(f"trc run: cannot write {args.trace}: {e.strerror}", file=err)
-        if log is not None:
-            log.close()
-        return 2
-    if trace_file is not None:
-        trace.listeners.append(json_writer(trace_file))
-    try:
         return _run(program, scenario, tasks, args, progress, trace, log)
     finally:
-        if trace_file is not None:
-            trace_file.close()
-        if log is not None:
-            log.close()
+        close_outputs(log, trace_file)
 
 
 def _run(

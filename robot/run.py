@@ -568,9 +568,29 @@ def open_run_log(args: Any, robot: bool) -> Any:
     )
 
 
-def open_trace_file(path: str | None) -> IO[str] | None:
-    """The ``--trace FILE`` to write; ``OSError`` if it cannot be."""
-    return open(path, "w", encoding="utf-8") if path else None  # noqa: SIM115
+def open_outputs(args: Any, trace: Trace, robot: bool) -> tuple[Any, IO[str] | None]:
+    """What a world run writes besides its progress: the run log (``open_run_log``)
+    and the ``--trace FILE``, whose writer joins ``trace``'s listeners. Raises
+    ``TRError`` with a message for the user if either cannot be opened (and leaves
+    nothing open)."""
+    log = open_run_log(args, robot=robot)
+    path = getattr(args, "trace", None)
+    try:
+        trace_file = open(path, "w", encoding="utf-8") if path else None  # noqa: SIM115
+    except OSError as e:
+        close_outputs(log, None)
+        raise TRError(f"cannot write {path}: {e.strerror}") from None
+    if trace_file is not None:
+        trace.listeners.append(json_writer(trace_file))
+    return log, trace_file
+
+
+def close_outputs(log: Any, trace_file: IO[str] | None) -> None:
+    """Close what ``open_outputs`` opened."""
+    if trace_file is not None:
+        trace_file.close()
+    if log is not None:
+        log.close()
 
 
 def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) -> int:
@@ -624,19 +644,10 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     if not quiet:
         trace.listeners.append(progress.trace_event)
     try:
-        log = open_run_log(args, robot=False)
+        log, trace_file = open_outputs(args, trace, robot=False)
     except TRError as e:
         print(f"trc run: {e}", file=err)
         return 2
-    try:
-        trace_file = open_trace_file(getattr(args, "trace", None))
-    except OSError as e:
-        print(f"trc run: cannot write {args.trace}: {e.strerror}", file=err)
-        if log is not None:
-            log.close()
-        return 2
-    if trace_file is not None:
-        trace.listeners.append(json_writer(trace_file))
 
     def report(message: str) -> None:
         print(f"[{world.time:7.2f}] {message}", file=err, flush=True)
@@ -681,10 +692,7 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
             recorder.update(result.world, result.agent)  # (the actions stopped at the end)
             recorder.finish()
     finally:
-        if trace_file is not None:
-            trace_file.close()
-        if log is not None:
-            log.close()
+        close_outputs(log, trace_file)
     if not quiet:
         progress.world_events(result.world)
     print_summary(result, scenario.name, out)

@@ -8,14 +8,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def trc(*args: str, stdin: str = "") -> subprocess.CompletedProcess:
+def trc(*args: str, stdin: str = "", timeout: float = 60) -> subprocess.CompletedProcess:
+    """``trc ARGS`` in a process of its own, from the project's root."""
     return subprocess.run(
         [sys.executable, "-m", "trlang.cli", *args],
         input=stdin,
         capture_output=True,
         text=True,
         cwd=ROOT,
-        timeout=60,
+        timeout=timeout,
     )
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.test_cli import trc as cli_trc
 from trlang.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,13 +30,7 @@ SCENARIO = ["--world", "symbolic", "--scenario", "paper_labcot"]
 
 
 def trc(*args: str, timeout: float = 90) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "trlang.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=timeout,
-    )
+    return cli_trc(*args, timeout=timeout)
 
 
 def driver(*args: str) -> tuple[dict, str]:

@@ -597,16 +597,17 @@ class ReferenceAgent(Agent):
                 break
             for update in choice.rule.updates:
                 try:
-                    if update.kind in ("remember", "forget"):
+                    if self._apply_update(task, update, choice.values):
                         self._changed_by = (task.name, choice.rule.proc, update.span)
-                    self._apply_update(task, update, choice.values)
                 except TRRuntimeError as error:
                     self._report(
                         Report("update_error", error.message, self.now, task.name, span=update.span)
                     )
 
-    def _apply_update(self, task: Task, update, values: list) -> None:
+    def _apply_update(self, task: Task, update, values: list) -> bool:
+        """Carry out one update; whether it changed the beliefs."""
         kind = update.kind
+        changed = False
         args = [build(values) for build in update.args]
         if kind == "remember":
             fact = ground_value(args[0], "the fact to remember")
@@ -615,12 +616,12 @@ class ReferenceAgent(Agent):
             if self.store.remember(fact):
                 if self.trace.active:
                     self._emit("remember", task=task.name, fact=format_term(fact))
-                self._due = True
+                self._due = changed = True
         elif kind == "forget":
             for fact in self.store.forget(resolve(args[0])):
                 if self.trace.active:
                     self._emit("forget", task=task.name, fact=format_term(fact))
-                self._due = True
+                self._due = changed = True
         elif kind == "start_task":
             name = ground_value(args[0], "the task name")
             asker = (task.name, update.span)
@@ -632,6 +633,7 @@ class ReferenceAgent(Agent):
             text = format_term(resolve(args[0]))
             self._emit("log", task=task.name, message=text)
             self._report(Report("log", text, self.now, task.name, span=update.span))
+        return changed
 
 
 def stack_too_deep(choice: Choice) -> TRRuntimeError:

@@ -75,7 +75,7 @@ def test_deeply_nested_guards_and_terms_compile_and_run(engine: str) -> None:
 
 DEEP_GUARDS = {
     # the limit itself: 999 brackets and the procedure's brace, 998 operators
-    "a list 999 deep": ("X = " + "[" * 999 + "]" * 999, "x(X)", None),
+    "a list 999 deep": ("X = " + "[" * 999 + "]" * 999, "x(X)", "x(" + "[" * 999 + "]" * 999 + ")"),
     "a sum of 998 terms": ("X is " + " + ".join(["1"] * 998), "x(X)", "x(998)"),
     "999 nots": ("not " * 999 + "b", "x(0)", "x(0)"),
     "1 + (1 + (...)) 499 deep": ("X is " + "(1 + " * 499 + "1" + ")" * 499, "x(X)", "x(500)"),
@@ -92,7 +92,7 @@ def test_a_guard_nests_at_most_1000_deep(case: str) -> None:
     guard, action, expected = DEEP_GUARDS[case]
     source = f"percept a, b\naction x(term)\nproc p {{ a & {guard} ~> {action}\n"
     source += "  true ~> x(none) }\ntask m = p\n"
-    if expected is not None and expected[0].isdigit() and ":" in expected:
+    if expected[0].isdigit():  # (a place: refused there)
         message = (
             "the text nests more than 1000 deep here (each bracket, operator and 'not' "
             "is a level): the limit of a term's nesting"
@@ -103,7 +103,7 @@ def test_a_guard_nests_at_most_1000_deep(case: str) -> None:
         reports, agent = run_reports(source, engine, percepts=("a",))
         assert reports == []
         (act,) = [format_term(a) for a in agent.actions]
-        assert act.startswith("x(") and (expected is None or act == expected)
+        assert act == expected
 
 
 # ---------------------------------------------------------------- runaway programs

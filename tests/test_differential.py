@@ -644,6 +644,33 @@ def test_the_programs_make_everything_happen() -> None:
     assert not seen["crash"]
 
 
+#: programs the engines' counts of a guard's search are compared on
+SEARCH_PROGRAMS = 60
+
+
+@pytest.mark.parametrize("most", [0, 1])
+def test_the_engines_count_a_guards_search_alike(
+    monkeypatch: pytest.MonkeyPatch, most: int
+) -> None:
+    """``MAX_GUARD_RETRIES`` set low, so that generated guards pass it: the
+    fast engine (lanes, caches, fused tests, ``holding(_)`` asked once) must
+    count each guard's backtracks as the meaning does, and so fail the same
+    guards at the same cycles, and no others."""
+    monkeypatch.setattr("trlang.limits.MAX_GUARD_RETRIES", most)
+    failed = 0
+    for seed in range(SEARCH_PROGRAMS):
+        case = generate(seed, steps=60, without=CI_WITHOUT)
+        program = compile_case(case)
+        failure, where, ref = check_program(
+            program, tame(program, case.steps), only=("fast", "none")
+        )
+        assert failure is None, f"seed {seed}: {where}: {failure}"
+        failure = check_program(program, tame(program, case.steps), only=("full", "none"))[0]
+        assert failure is None, f"seed {seed} (full evaluation): {failure}"
+        failed += any("backtracked more than" in str(r) for r in ref.reports)
+    assert failed >= 3, f"only {failed} of {SEARCH_PROGRAMS} programs passed the limit"
+
+
 @pytest.mark.slow
 def test_fast_engine_agrees_on_thousands_of_programs() -> None:
     summary = run_many(range(SLOW_PROGRAMS), SLOW_STEPS, jobs=2, quiet=True)

@@ -21,12 +21,9 @@ d. **runaway programs**: endless recursion in procedures and relations,
    bombs: the run ends, and the task ends with our error at its place.
 
 Every example runs under a deadline (``DEADLINE`` seconds, ``SIGALRM``) and
-may add at most ``MEMORY`` bytes to the process. A failure that is known and
-not yet fixed is listed in ``KNOWN``, with a pattern of the inputs that show
-it: the fuzzers pass over a failure that matches it (and do not even run an
-input that would hang), and ``test_known_failure`` holds its reproducer as a
-strict ``xfail``, so that the fix is noticed (the test then passes, and fails
-as strict: take the entry out of ``KNOWN``).
+may add at most ``MEMORY`` bytes to the process. No failure is known: each
+one found has been fixed, and its reproducer is a test of its own, with the
+exact message (the tests after each fuzzer, and "the reproducers" at the end).
 
     pytest tests/test_fuzz.py              # CI: derandomized, about 40 s
     pytest tests/test_fuzz.py -m slow      # 3,000 random examples a fuzzer
@@ -156,43 +153,6 @@ def pythonism(text: str) -> str | None:
     """The Python in a message meant for a user, or ``None``."""
     m = PYTHON.search(text)
     return None if m is None else m.group(0)
-
-
-# ---------------------------------------------------------------- known failures
-
-
-@dataclass(frozen=True)
-class Known:
-    """A failure found and not yet fixed. An example is taken for it when
-    its failure's description matches ``failure`` and its input (the repr of
-    what was fed in) matches ``given``; where ``skip`` is set, an input that
-    matches ``given`` is not even run (it hangs, or takes memory). ``reproduce``
-    raises while the failure stands."""
-
-    name: str
-    reason: str
-    reproduce: Callable[[], None]
-    given: str = ""  # a regular expression on the input
-    failure: str = ""  # a regular expression on the failure's description
-    skip: bool = False
-
-
-KNOWN: list[Known] = []
-
-
-def skipped(given: str) -> Known | None:
-    """The known failure that an input is not run for, if any."""
-    return next((k for k in KNOWN if k.skip and re.search(k.given, given)), None)
-
-
-def unknown(failure: str | None, given: str) -> str | None:
-    """``failure``, unless it is a known one."""
-    if failure is None:
-        return None
-    for k in KNOWN:
-        if not k.skip and re.search(k.failure, failure) and re.search(k.given, given):
-            return None
-    return failure
 
 
 def settle(failure: str | None) -> None:
@@ -551,11 +511,9 @@ def smoke(program: Program, engine: str, schedule: Schedule) -> tuple[list, list
 
 def check_program(source: str, schedule: Schedule, file: str = "fuzz.tr") -> str | None:
     """Compile ``source`` and, if it compiles, run it on both engines: what
-    went wrong (unless it is known), or ``None``."""
+    went wrong, or ``None``."""
     given = f"source={source!r}"
-    if skipped(given):
-        return None
-    return unknown(_check_program(source, schedule, file, shorten(given)), given)
+    return _check_program(source, schedule, file, shorten(given))
 
 
 def _check_program(
@@ -888,9 +846,7 @@ def check_script(script: list[Line]) -> str | None:
     (the good lines alone, bad facts taken out): what went wrong, or ``None``."""
     texts = [line.text for line in script]
     given = f"lines={texts!r}"
-    if skipped(given):
-        return None
-    return unknown(_check_script(script, texts, shorten(given)), given)
+    return _check_script(script, texts, shorten(given))
 
 
 def _check_script(script: list[Line], texts: list[str], shown: str = "") -> str | None:
@@ -968,9 +924,7 @@ def check_mutated_lines(lines: list[str]) -> str | None:
     """Mutated lines, which may be good or bad: no exception, each report at
     a line, at most one that skips it; then a good line still takes."""
     given = f"lines={lines!r}"
-    if skipped(given):
-        return None
-    return unknown(_check_mutated_lines(lines, shorten(given)), given)
+    return _check_mutated_lines(lines, shorten(given))
 
 
 def _check_mutated_lines(lines: list[str], shown: str) -> str | None:
@@ -1189,11 +1143,9 @@ def repl_lines(draw: st.DrawFn) -> str:
 
 def check_repl(name: str, lines: list[str]) -> str | None:
     """Each line through a REPL of program ``name``, then the known query:
-    what went wrong (unless it is known), or ``None``."""
+    what went wrong, or ``None``."""
     given = f"program={name!r} lines={lines!r}"
-    if skipped(given):
-        return None
-    return unknown(_check_repl(name, lines, shorten(given)), given)
+    return _check_repl(name, lines, shorten(given))
 
 
 def _check_repl(
@@ -1427,12 +1379,10 @@ runaways = st.builds(
 
 
 def check_runaway(runaway: Runaway, seconds: float = DEADLINE) -> str | None:
-    """Run a runaway on both engines: what went wrong (unless it is known),
+    """Run a runaway on both engines: what went wrong,
     or ``None``."""
     given = f"template={runaway.name!r} source={runaway.source!r}"
-    if skipped(given):
-        return None
-    return unknown(_check_runaway(runaway, given, seconds), given)
+    return _check_runaway(runaway, given, seconds)
 
 
 def _check_runaway(runaway: Runaway, shown: str = "", seconds: float = DEADLINE) -> str | None:
@@ -1496,9 +1446,9 @@ def test_runaway_template(template: str) -> None:
     settle(check_runaway(_runaway(template, 24, "2", "loop")))
 
 
-# ---------------------------------------------------------------- the known failures
+# ---------------------------------------------------------------- the reproducers
 
-#: seconds a known hang's reproducer may take (fixed, it takes milliseconds)
+#: seconds a reproducer of a hang may take (fixed, it takes milliseconds)
 REPRO = 1.0
 #: the fuzzers' smoke run of a reproducer
 ONE_RUN: Schedule = [(0.0, [0]), (0.5, [1]), (1.5, [2, 3])]
@@ -1584,55 +1534,106 @@ def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
     assert repl.handle("step").splitlines()[0] == "t=2502.0: stop turn(left), start move(1)"
 
 
-KNOWN.extend(
-    [
-        Known(
-            "terms_doubling",
-            "a term that doubles each call (p(f(X, X)), r(X) <= r(f(X, X)), remember(t(f(X, "
-            "X)))): no limit on a term's size, only its depth: is_ground, format_term, keys "
-            "walk the shared subterms as a tree, 2^depth; the run hangs",
-            _runaways("proc_double", "rel_double", "belief_double"),
-            given=r"template='(?:proc|rel|belief)_double'",
-            skip=True,
-        ),
-        Known(
-            "guard_search",
-            "a guard searching 2^20 and more subsets (member(Xi, [0, 1]) & ... & sum < 0): "
-            "no limit on a guard's search; the run hangs",
-            _runaways("subsets"),
-            given=r"template='subsets'",
-            skip=True,
-        ),
-        Known(
-            "belief_growing",
-            "a belief term one level deeper each cycle (remember(t(f(X, 3)))): the 1000 "
-            "cycles to the depth limit take 5.5 s (is_ground, has_float, has_var walk the "
-            "whole term at every update)",
-            _runaways("belief_grow"),
-            given=r"template='belief_grow'",
-            skip=True,
-        ),
-        Known(
-            "relation_on_a_growing_term",
-            "a relation recursing on a growing term (r(X) <= r(f(X, 2))): 15-18 s in the "
-            "fast engine (fast/guards.py _key_term keys each call's whole term), 4 s in "
-            "the reference, before 'recurses too deeply'",
-            _runaways("rel_grow"),
-            given=r"template='rel_grow'",
-            skip=True,
-        ),
+def _reports(
+    source: str, engine: str, file: str = "runaway.tr", seconds: float = REPRO
+) -> list[str]:
+    """The reports of a runaway's run (the fuzzers' schedule) on an engine,
+    within ``seconds``."""
+    program = compile_source(source, file)
+    reports: list[str] = []
+    agent = Agent(program, engine=engine, on_report=lambda r: reports.append(str(r)))
+    with deadline(seconds):
+        agent.sense(0.0, percepts=[])
+        agent.sense(1.0, percepts=["go"])
+        agent.advance(2.0)
+        agent.sense(3.0, percepts=[])
+    return reports
+
+
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+def test_a_term_built_of_its_own_copies_is_held_to_the_size_limit(engine: str) -> None:
+    """``p(f(X, X))`` doubles its term at each call in a millisecond's memory:
+    walked as a tree, it took 2^depth (the runs hung). Walks mind shared
+    subterms (``terms.measure``), and a term passed on past ``MAX_TERM_SIZE``
+    symbols is an error at its rule, naming the procedure (the call cut short)."""
+    [report] = _reports(_runaway("proc_double", 24, "2", "loop").source, engine)
+    assert report.startswith(
+        "runaway.tr:5:5: error: the procedure call would be a term of more than 1000000 "
+        "symbols (task main, in loop(f(f(f(f("
+    )
+    assert report.endswith("..., at time 0)") and len(report) < 500
+    # a fact remembered: the update is refused, the task goes on
+    [report] = _reports(_runaway("belief_double", 24, "2", "loop").source, engine)
+    assert report == (
+        "runaway.tr:6:32: error: the fact to remember would be a term of more than "
+        "1000000 symbols (task main, at time 0)"
+    )
+    # a relation needs no limit of its own: its recursion ends it, at once
+    [report] = _reports(_runaway("rel_double", 24, "2", "loop").source, engine)
+    assert report == (
+        "runaway.tr:7:5: error: the relation loop/1 recurses too deeply (an endless "
+        "recursion?) (task main, in user, at time 1)"
+    )
+
+
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+def test_a_term_growing_a_level_a_call_is_walked_once(engine: str) -> None:
+    """A belief one level deeper each cycle and a relation recursing on a
+    growing term: each walk took the whole term (2.5 s and 15 s to the
+    limits); a term built on one measured costs its new part alone."""
+    reports = _reports(_runaway("belief_grow", 24, "2", "loop").source, engine)
+    assert reports == [
+        "runaway.tr:6:32: error: the fact to remember nests more than 1000 deep "
+        "(task main, at time 0)",
+        "runaway.tr:6:18: error: the program does not settle: 1000 cycles at once; the "
+        "last belief change was this update of procedure loop (task main, at time 0)",
     ]
-)
+    [report] = _reports(_runaway("rel_grow", 24, "2", "loop").source, engine)
+    assert report == (
+        "runaway.tr:7:5: error: the relation loop/1 recurses too deeply (an endless "
+        "recursion?) (task main, in user, at time 1)"
+    )
 
 
-def _known_params() -> list:
-    return [
-        pytest.param(k, id=k.name, marks=pytest.mark.xfail(strict=True, reason=k.reason))
-        for k in KNOWN
-    ]
+@pytest.mark.parametrize("engine", ["reference", "fast"])
+def test_a_guard_searching_two_to_the_26_subsets_is_our_error(engine: str) -> None:
+    """``member(X0, [0, 1]) & ... & member(X25, [0, 1]) & X0 + ... < 0`` would
+    backtrack 2^26 times (it ran for ever): past ``MAX_GUARD_RETRIES`` the
+    task ends with an error at the rule, naming its procedure. (The bound is
+    the two searches to the limit: the fast engine's, then the meaning's, which
+    places the error.)"""
+    [report] = _reports(_runaway("subsets", 24, "2", "loop").source, engine, seconds=2.5)
+    assert report == (
+        "runaway.tr:5:5: error: the guard's search backtracked more than 10000 times (a "
+        "search that grows exponentially?) (task main, in user, at time 1)"
+    )
 
 
-@pytest.mark.parametrize("failure", _known_params())
-def test_known_failure(failure: Known) -> None:
-    """Each known failure's reproducer: an xfail (strict) until it is fixed."""
-    failure.reproduce()
+def test_a_call_ground_but_for_blanks_is_asked_once_in_a_guard() -> None:
+    """``holding(_)`` with two facts, or ``member(a, [a, a])``: a second solution
+    would bind nothing the guard sees, only repeat the search after it; both
+    engines take the first alone, so a search that fails after them counts
+    the same backtracks in both (the fast engine never asked twice)."""
+    source = (
+        "percept go, holding(atom)\naction  a, b\n"
+        "proc user {\n    go & holding(_) & member(a, [a, a]) & member(X, [1, 2, 3]) & X > 5 ~> a\n"
+        "    true ~> b\n}\ntask main = user\n"
+    )
+    program = compile_source(source, "blanks.tr")
+    for engine in ("reference", "fast"):
+        from trlang import limits
+
+        reports: list[str] = []
+        agent = Agent(program, engine=engine, on_report=lambda r, out=reports: out.append(str(r)))
+        saved, limits.MAX_GUARD_RETRIES = limits.MAX_GUARD_RETRIES, 2
+        try:  # member(X, ...) backtracks twice: within the limit, as holding(_) is not retried
+            agent.sense(0.0, percepts=["go", "holding(x)", "holding(y)"])
+            assert reports == [], (engine, reports)
+            limits.MAX_GUARD_RETRIES = 1
+            agent.sense(1.0, percepts=["go", "holding(x)", "holding(z)"])
+        finally:
+            limits.MAX_GUARD_RETRIES = saved
+        assert reports == [
+            "blanks.tr:4:5: error: the guard's search backtracked more than 1 times (a search "
+            "that grows exponentially?) (task main, in user, at time 1)"
+        ], engine

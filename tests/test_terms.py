@@ -134,3 +134,124 @@ def test_the_key_of_a_long_list_of_variables_does_not_recurse_along_it() -> None
     items = [Var() for _ in range(8_000)]
     key = term_key(make_list(items))
     assert key[0] == "." and key[1] == (("var",), 0) and term_key(make_list(items)) == key
+
+
+# ---------------------------------------------------------------- measures that mind sharing
+
+
+def _naive(t: object) -> tuple[int, int, bool, bool, bool]:
+    """size, depth, floats, whether it holds a variable (bound or not), and
+    whether it is ground: by walking the term as a tree, the definitions
+    that ``terms.measure`` and its users must agree with."""
+    if type(t) is Var:
+        if t.ref is _unbound():
+            return 0, 0, False, True, False
+        size, depth, floats, _var, ground = _naive(t.ref)
+        return size, depth, floats, True, ground
+    if type(t) is not tuple:
+        return 1, 0, type(t) is float, False, True
+    size, depth, floats, var, ground = 1, 1, False, False, True
+    for i, x in enumerate(t[1:], 1):
+        s, d, f, v, g = _naive(x)
+        tail = t[0] == "." and len(t) == 3 and i == 2
+        size, floats, var, ground = size + s, floats or f, var or v, ground and g
+        if type(x) is Var and type(x.ref) is not tuple:
+            d = 0 if tail else 1
+        elif type(x) is not tuple and type(x) is not Var:
+            d = 0 if tail else 1
+        else:
+            d = d if tail else d + 1
+        depth = max(depth, d)
+    return size, depth, floats, var, ground
+
+
+def _unbound() -> object:
+    from trlang import terms
+
+    return terms._UNBOUND
+
+
+@st.composite
+def shared_terms(draw) -> object:
+    """A term built of its own parts, as a program builds one: each step a
+    leaf, a variable (bound to an earlier part, or not) or a compound or list
+    cell over earlier parts, so that subterms are shared (``f(X, X)``)."""
+    parts: list[object] = []
+    for _ in range(draw(st.integers(1, 14))):
+        kind = draw(st.sampled_from(["leaf", "var", "compound", "cell", "compound"]))
+        if kind == "leaf" or not parts:
+            parts.append(draw(st.one_of(atoms, st.integers(-9, 9), st.floats(-2, 2))))
+        elif kind == "var":
+            v = Var("V")
+            if draw(st.booleans()):
+                v.ref = draw(st.sampled_from(parts))
+            parts.append(v)
+        elif kind == "cell":
+            parts.append((".", draw(st.sampled_from(parts)), draw(st.sampled_from(parts))))
+        else:
+            args = draw(st.lists(st.sampled_from(parts), min_size=1, max_size=3))
+            parts.append((draw(atoms), *args))
+    return parts[-1]
+
+
+@given(shared_terms(), st.integers(1, 12))
+def test_measures_of_shared_terms_are_those_of_the_tree(term: object, limit: int) -> None:
+    from trlang import terms
+
+    kept_from = terms.MEASURE_KEPT
+    try:
+        for terms.MEASURE_KEPT in (kept_from, 1):  # (1: every compound measured, and kept)
+            terms._MEASURED.clear()
+            _agrees_with_the_tree(term, limit)
+    finally:
+        terms.MEASURE_KEPT = kept_from
+
+
+def _agrees_with_the_tree(term: object, limit: int) -> None:
+    from trlang.terms import has_float, has_var, measure, nests_deeper, no_vars, term_size
+
+    size, depth, floats, var, ground = _naive(term)
+    for _ in range(2):  # (the second time, from the measures kept)
+        if type(term) is tuple:
+            assert no_vars(term) == (not var)
+            kept = measure(term)
+            assert kept == (None if var else (size, depth, floats))
+            through = measure(term, through_vars=True)
+            assert through == (None if not ground else (size, depth, floats))
+        assert is_ground(term) == ground
+        assert has_var(term) == (not ground)
+        if ground:
+            assert term_size(term) == size
+            assert has_float(term) == floats
+            assert nests_deeper(term, limit) == (depth > limit)
+            assert resolve(term) == _resolved(term)
+        else:
+            assert term_size(term) == 0
+
+
+def _resolved(t: object) -> object:
+    while type(t) is Var:
+        t = t.ref
+    if type(t) is tuple:
+        return (t[0], *[_resolved(x) for x in t[1:]])
+    return t
+
+
+@given(shared_terms(), st.integers(1, 60))
+def test_a_brief_form_is_the_canonical_one_cut_short(term: object, most: int) -> None:
+    from trlang.terms import format_brief
+
+    full = format_term(term)
+    assert format_brief(term, 10**6) == full
+    brief = format_brief(term, most)
+    assert brief == full if len(full) <= most else brief == full[:most] + "..."
+
+
+def test_a_term_doubled_forty_times_is_measured_in_its_forty_parts() -> None:
+    from trlang.terms import measure, term_size
+
+    t: object = "z"
+    for _ in range(40):
+        t = ("f", t, t)
+    assert measure(t) == (2**41 - 1, 40, False)
+    assert term_size(("g", t, 1.5)) == 2**41 + 1

@@ -24,10 +24,10 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from trlang import ast
+from trlang import ast, limits
 from trlang.checker import misfit
 from trlang.errors import Span, TRRuntimeError
-from trlang.limits import MAX_INT_BITS, MAX_INT_DIGITS, MAX_LIST_LENGTH
+from trlang.limits import MAX_INT_BITS, MAX_INT_DIGITS, MAX_LIST_LENGTH, MAX_TERM_SIZE
 from trlang.symbols import ACTION, BELIEF, FACT, PERCEPT, PROC, REL, Symbols
 from trlang.terms import (
     CONS,
@@ -36,13 +36,14 @@ from trlang.terms import (
     Term,
     Var,
     deref,
+    format_brief,
     format_term,
     is_ground,
     list_items,
     make_list,
-    no_vars,
     resolve,
     resolve_all,
+    term_size,
     undo,
     unify,
 )
@@ -206,14 +207,29 @@ def constant_value(node: ast.TermNode) -> tuple[bool, object]:
 
 
 def ground_value(t: Term, what: str) -> Term:
-    """``resolve(t)``, insisting that the result is ground."""
-    t = deref(t)
-    if type(t) is tuple and no_vars(t):  # (ground as it is: one walk, not two)
-        return t
+    """``resolve(t)``, insisting that the result is ground and no larger than
+    ``MAX_TERM_SIZE``."""
     value = resolve(t)
-    if not is_ground(value):
-        raise TRRuntimeError(f"{what} {format_term(value)} is not ground")
+    size = term_size(value)  # (0: a variable in it)
+    if size == 0:
+        raise TRRuntimeError(f"{what} {format_brief(value)} is not ground")
+    if size > MAX_TERM_SIZE:
+        raise TRRuntimeError(f"{what} would be a term of more than {MAX_TERM_SIZE} symbols")
     return value
+
+
+def sized_term(value: Term, what: str) -> Term:
+    """A ground term, insisting that it is no larger than ``MAX_TERM_SIZE``."""
+    if type(value) is tuple and term_size(value) > MAX_TERM_SIZE:
+        raise TRRuntimeError(f"{what} would be a term of more than {MAX_TERM_SIZE} symbols")
+    return value
+
+
+def sized_terms(values: tuple, what: str) -> tuple:
+    """``sized_term`` of each of a tuple of ground terms."""
+    for value in values:
+        sized_term(value, what)
+    return values
 
 
 # ---------------------------------------------------------------- arithmetic
@@ -234,7 +250,7 @@ def evaluate(t: Term) -> int | float:
         return apply_op(t[0], [evaluate(a) for a in t[1:]])
     if tt is Var:
         raise TRRuntimeError(UNBOUND_ARITHMETIC)
-    raise TRRuntimeError(f"arithmetic on {format_term(t)}, which is not a number")
+    raise TRRuntimeError(f"arithmetic on {format_brief(t)}, which is not a number")
 
 
 def apply_op(op: str, args: list) -> int | float:
@@ -328,7 +344,7 @@ def _placing(
                     error.args = (error.message,)
             error.span = node.span
             error.bindings = tuple(
-                (name, format_term(resolve(env[slot])))
+                (name, format_brief(resolve(env[slot])))
                 for name, slot in scope.index.items()
                 if slot < len(env) and type(deref(env[slot])) is not Var
             )
@@ -402,8 +418,18 @@ class GuardCompiler:
             rel = self.relations[key] = Relation(*key)
         return rel
 
-    def compile(self, node: ast.GuardNode, scope: Scope) -> Solver:
+    def compile(self, node: ast.GuardNode, scope: Scope, searched: bool = False) -> Solver:
+        """A guard's solver. ``searched``: it is a rule's guard or while
+        condition, whose search is held to ``MAX_GUARD_RETRIES``
+        (``_searched_conjunction``)."""
         _declare(node, scope)
+        if searched and isinstance(node, ast.AndGuard):
+            parts = [self._guard(p, scope) for p in node.parts]
+            tests = [
+                _first_if_ground(solver, part, scope) if isinstance(part, ast.CallGuard) else solver
+                for solver, part in zip(parts, node.parts, strict=True)
+            ]
+            return _searched_conjunction(tests)
         return self._guard(node, scope)
 
     def _guard(self, node: ast.GuardNode, scope: Scope) -> Solver:
@@ -504,6 +530,67 @@ def _conjunction(solvers: list[Solver]) -> Solver:
     return conjunction
 
 
+def _first_if_ground(solver: Solver, part: ast.CallGuard, scope: Scope) -> Solver:
+    """A call of a rule's guard whose arguments, when it is called, are
+    ground but for lone ``_``s: its first solution, not its others (they bind
+    nothing that the guard sees, and would only repeat the rest of its
+    search), as a ground call of a relation is a test."""
+    term = part.term
+    args = [] if isinstance(term, ast.Atom) else term.args
+    named = [compile_term(a, scope) for a in args if not (isinstance(a, ast.Var) and a.name == "_")]
+
+    def first_if_ground(ctx, env, trail):
+        if all(is_ground(b(env)) for b in named):
+            for _ in solver(ctx, env, trail):
+                yield
+                return
+        else:
+            yield from solver(ctx, env, trail)
+
+    return first_if_ground
+
+
+def _searched_conjunction(solvers: list[Solver]) -> Solver:
+    """The conjunction of a rule's guard, counting its search: each solution
+    of one of its goals after that goal's first (a backtrack into it) counts
+    one, and past ``MAX_GUARD_RETRIES`` the guard is an error (read when the
+    guard runs: the tests set it low to compare the engines' counts)."""
+    last = len(solvers) - 1
+
+    def searched(ctx, env, trail):
+        proofs = [solvers[0](ctx, env, trail)]
+        tried = [False]
+        retries = 0
+        while proofs:
+            try:
+                next(proofs[-1])
+            except StopIteration:
+                proofs.pop()
+                tried.pop()
+                continue
+            if tried[-1]:
+                retries += 1
+                if retries > limits.MAX_GUARD_RETRIES:
+                    raise TRRuntimeError(search_too_large())
+            else:
+                tried[-1] = True
+            if len(proofs) > last:
+                yield
+            else:
+                proofs.append(solvers[len(proofs)](ctx, env, trail))
+                tried.append(False)
+
+    return searched
+
+
+def search_too_large() -> str:
+    """The message of a guard whose search passes ``MAX_GUARD_RETRIES``."""
+    return (
+        f"the guard's search backtracked more than {limits.MAX_GUARD_RETRIES} times "
+        "(a search that grows exponentially?)"
+    )
+
+
 def _negation(inner: Solver) -> Solver:
     """``not G``: a proof exactly when ``G`` has none; it binds nothing."""
 
@@ -583,7 +670,9 @@ def _relation_call(rel: Relation, builders: list[Builder]) -> Solver:
         try:
             args = [b(env) for b in builders]
             if all(is_ground(a) for a in args):
-                if relation_holds(ctx, rel, args):
+                # (resolved, a term built on the caller's is measured once:
+                # a recursion on a growing term does not walk it at each call)
+                if relation_holds(ctx, rel, resolve_all(args)):
                     yield
                 return
             yield from clause_solutions(ctx, rel, args, trail)
@@ -829,11 +918,13 @@ def compile_rule(
     proc: str, index: int, rule: ast.Rule, params: list[str], gc: GuardCompiler
 ) -> Rule:
     scope = Scope(params)
-    guard = gc.compile(rule.guard, scope)
+    guard = gc.compile(rule.guard, scope, searched=True)
     binding_slots = tuple(
         scope.index[n] for n in guard_vars(rule.guard, []) if scope.index[n] >= scope.n_params
     )
-    while_cond = gc.compile(rule.while_cond, scope) if rule.while_cond is not None else None
+    while_cond = (
+        gc.compile(rule.while_cond, scope, searched=True) if rule.while_cond is not None else None
+    )
     min_time = compile_expr(rule.min_time, scope) if rule.min_time is not None else None
     actions: list[Builder] = []
     steps: list[tuple[list[Builder], Expr | None]] = []

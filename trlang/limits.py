@@ -25,8 +25,19 @@ MAX_INT_BITS = 14_285
 #: nesting of a term (a percept, a fact remembered, a query) and of a JSON line
 MAX_TERM_DEPTH = 1000
 
+#: nodes of a term that a rule passes on (an action, a procedure call, a fact
+#: to remember, a task's name and call), counted as it is written
+#: (``terms.term_size``): a term built of its own copies (``f(X, X)``, again
+#: and again) takes little memory, but is as long as this to print or compare
+MAX_TERM_SIZE = 1_000_000
+
 #: items of a list that length/2 makes (``length(L, N)`` with ``L`` unbound)
 MAX_LIST_LENGTH = 100_000
+
+#: backtracks of one search of a rule's guard (or while condition): each
+#: solution of one of its goals after that goal's first counts one (a search
+#: inside a relation's clauses or a negation is not counted)
+MAX_GUARD_RETRIES = 10_000
 
 #: tasks running at once: a start_task past it is refused
 MAX_TASKS = 256
@@ -72,20 +83,3 @@ def json_nesting(text: str) -> int:
         elif ch in "]}":
             depth -= 1
     return deepest
-
-
-def deeper_than(term: object, limit: int = MAX_TERM_DEPTH) -> bool:
-    """Whether a run-time term nests deeper than ``limit``, as it is written
-    (a list's items one level in, however long the list), without recursion."""
-    stack = [(term, 1)]
-    while stack:
-        t, depth = stack.pop()
-        if type(t) is tuple:
-            if depth > limit:
-                return True
-            if t[0] == "." and len(t) == 3:  # (a list cell: its tail is the same list)
-                stack.append((t[1], depth + 1))
-                stack.append((t[2], depth))
-            else:
-                stack.extend((a, depth + 1) for a in t[1:])
-    return False

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 from trlang.errors import TermSyntaxError
@@ -130,17 +130,35 @@ def unify(a: Term, b: Term, trail: list[Var]) -> bool:
 
 def resolve(t: Term) -> Term:
     """The term with every bound variable replaced by its value (list tails
-    iteratively, so that long lists do not exhaust Python's stack)."""
+    iteratively, so that long lists do not exhaust Python's stack; a subterm
+    shared within the term copied once)."""
     t = deref(t)
     if type(t) is not tuple or no_vars(t):
         return t
+    return _resolve(t, {})
+
+
+def _resolve(t: Term, copied: dict[int, Term]) -> Term:
+    t = deref(t)
+    if type(t) is not tuple:
+        return t
+    done = copied.get(id(t))
+    if done is not None:
+        return done
+    if no_vars(t):
+        copied[id(t)] = t
+        return t
+    first = t
     if t[0] == CONS and len(t) == 3:
         items = []
         while type(t) is tuple and len(t) == 3 and t[0] == CONS:
-            items.append(resolve(t[1]))
+            items.append(_resolve(t[1], copied))
             t = deref(t[2])
-        return make_list(items, resolve(t))
-    return tuple([t[0], *[resolve(x) for x in t[1:]]])
+        out = make_list(items, _resolve(t, copied))
+    else:
+        out = tuple([t[0], *[_resolve(x, copied) for x in t[1:]]])
+    copied[id(first)] = out
+    return out
 
 
 def resolve_all(terms: Iterable[Term]) -> list[Term]:
@@ -175,18 +193,11 @@ def resolve_all(terms: Iterable[Term]) -> list[Term]:
 def no_vars(t: tuple) -> bool:
     """Whether a compound term holds no variable at all (bound or not): then
     it is its own resolved, ground form and need not be copied."""
-    while True:
-        last = len(t) - 1
-        for i in range(1, last):
-            x = t[i]
-            if type(x) is Var or (type(x) is tuple and not no_vars(x)):
-                return False
-        x = t[last]
-        if type(x) is Var:
-            return False
-        if type(x) is not tuple:
-            return True
-        t = x  # the last argument (a list's tail) iteratively
+    kept = _MEASURED.get(id(t))
+    if kept is not None and kept[0] is t:
+        return True
+    small = small_size(t, False)
+    return small > 0 if small >= 0 else measure(t) is not None
 
 
 def ground_or_none(t: Term) -> Term:
@@ -219,16 +230,16 @@ def ground_or_none(t: Term) -> Term:
 
 
 def is_ground(t: Term) -> bool:
+    """Whether a term holds no unbound variable."""
     t = deref(t)
-    while type(t) is tuple and len(t) == 3 and t[0] == CONS:
-        if not is_ground(t[1]):
-            return False
-        t = deref(t[2])
-    if type(t) is Var:
-        return False
-    if type(t) is tuple:
-        return all(is_ground(x) for x in t[1:])
-    return True
+    tt = type(t)
+    if tt is not tuple:
+        return tt is not Var
+    kept = _MEASURED.get(id(t))
+    if kept is not None and kept[0] is t:
+        return True
+    small = small_size(t, True)
+    return small > 0 if small >= 0 else measure(t, through_vars=True) is not None
 
 
 def has_float(t: Term) -> bool:
@@ -242,6 +253,9 @@ def has_float(t: Term) -> bool:
             return tt is Var and t.ref is not _UNBOUND and has_float(t.ref)
         if not t:
             return False
+        kept = _MEASURED.get(id(t))
+        if kept is not None and kept[0] is t:
+            return kept[3]
         for x in t[:-1]:
             tx = type(x)
             if tx is float or ((tx is tuple or tx is Var) and has_float(x)):
@@ -258,6 +272,9 @@ def has_var(t: Term) -> bool:
     t = deref(t)
     while type(t) is tuple:
         if not t:
+            return False
+        kept = _MEASURED.get(id(t))
+        if kept is not None and kept[0] is t:
             return False
         for x in t[:-1]:
             x = deref(x)
@@ -350,6 +367,145 @@ def functor_of(t: Term) -> tuple[str, int] | None:
     return None
 
 
+# ---------------------------------------------------------------- what a term holds, measured once
+
+#: a compound term of at least this many nodes, once measured, keeps its
+#: measure (``_MEASURED``): smaller ones cost less to walk again than to look up
+MEASURE_KEPT = 64
+#: measures kept at most; past it they are all dropped (terms are remeasured)
+MEASURES_KEPT_MOST = 4096
+
+#: id of a compound term that holds no variable at all (bound or not), so
+#: that what it holds never changes: ``(the term, size, depth, floats)``
+#: (the term itself, so that its id is not reused while it is kept)
+_MEASURED: dict[int, tuple[tuple, int, int, bool]] = {}
+
+
+def measure(t: tuple, through_vars: bool = False) -> tuple[int, int, bool] | None:
+    """``(size, depth, floats)`` of a compound term: its nodes as a tree (each
+    functor, list cell, atom, number and string one), how deep it nests as it
+    is written (a list's items one level in), whether it holds a float; or
+    ``None`` if it holds a variable (with ``through_vars``, an unbound one).
+
+    The walk visits a subterm shared within the term once, and takes the
+    measure kept of a large subterm that holds no variable, so that a term
+    built of its own copies (``f(X, X)``, again and again) costs its
+    distinct subterms, not its size, and a term built on one measured before
+    (``f(X, 2)`` for a term ``X`` measured) costs its new part alone. Without
+    recursion: terms built at run time may nest deeper than Python's stack."""
+    kept = _MEASURED.get(id(t))
+    if kept is not None and kept[0] is t:
+        return kept[1], kept[2], kept[3]
+    done: dict[int, tuple[int, int, bool, bool]] = {}  # id: size, depth, floats, pure
+    stack = [t]
+    while stack:
+        node = stack[-1]
+        if id(node) in done:
+            stack.pop()
+            continue
+        waiting = False
+        for x in node[1:]:
+            tx = type(x)
+            if tx is Var:
+                if not through_vars or x.ref is _UNBOUND:
+                    return None
+                x = deref(x)
+                if type(x) is Var:
+                    return None
+                tx = type(x)
+            if tx is tuple and id(x) not in done:
+                kept = _MEASURED.get(id(x))
+                if kept is not None and kept[0] is x:
+                    done[id(x)] = (kept[1], kept[2], kept[3], True)
+                else:
+                    stack.append(x)
+                    waiting = True
+        if waiting:
+            continue
+        stack.pop()
+        size, depth, floats, pure = 1, 1, False, True
+        cell = node[0] == CONS and len(node) == 3
+        for i, x in enumerate(node):
+            if i == 0:
+                continue
+            if type(x) is Var:
+                pure = False
+                x = deref(x)
+            tx = type(x)
+            if tx is tuple:
+                s, d, f, p = done[id(x)]
+                size += s
+                floats = floats or f
+                pure = pure and p
+                # (a list's tail is the same list: no deeper)
+                d = d if cell and i == 2 else d + 1
+            else:
+                size += 1
+                floats = floats or tx is float
+                d = 0 if cell and i == 2 else 1
+            if d > depth:
+                depth = d
+        done[id(node)] = (size, depth, floats, pure)
+        if pure and size >= MEASURE_KEPT:
+            if len(_MEASURED) >= MEASURES_KEPT_MOST:
+                _MEASURED.clear()
+            _MEASURED[id(node)] = (node, size, depth, floats)
+    size, depth, floats, _pure = done[id(t)]
+    return size, depth, floats
+
+
+def small_size(t: tuple, through_vars: bool) -> int:
+    """A small term's size if it holds no variable (with ``through_vars``, no
+    unbound one), ``0`` if it does, ``-1`` once it has more than
+    ``MEASURE_KEPT`` nodes (then ``measure`` it, a walk that minds sharing)."""
+    size = 0
+    stack = [t]
+    while stack:
+        u = stack.pop()
+        size += len(u)  # (its functor and its arguments: a compound one is counted as itself)
+        if size > MEASURE_KEPT:
+            return -1
+        for x in u[1:]:
+            tx = type(x)
+            if tx is Var:
+                if not through_vars:
+                    return 0
+                x = deref(x)
+                tx = type(x)
+                if tx is Var:
+                    return 0
+            if tx is tuple:
+                size -= 1
+                stack.append(x)
+    return size
+
+
+def term_size(t: Term) -> int:
+    """A ground term's nodes as a tree (``measure``): a term built of its own
+    copies is as large as it is written, however little memory it takes;
+    ``0`` if the term holds an unbound variable."""
+    t = deref(t)
+    if type(t) is not tuple:
+        return 0 if type(t) is Var else 1
+    kept = _MEASURED.get(id(t))
+    if kept is not None and kept[0] is t:
+        return kept[1]
+    small = small_size(t, True)
+    if small > 0:
+        return small
+    measured = measure(t, through_vars=True)
+    return 0 if measured is None else measured[0]
+
+
+def nests_deeper(t: Term, limit: int = MAX_TERM_DEPTH) -> bool:
+    """Whether a ground term nests deeper than ``limit`` as it is written."""
+    t = deref(t)
+    if type(t) is not tuple:
+        return False
+    measured = measure(t, through_vars=True)
+    return measured is not None and measured[1] > limit
+
+
 # ---------------------------------------------------------------- canonical printing
 
 _PLAIN_ATOM = re.compile(r"[a-z][A-Za-z0-9_]*\Z")
@@ -401,6 +557,70 @@ def format_term(t: Term) -> str:
             return "[" + ", ".join(parts) + " | " + format_term(cur) + "]"
         return format_atom(t[0]) + "(" + ", ".join(format_term(a) for a in t[1:]) + ")"
     return repr(t)
+
+
+#: characters of a term shown in a message (``format_brief``)
+BRIEF = 300
+
+
+def format_brief(t: Term, most: int = BRIEF) -> str:
+    """``format_term`` for a message: a term longer than ``most`` characters
+    cut there, with ``...`` (a message names a call, it need not spell out a
+    term of a million symbols). Only the part shown is printed."""
+    out: list[str] = []
+    length = 0
+    for piece in _pieces(t):
+        out.append(piece)
+        length += len(piece)
+        if length > most:
+            return "".join(out)[:most] + "..."
+    return "".join(out)
+
+
+def _pieces(t: Term) -> Iterator[str]:
+    """The canonical form of a term, piece by piece (without recursion)."""
+    todo: list[object] = [t]
+    while todo:
+        item = todo.pop()
+        if type(item) is _Text:
+            yield item.text
+            continue
+        item = deref(item)
+        if type(item) is not tuple:
+            yield format_term(item)
+        elif item[0] == CONS and len(item) == 3:
+            items = []
+            cur: object = item
+            while type(cur) is tuple and len(cur) == 3 and cur[0] == CONS:
+                items.append(cur[1])
+                cur = deref(cur[2])
+            tail = [] if cur == NIL and type(cur) is str else [_Text(" | "), cur]
+            todo.append(_Text("]"))
+            todo.extend(reversed(tail))
+            todo.extend(reversed(_between(items)))
+            yield "["
+        else:
+            todo.append(_Text(")"))
+            todo.extend(reversed(_between(list(item[1:]))))
+            yield format_atom(item[0]) + "("
+
+
+class _Text:
+    """Punctuation among the terms that ``_pieces`` has still to print."""
+
+    __slots__ = ("text",)
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _between(items: list) -> list:
+    out: list = []
+    for i, x in enumerate(items):
+        if i:
+            out.append(_Text(", "))
+        out.append(x)
+    return out
 
 
 # ---------------------------------------------------------------- a fast reader for ground terms

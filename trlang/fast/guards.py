@@ -22,7 +22,7 @@ import operator
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
-from trlang import ast
+from trlang import ast, limits
 from trlang.compiler import (
     ARITH_OPS,
     BUILTINS,
@@ -31,7 +31,10 @@ from trlang.compiler import (
     evaluate,
     ground_value,
     guard_vars,
+    search_too_large,
     sized,
+    sized_term,
+    sized_terms,
     term_vars,
     type_call,
 )
@@ -68,7 +71,9 @@ from trlang.terms import (
     ground_or_none,
     is_ground,
     make_list,
+    measure,
     resolve_all,
+    small_size,
     undo,
     unify,
 )
@@ -358,11 +363,25 @@ class GuardCompiler:
             rel = self.relations[key] = CompiledRelation(*key)
         return rel
 
-    def compile(self, node: ast.GuardNode, slots: Slots) -> Goal:
+    def compile(self, node: ast.GuardNode, slots: Slots, searched: bool = False) -> Goal:
+        """A guard's goal. ``searched``: a rule's guard or while condition,
+        its search counted as the meaning counts it (``compiler.
+        _searched_conjunction``): a call ground but for ``_``s when it is
+        called gives its first solution alone, and each later solution of
+        one of its goals is a backtrack, held to ``MAX_GUARD_RETRIES``."""
         if isinstance(node, ast.TrueGuard):
             return TRUE_GOAL
         if isinstance(node, ast.AndGuard):
-            return self._conj([self.compile(p, slots) for p in node.parts])
+            if not searched:
+                return self._conj([self.compile(p, slots) for p in node.parts])
+            goals = []
+            for part in node.parts:
+                test = _as_a_test(part, slots)  # (before the call: it marks what it binds)
+                goal = self.compile(part, slots)
+                if not goal.det and isinstance(part, ast.CallGuard) and test is not False:
+                    goal = _first_if_ground(goal, part, slots, test is True)
+                goals.append(goal)
+            return self._conj(goals, counted=True, first_part=True)
         if isinstance(node, ast.NotGuard):
             outside = set(slots.ground)  # no binding leaves a negation
             none = self._exists(node.guard, slots, negated=True)
@@ -419,7 +438,10 @@ class GuardCompiler:
 
     # ------------------------------------------------------------ conjunction
 
-    def _conj(self, goals: list[Goal]) -> Goal:
+    def _conj(self, goals: list[Goal], counted: bool = False, first_part: bool = False) -> Goal:
+        """``G1 & G2 & ...``, its deterministic runs fused; ``counted``: each
+        solution of a goal after its first counts a backtrack (``_retried``),
+        from 0 where the guard's search starts (``first_part``)."""
         goals = [g for g in goals if g is not TRUE_GOAL]
         if not goals:
             return TRUE_GOAL
@@ -453,7 +475,18 @@ class GuardCompiler:
 
             return Goal(True, test=test_all)
         first = goals[0]
-        rest = self._conj(goals[1:])
+        rest = self._conj(goals[1:], counted)
+        if counted and not first.det:
+            return _counted_conj(first.solve, rest, first_part)
+        if counted and first_part and not rest.det:
+            ftest, rsolve = first.test, rest.solve
+
+            def solve_dn_searched(ctx, f, trail):
+                ctx.guard_retries = 0
+                if ftest(ctx, f, trail):
+                    yield from rsolve(ctx, f, trail)
+
+            return Goal(False, solve=solve_dn_searched)
         if first.det:
             ftest = first.test
             if rest.det:
@@ -620,6 +653,88 @@ class GuardCompiler:
         if builtin is not None:
             return Goal(False, solve=builtin(*builders))
         raise TRRuntimeError(f"cannot compile a call of {name}/{arity}")
+
+
+def _named_args(part: ast.GuardNode) -> list[ast.TermNode]:
+    """A call's arguments but its lone ``_``s."""
+    if not isinstance(part, ast.CallGuard) or isinstance(part.term, ast.Atom):
+        return []
+    return [a for a in part.term.args if not (isinstance(a, ast.Var) and a.name == "_")]
+
+
+def _as_a_test(part: ast.GuardNode, slots: Slots) -> bool | None:
+    """Whether a call's arguments are ground but for ``_``s when it is
+    called: ``True`` sure to be, ``False`` sure not to be (a variable of them
+    occurs first here: nothing before can have bound it), ``None`` if that
+    is only known then."""
+    named = _named_args(part)
+    if all(known_ground(a, slots) for a in named):
+        return True
+    if any(n not in slots.seen for a in named for n in term_vars(a, [])):
+        return False
+    return None
+
+
+def _first_if_ground(goal: Goal, part: ast.CallGuard, slots: Slots, sure: bool) -> Goal:
+    """A nondeterministic call of a rule's guard: its first solution alone
+    when its arguments are ground but for ``_``s as it is called (``sure``
+    to be, or found so then), as the meaning has it (``compiler._first_if_ground``)."""
+    if sure:
+        return Goal(True, test=goal.once())
+    named = [compile_term(a, slots) for a in _named_args(part)]
+    solve = goal.solve
+
+    def first_if_ground(ctx, f, trail):
+        if all(is_ground(b(f)) for b in named):
+            for _ in solve(ctx, f, trail):
+                yield
+                return
+        else:
+            yield from solve(ctx, f, trail)
+
+    return Goal(False, solve=first_if_ground)
+
+
+def _counted_conj(fsolve: Solve, rest: Goal, first_part: bool) -> Goal:
+    """``first & rest`` in a searched guard, the first nondeterministic: its
+    solutions after the first are backtracks (``ctx.guard_retries``, set to
+    0 here where the search starts: ``first_part``)."""
+    if rest.det:
+        rtest = rest.test
+
+        def solve_nd(ctx, f, trail):
+            if first_part:
+                ctx.guard_retries = 0
+            tried = False
+            for _ in fsolve(ctx, f, trail):
+                if tried:
+                    _retried(ctx)
+                tried = True
+                mark = len(trail)
+                if rtest(ctx, f, trail):
+                    yield
+                undo(trail, mark)
+
+        return Goal(False, solve=solve_nd)
+    rsolve = rest.solve
+
+    def solve_nn(ctx, f, trail):
+        if first_part:
+            ctx.guard_retries = 0
+        tried = False
+        for _ in fsolve(ctx, f, trail):
+            if tried:
+                _retried(ctx)
+            tried = True
+            yield from rsolve(ctx, f, trail)
+
+    return Goal(False, solve=solve_nn)
+
+
+def _retried(ctx) -> None:
+    ctx.guard_retries += 1
+    if ctx.guard_retries > limits.MAX_GUARD_RETRIES:
+        raise TRRuntimeError(search_too_large())
 
 
 def _unifier(left_node: ast.TermNode, right_node: ast.TermNode, slots: Slots) -> Goal:
@@ -910,9 +1025,21 @@ def _call_key(key: tuple[str, int], args: list) -> tuple[tuple, bool] | None:
     return tuple(out), not holes
 
 
+#: nodes of a call's arguments past which the call is not kept in the cache
+#: (its key would cost a walk of them at every call: the clauses are asked)
+KEY_SIZE_MOST = 10_000
+
+
 def _key_term(t: Term, holes: dict) -> object:
     t = deref(t)
     tt = type(t)
+    if tt is tuple:
+        small = small_size(t, False)
+        if small < 0:  # (large: measured, once, minding shared subterms)
+            measured = measure(t)
+            if measured is not None:
+                size, _depth, floats = measured
+                return None if floats or size > KEY_SIZE_MOST else t
     if tt is Var:
         hole = holes.get(t)
         if hole is None:
@@ -1059,7 +1186,7 @@ def compile_rule(
     slots = Slots(params)
     for name in slot_names:
         slots.slot(name)
-    guard = gc.compile(rule.guard, slots)
+    guard = gc.compile(rule.guard, slots, searched=True)
     sure = set(slots.ground)  # the slots sure to be ground once the guard holds
 
     def sure_ground(node: ast.TermNode) -> bool:
@@ -1083,21 +1210,26 @@ def compile_rule(
     def action_term(node: ast.TermNode, what: str) -> Builder:
         """The builder of an action term (over the resolved env), checking
         that it is ground unless that is sure."""
-        build = compile_term(node, slots) if constant_value(node)[0] else built([node], False)
-        if sure_ground(node):
-            return build
+        if constant_value(node)[0]:
+            return compile_term(node, slots)
+        build = built([node], False)
+        if sure_ground(node):  # (ground: held to its size alone)
+            return lambda values: sized_term(build(values), what)
         return lambda values: ground_value(build(values), what)
 
     def actions_builder(calls: Sequence[ast.TermNode]) -> Callable:
         """The tuple of a rule's actions: built once if they are constants,
         in one function if they are sure to be ground."""
         if not all(constant_value(c)[0] for c in calls) and all(sure_ground(c) for c in calls):
-            return built(calls, True)
+            build = built(calls, True)
+            return lambda values: sized_terms(build(values), "the action")
         return _actions_builder(calls, [action_term(c, "the action") for c in calls])
 
     bound = [n for n in guard_vars(rule.guard, []) if slots.index[n] >= slots.n_params]
     binding_slots = tuple(slots.index[n] for n in bound)
-    while_cond = gc.compile(rule.while_cond, slots) if rule.while_cond is not None else None
+    while_cond = (
+        gc.compile(rule.while_cond, slots, searched=True) if rule.while_cond is not None else None
+    )
     if rule.min_time is not None:
         compile_expr(rule.min_time, slots)  # (its variables' slots, as the meaning has them)
     prims: Callable[[Env], tuple] | None = None

@@ -21,13 +21,22 @@ from typing import Any
 
 from trlang.compiler import Proc, Rule, ground_value
 from trlang.errors import Report, Span, TRRuntimeError
-from trlang.limits import MAX_CALL_DEPTH, MAX_TASKS, MAX_TERM_DEPTH, MIN_PERIOD, deeper_than
+from trlang.limits import MAX_CALL_DEPTH, MAX_TASKS, MAX_TERM_DEPTH, MIN_PERIOD
 from trlang.program import Program
 from trlang.runtime.agent import Agent, CycleOutput, action_text
 from trlang.runtime.resources import ResourceQueue
 from trlang.runtime.store import BeliefStore
 from trlang.runtime.trace import Trace
-from trlang.terms import format_term, functor_of, identical, key_of, resolve, term_key
+from trlang.terms import (
+    format_brief,
+    format_term,
+    functor_of,
+    identical,
+    key_of,
+    nests_deeper,
+    resolve,
+    term_key,
+)
 
 FIRED, REFIRED, CONTINUED = "fired", "refired", "continued"
 
@@ -220,7 +229,7 @@ class ReferenceAgent(Agent):
         proc = self.program.procs.get(key) if key else None
         if proc is None:
             self._refuse(
-                f"cannot start task {name}: {format_term(call)} is not a procedure call", by
+                f"cannot start task {name}: {format_brief(call)} is not a procedure call", by
             )
             return None
         self._task_seq += 1
@@ -278,7 +287,7 @@ class ReferenceAgent(Agent):
             error.message,
             self.now,
             task=task.name,
-            call=format_term(task.call if frame is None else frame.call),
+            call=format_brief(task.call if frame is None else frame.call),
             span=error.span if error.span is not None else proc.span,
             bindings=error.bindings,
         )
@@ -384,7 +393,7 @@ class ReferenceAgent(Agent):
                     missing = [r for r in need if r not in outer]
                     if missing:
                         raise TRRuntimeError(
-                            f"the nested atomic call {format_term(child.call)} uses "
+                            f"the nested atomic call {format_brief(child.call)} uses "
                             f"{', '.join(_texts(missing))}, which the enclosing atomic "
                             "call does not hold",
                             choice.rule.span,
@@ -611,7 +620,7 @@ class ReferenceAgent(Agent):
         args = [build(values) for build in update.args]
         if kind == "remember":
             fact = ground_value(args[0], "the fact to remember")
-            if deeper_than(fact):
+            if nests_deeper(fact):
                 raise TRRuntimeError(f"the fact to remember nests more than {MAX_TERM_DEPTH} deep")
             if self.store.remember(fact):
                 if self.trace.active:
@@ -641,7 +650,7 @@ def stack_too_deep(choice: Choice) -> TRRuntimeError:
     ``MAX_CALL_DEPTH``, placed at the rule that makes it."""
     message = (
         f"the task's stack is {MAX_CALL_DEPTH} calls deep at the call "
-        f"{format_term(choice.call)}: a procedure that calls itself without end?"
+        f"{format_brief(choice.call)}: a procedure that calls itself without end?"
     )
     return TRRuntimeError(message, choice.rule.span)
 
@@ -651,7 +660,7 @@ def no_rule(stack: list[Frame], depth: int) -> TRRuntimeError:
     frame = stack[depth]
     caller = stack[depth - 1].choice if depth else None
     span = caller.rule.span if caller is not None else frame.proc.span
-    n, call = len(frame.proc.rules), format_term(frame.call)
+    n, call = len(frame.proc.rules), format_brief(frame.call)
     why = "its guard does not hold" if n == 1 else f"none of its {n} guards holds"
     message = f"no rule of {frame.proc.name} applies: {why} for {call}"
     return TRRuntimeError(message, span)

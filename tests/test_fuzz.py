@@ -1517,11 +1517,13 @@ def test_a_procedure_on_a_growing_term_reaches_the_stack_limit_at_once() -> None
 
 
 @pytest.mark.parametrize(
-    "command", ["step 99999999999999999999", "run 1e300", "run 1000000", "run"]
+    "command", ["step 99999999999999999999", "step " + "9" * 400, "run 1e300", "run 1000000", "run"]
 )
 def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
     """A repeating timed sequence never runs out of timer events: ``step`` and
-    ``run`` stop after ``MAX_EVENTS`` of them and say where, within a second."""
+    ``run`` stop after ``MAX_EVENTS`` of them and say where, within a second.
+    (A step count of 400 digits was an ``OverflowError``: the test that a
+    number is finite took it for a float.)"""
     _holds(_check_repl("patrol.tr", ["+door_open", command], seconds=REPRO))
     repl = Repl(program_at(ROOT / "programs" / "patrol.tr"))
     repl.handle("+door_open")

@@ -3,7 +3,10 @@ documented (docs/language.md, "Limits"), and checked before Python's own
 limits (the recursion limit, the 4,300-digit integer conversion limit) are
 reached, so that a user sees our error at a place, never a traceback."""
 
+import contextlib
+import gc
 import sys
+from collections.abc import Iterator
 
 #: Python's recursion limit while trlang reads or runs a program: the limits
 #: below are checked well before it is reached (deep terms, deep relations)
@@ -50,6 +53,24 @@ MIN_PERIOD = 0.001
 
 #: characters of one line of the agent protocol
 MAX_LINE = 1 << 20
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while a program is read and
+    compiled: the front end makes millions of objects that live on, and the
+    collector's passes over them made the cost per byte grow with the
+    program's size (5.8 µs a byte at 1 MB against 3.5 at 10 KB,
+    bench/bench_compile_size.py); its cycles are collected once it is on
+    again. (Nested: the outermost turns it back on.)"""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 def digits_problem(text: str) -> str | None:

@@ -22,6 +22,7 @@ from trlang.compiler import (
 )
 from trlang.errors import CheckError, Diagnostic, Span, TermSyntaxError, TRSyntaxError
 from trlang.grammar.parser import parse_program
+from trlang.limits import collector_paused
 from trlang.symbols import BELIEF, PERCEPT, PROC, REL, Signature, Symbols
 from trlang.terms import format_term, functor_of, is_ground, parse_term
 
@@ -93,6 +94,11 @@ class Program:
 
 def compile_source(source: str, file: str = "<string>") -> Program:
     """Parse, check and compile; raise ``CompileError`` on any error."""
+    with collector_paused():
+        return _compile_source(source, file)
+
+
+def _compile_source(source: str, file: str) -> Program:
     tree = parse_program(source, file)
     symbols, diagnostics = check(tree)
     errors = [d for d in diagnostics if d.severity == "error"]

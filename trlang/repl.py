@@ -756,7 +756,7 @@ class Repl:
 def _number(text: str, command: str, kind: Callable[[str], N]) -> N:
     try:
         value = kind(text)
-        if math.isfinite(value):
+        if type(value) is int or math.isfinite(value):  # (a huge int: no float to test)
             return value
     except ValueError:
         pass

@@ -23,7 +23,12 @@ from lark.exceptions import LarkError, UnexpectedInput
 
 from trlang import ast
 from trlang.errors import Diagnostic, Span, TRSyntaxError
-from trlang.limits import MAX_TERM_DEPTH, digits_problem, ensure_recursion_limit
+from trlang.limits import (
+    MAX_TERM_DEPTH,
+    collector_paused,
+    digits_problem,
+    ensure_recursion_limit,
+)
 from trlang.terms import CONS, cons_arity_problem
 
 _GRAMMAR = Path(__file__).with_name("tr.lark")
@@ -127,9 +132,10 @@ def _lark() -> Lark:
 
 def parse_program(source: str, file: str = "<string>") -> ast.Program:
     """Parse a whole ``.tr`` program; raise ``TRSyntaxError`` with every error found."""
-    tree = _parse(source, file, "start")
-    builder = _Builder(file)
-    items = _guarded(source, file, lambda: [builder.item(c) for c in tree.children])
+    with collector_paused():
+        tree = _parse(source, file, "start")
+        builder = _Builder(file)
+        items = _guarded(source, file, lambda: [builder.item(c) for c in tree.children])
     builder.raise_if_errors(source)
     span = Span(file, 1, 1, *_end_of(source))
     return ast.Program(items, file=file, span=span)

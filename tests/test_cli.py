@@ -314,3 +314,23 @@ def test_a_world_not_installed_says_what_to_install(monkeypatch, capsys) -> None
     assert capsys.readouterr().err.startswith(
         "trc run: no world 'moon' is installed (the worlds installed: pybullet, symbolic"
     )
+
+
+def test_the_repl_on_piped_input_prints_its_answers_alone() -> None:
+    """``trc repl P.tr < script``: standard input is not a terminal, so lines
+    are read as they come, without prompt_toolkit (whose prompts and
+    terminal escapes were printed around every answer)."""
+    script = "?- see(X)\n+see(left)\nactions\n?- X is 2 * 21\nquit\nactions\n"
+    done = trc("repl", "programs/seeker.tr", stdin=script)
+    assert done.returncode == 0, done.stderr
+    assert "\x1b" not in done.stdout and "?-" not in done.stdout
+    assert done.stdout.splitlines() == [
+        "trlang REPL on programs/seeker.tr; help for the commands, quit or Ctrl-D to leave",
+        "t=0.0: start turn(left)",
+        "actions: turn(left)",
+        "false.",
+        "no action change",
+        "actions: turn(left)",
+        "turn(left)",
+        "X = 42",
+    ]  # (nothing after quit)

@@ -244,7 +244,7 @@ def cmd_repl(args: argparse.Namespace) -> int:
         return 1
     from trlang.repl import run_repl
 
-    return run_repl(program, args)
+    return run_repl(program, args, plain=not sys.stdin.isatty())
 
 
 def cmd_lsp(args: argparse.Namespace) -> int:

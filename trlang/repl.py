@@ -28,6 +28,7 @@ import math
 import os
 import re
 import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -889,10 +890,11 @@ def history_path() -> str:
     return os.environ.get("TRLANG_HISTORY") or str(Path.home() / ".trlang_history")
 
 
-def run_repl(program: Program, args: argparse.Namespace) -> int:
-    from prompt_toolkit import PromptSession
-    from prompt_toolkit.history import FileHistory
-
+def run_repl(program: Program, args: argparse.Namespace, plain: bool = False) -> int:
+    """The REPL on a terminal (prompt_toolkit: history, completion,
+    highlighting), or, ``plain``, on lines from standard input when it is not
+    a terminal (``trc repl P.tr < script``): the answers alone, no prompt and
+    no terminal escapes."""
     from trlang.cli import parse_tasks
 
     world = getattr(args, "world", None)
@@ -917,23 +919,43 @@ def run_repl(program: Program, args: argparse.Namespace) -> int:
         if repl.startup:
             print(repl.startup)
         repl.live = lambda line: print(line, flush=True)
-        try:
-            history = FileHistory(history_path())
-        except OSError:
-            history = None
-        session: PromptSession[str] = PromptSession(
-            history=history, completer=_completer(lambda: repl.program), lexer=_lexer()
-        )
-        while not repl.done:
-            try:
-                line = session.prompt(repl.prompt())
-            except KeyboardInterrupt:
-                continue
-            except EOFError:
-                break
+        read = _plain_lines() if plain else _terminal_lines(repl)
+        for line in read:
             out = repl.handle(line)
             if out:
                 print(out, flush=True)
+            if repl.done:
+                break
     finally:
         repl.close()
     return 0
+
+
+def _terminal_lines(repl: Repl) -> Iterator[str]:
+    """Lines typed at prompt_toolkit's prompt (Ctrl-C drops the line, Ctrl-D ends)."""
+    from prompt_toolkit import PromptSession
+    from prompt_toolkit.history import FileHistory
+
+    try:
+        history = FileHistory(history_path())
+    except OSError:
+        history = None
+    session: PromptSession[str] = PromptSession(
+        history=history, completer=_completer(lambda: repl.program), lexer=_lexer()
+    )
+    while True:
+        try:
+            yield session.prompt(repl.prompt())
+        except KeyboardInterrupt:
+            continue
+        except EOFError:
+            return
+
+
+def _plain_lines() -> Iterator[str]:
+    """Lines of standard input, as they come (Ctrl-C ends them)."""
+    try:
+        for line in sys.stdin:
+            yield line.rstrip("\r\n")
+    except KeyboardInterrupt:
+        return

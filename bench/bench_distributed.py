@@ -1,6 +1,6 @@
 """The hierarchy in one process and over Zenoh on the loopback, side by side.
 
-    python -m bench.bench_distributed [--updates 300] [--repeat 3]
+    python -m bench.bench_distributed [--updates 300] [--repeat 3] [--robot]
 
 1. The latency of one hierarchy update (Definition 9) of a two-node
    hierarchy that does nothing but pass a fact up and one down, so that
@@ -13,6 +13,10 @@
 3. The wall time of the symbolic paper scenario, ``trc run`` against
    ``trc run --distributed``, each a whole command (Python's start-up and
    the program's loading included), alternated ``--repeat`` times.
+4. With ``--robot``: the PyBullet demo (the paper's scenario on the robot),
+   ``trc run --world pybullet`` against the same with ``--distributed`` (five
+   processes: the world, two controllers, the spatial node, the TR node),
+   once each, and whether their summaries agree but for the wall time.
 
 Each distributed run starts in a fresh process (a process must not fork its
 nodes once it has opened a Zenoh session), as ``trc run --distributed`` does.
@@ -199,10 +203,31 @@ def _wall(*extra: str) -> float:
     return wall
 
 
+ROBOT = ["programs/towers.tr", "--world", "pybullet", "--quiet"]
+
+
+def _robot(*extra: str) -> tuple[float, list[str]]:
+    """The PyBullet demo's wall time as a whole command, and its summary
+    without the wall-time line."""
+    t = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "trlang.cli", "run", *ROBOT, *extra],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=1800,
+    )
+    wall = time.perf_counter() - t
+    if done.returncode not in (0, 1):
+        raise SystemExit(f"trc run --world pybullet {' '.join(extra)} failed: {done.stderr}")
+    return wall, [line for line in done.stdout.splitlines() if "wall " not in line]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--updates", type=int, default=300)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--robot", action="store_true", help="also the PyBullet demo both ways")
     parser.add_argument("--worker", choices=["echo", "scenario"], help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
@@ -235,6 +260,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  trc run                {min(alone):6.2f} s  {statistics.median(alone):6.2f} s")
     print(f"  trc run --distributed  {min(apart):6.2f} s  {statistics.median(apart):6.2f} s")
     print(f"  distributed / in process: {ratio:.2f}x (target: at most 3x)")
+    if args.robot:
+        print("the PyBullet demo, the whole command, once each:")
+        alone_s, alone_summary = _robot()
+        apart_s, apart_summary = _robot("--distributed")
+        same = "the same summary" if alone_summary == apart_summary else "DIFFERENT summaries"
+        print(f"  trc run --world pybullet                {alone_s:7.1f} s")
+        print(f"  trc run --world pybullet --distributed  {apart_s:7.1f} s")
+        print(f"  distributed / in process: {apart_s / alone_s:.2f}x; {same}")
     return 0
 
 

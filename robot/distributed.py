@@ -117,6 +117,7 @@ class SymbolicPlan:
             engine=getattr(args, "engine", "fast"),
             trace=getattr(args, "trace", None),
             speed=getattr(args, "speed", 10.0),
+            time_limit=float(getattr(args, "time_limit", None) or TIME_LIMIT),
         )
 
     # -- every process ----------------------------------------------------------------

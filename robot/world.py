@@ -256,6 +256,13 @@ class World:
         self.steps += n
         self.time = self.steps * self.sim.timestep
 
+    def keep_time(self) -> None:
+        """The clock of ``advance`` without its physics: for a process that runs
+        another node of the hierarchy and needs the world's time (counted as
+        ``step`` counts it, so the same to the bit)."""
+        self.steps += self.substeps
+        self.time = self.steps * self.sim.timestep
+
     def settle(self, seconds: float) -> None:
         """Let the physics run with the motors as they are (blocks come to rest)."""
         self.step(max(1, round(seconds / self.sim.timestep)))

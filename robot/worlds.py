@@ -52,11 +52,20 @@ class RobotWorld:
 
     def plan(self, program: Program, tasks: list[tuple[str, object]] | None, args: Any) -> Any:
         """The hierarchy as a ``trlang.distributed`` plan (``trc run --distributed``,
-        ``trc node``): the symbolic world's; the pybullet world's is not written yet."""
+        ``trc node``): ``robot.distributed``'s for the symbolic world,
+        ``robot.pybullet_distributed``'s for the PyBullet robot."""
         from trlang.worlds import WorldError
 
+        if self.name == "pybullet":
+            from robot.pybullet_distributed import PybulletPlan
+            from robot.scenario import ScenarioError
+
+            try:
+                return PybulletPlan.from_args(program, tasks, args)
+            except ScenarioError as e:
+                raise WorldError(str(e)) from None
         if self.name != "symbolic":
-            raise WorldError(f"the {self.name} world cannot run distributed yet (symbolic can)")
+            raise WorldError(f"the {self.name} world cannot run distributed (it has no plan)")
         if not getattr(args, "scenario", None):
             raise WorldError("--world symbolic needs --scenario FILE (or a scenario name)")
         from robot.distributed import SymbolicPlan

@@ -307,8 +307,8 @@ def test_only_ground_terms_can_be_sent() -> None:
     [
         (["run", TOWERS, "--distributed"], "--distributed runs a world's hierarchy: give --world"),
         (
-            ["run", TOWERS, "--world", "pybullet", "--distributed"],
-            "the pybullet world cannot run distributed yet",
+            ["run", TOWERS, "--world", "pybullet", "--scenario", "nowhere", "--distributed"],
+            "cannot read scenario nowhere",
         ),
         (["run", TOWERS, *SCENARIO, "--distributed", "--remote", "arm"], "no node 'arm'"),
         (["run", TOWERS, *SCENARIO, "--distributed", "--zenoh", "k"], "not both"),
@@ -375,3 +375,43 @@ def test_the_agent_protocol_over_zenoh_is_the_protocol_over_lines() -> None:
     # The bad lines were reported as on stdin, named by their key and number.
     assert "lab/seeker/percepts:2: error: not a JSON object" in err
     assert err.count("error:") == by_lines.stderr.count("error:") > 0
+
+
+# ---------------------------------------------------------------- the PyBullet robot
+
+
+def _pybullet_runs(tmp_path: Path, *options: str) -> tuple[str, str, str, str]:
+    """``trc run`` of the towers on the robot in one process and with
+    ``--distributed`` (five processes): each summary less its wall-time line,
+    each trace."""
+    out = []
+    for mode, extra in (("alone", []), ("apart", ["--distributed"])):
+        trace = tmp_path / f"{mode}.jsonl"
+        done = trc(
+            "run", TOWERS, "--world", "pybullet", "--scenario", "two_small", "--quiet",
+            "--trace", str(trace), *options, *extra, timeout=600,
+        )  # fmt: skip
+        assert done.returncode in (0, 1), done.stderr
+        summary = [line for line in done.stdout.splitlines() if "wall " not in line]
+        out += ["\n".join(summary), trace.read_text(encoding="utf-8")]
+    return out[0], out[1], out[2], out[3]
+
+
+def test_the_robot_distributed_starts_as_in_one_process(tmp_path: Path) -> None:
+    """The first seconds of the robot's run, each node in its own process:
+    the world's frames (joints, colour and depth images), the commands, the
+    reports and goals cross as ``robot.pybullet_distributed.WIRE`` carries
+    them, and the program sees what it sees in one process, at the same
+    instants (its trace, to the byte)."""
+    alone, alone_trace, apart, apart_trace = _pybullet_runs(tmp_path, "--time-limit", "5")
+    assert "goal NOT reached at 4.70 s simulated" in alone and "hierarchy updates" in alone
+    assert apart == alone
+    assert apart_trace == alone_trace and '"event": "fired"' in alone_trace
+
+
+@pytest.mark.slow
+def test_the_robot_distributed_makes_the_moves_it_makes_in_one_process(tmp_path: Path) -> None:
+    alone, alone_trace, apart, apart_trace = _pybullet_runs(tmp_path)
+    assert "goal REACHED" in alone and " 3 moves (4 pickups)" in alone
+    assert apart == alone
+    assert apart_trace == alone_trace

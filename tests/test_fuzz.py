@@ -1639,3 +1639,13 @@ def test_a_call_ground_but_for_blanks_is_asked_once_in_a_guard() -> None:
             "blanks.tr:4:5: error: the guard's search backtracked more than 1 times (a search "
             "that grows exponentially?) (task main, in user, at time 1)"
         ], engine
+
+
+def test_a_repl_line_with_a_lone_surrogate_is_answered_printably() -> None:
+    """``why \\ud800`` (a bad byte read as a surrogate): the error named the
+    task as typed, which cannot be written in UTF-8; the answer shows its escape."""
+    repl = Repl(program_at(ROOT / "programs" / "seeker.tr"))
+    out = repl.handle("why \ud800  main")
+    assert out == "error: no running task is named \\ud800  main (running: main)"
+    out.encode("utf-8")
+    _holds(_check_repl("seeker.tr", ["why \ud800  main"], seconds=REPRO))

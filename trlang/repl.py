@@ -263,7 +263,7 @@ class Repl:
             result = f"error: {type(e).__name__}: {_first_line(str(e))}"
         lines = [*self._messages, result] if result else list(self._messages)
         self._messages.clear()
-        return "\n".join(lines)
+        return printable("\n".join(lines))
 
     def _dispatch(self, typed: str) -> str:
         line = typed.strip()
@@ -763,6 +763,17 @@ def _number(text: str, command: str, kind: Callable[[str], N]) -> N:
         pass
     what = "a whole number" if kind is int else "a number of seconds"
     raise TRError(f"{command} takes {what}, not {text!r}") from None
+
+
+def printable(text: str) -> str:
+    """``text`` as it can be written in UTF-8: a lone surrogate that a line
+    typed or pasted brought in (a bad byte read as ``\udcff``) shown as its
+    escape, ``\ud800``, where printing it would fail."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return text
 
 
 def _first_line(text: str) -> str:

@@ -53,6 +53,10 @@ def _node_command(name: str, args: argparse.Namespace, connect: list[str]) -> li
         command += ["--task", spec]
     if args.trace:
         command += ["--trace", args.trace]
+    for option in ("seed", "time_limit"):  # (the pybullet world's, where given)
+        value = getattr(args, option, None)
+        if value is not None:
+            command += [f"--{option.replace('_', '-')}", str(value)]
     for endpoint in connect:
         command += ["--connect", endpoint.replace("0.0.0.0", "127.0.0.1")]
     if args.free_running:
@@ -70,12 +74,12 @@ def run_distributed(
         return 2
     import multiprocessing
 
-    from trlang.distributed.launch import LocalRun
+    from trlang.distributed.launch import LocalRun, node_names
     from trlang.distributed.plan import NodeFault
     from trlang.distributed.session import SessionError
     from trlang.distributed.wire import COORDINATOR, Keys, WireError
 
-    names = [n.name for n in plan.build(args.free_running).nodes]
+    names = node_names(plan, args.free_running)
     unknown = [n for n in args.remote if n not in names]
     if unknown or COORDINATOR in names:
         bad = unknown[0] if unknown else COORDINATOR

@@ -109,7 +109,7 @@ class LocalRun:
 
     def start(self) -> list[str]:
         """Fork the local nodes, then open the coordinator's session; its endpoints."""
-        names = [n.name for n in self.plan.build(self.free_running).nodes]
+        names = node_names(self.plan, self.free_running)
         self.names = names
         # A port at random: the nodes must know it before the coordinator listens
         # (it cannot fork once its session runs); if it is taken, opening fails.
@@ -191,3 +191,13 @@ class LocalRun:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def node_names(plan: Any, free_running: bool) -> list[str]:
+    """The names of a plan's nodes: from ``plan.node_names()`` where the plan
+    knows them without building its hierarchy (a robot's nodes open a
+    simulator each), else from the hierarchy built."""
+    named = getattr(plan, "node_names", None)
+    if named is not None:
+        return list(named())
+    return [n.name for n in plan.build(free_running).nodes]

@@ -30,12 +30,11 @@ from trlang.distributed.plan import HierarchyPlan
 from trlang.distributed.session import Inbox, Received, has_subscriber, publisher
 from trlang.distributed.wire import (
     COORDINATOR,
+    TERMS,
     Keys,
     WireError,
     decode,
-    decode_items,
     encode,
-    encode_items,
 )
 from trlang.errors import TRError
 from trlang.runtime.hierarchy import ActiveNode, Connection, _as_set
@@ -68,6 +67,10 @@ class NodeRunner:
         self.plan = plan
         self.hierarchy = plan.build(free_running)
         self.node = self.hierarchy.node(name)
+        runs = getattr(plan, "runs", None)
+        if runs is not None:  # (the plan may ready what this process alone needs)
+            runs(name, free_running)
+        self.wire = getattr(plan, "wire", None) or TERMS
         self.name = name
         self.session = session
         self.keys = Keys(run)
@@ -185,7 +188,9 @@ class NodeRunner:
             q.belief = node.observation_update(observations, q.belief)
         for key, c in self._up.items():
             sensed = _as_set(c.sensing(q.belief), f"sensing function {c}")
-            self._publishers[key].put(encode_items(self.step, sensed, f"sensing function {c}"))
+            self._publishers[key].put(
+                self.wire.encode_items(self.step, sensed, f"sensing function {c}")
+            )
         if self.above:
             self.phase = "waiting for task parameters from " + ", ".join(
                 c.upper for c in self.above
@@ -201,7 +206,7 @@ class NodeRunner:
         for key, c in self._down.items():
             what = f"task-parameter function of {c}"
             sent = _as_set(c.task_parameters(q.actions), what)
-            self._publishers[key].put(encode_items(self.step, sent, what))
+            self._publishers[key].put(self.wire.encode_items(self.step, sent, what))
         self.phase = f"done with update {self.step}"
 
     # -- receiving ------------------------------------------------------------------
@@ -280,7 +285,7 @@ class NodeRunner:
                     )
                 self._controls.append(control)
                 return None
-            step, items = decode_items(received.payload)
+            step, items = self.wire.decode_items(received.payload)
         except WireError as e:
             self.report(f"node {self.name!r}: dropped an undecodable message on {key}: {e}")
             return None

@@ -124,6 +124,12 @@ def add_node_subcommand(sub: argparse._SubParsersAction) -> None:
         help="the TR node: the evaluator, as trc run takes it",
     )
     node.add_argument("--trace", metavar="FILE", help="the TR node: write its events here")
+    node.add_argument(
+        "--seed", type=int, default=0, metavar="N", help="the pybullet world's seed, as trc run's"
+    )
+    node.add_argument(
+        "--time-limit", type=float, metavar="SECONDS", help="the run's time limit, as trc run's"
+    )
     group = node.add_argument_group("distribution (Zenoh)")
     add_session_options(group)
     add_clock_options(group)

@@ -113,6 +113,21 @@ def decode_items(payload: bytes) -> tuple[int, frozenset[object]]:
     return step, frozenset(terms)
 
 
+class TermWire:
+    """The wire of a hierarchy whose connections carry sets of terms (the
+    default): ``encode_items`` and ``decode_items``. A plan whose nodes send
+    other values gives its own (``trlang.distributed.values.ValueWire``)."""
+
+    def encode_items(self, step: int, items: Iterable[object], what: str) -> bytes:
+        return encode_items(step, items, what)
+
+    def decode_items(self, payload: bytes) -> tuple[int, frozenset[object]]:
+        return decode_items(payload)
+
+
+TERMS = TermWire()
+
+
 def encode(message: dict[str, Any]) -> bytes:
     """A JSON object as UTF-8 bytes."""
     try:

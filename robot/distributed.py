@@ -31,8 +31,10 @@ from robot.run import (
     name_tasks,
     print_summary,
     symbolic_hierarchy,
+    world_said,
 )
 from robot.scenario import Scenario, load_scenario
+from robot.stall import STALL_AFTER, StallWatch, fill_waiting, waiting_template
 from trlang.program import Program
 from trlang.runtime.hierarchy import ActiveNode, Hierarchy
 from trlang.runtime.trace import Trace
@@ -92,6 +94,7 @@ class SymbolicPlan:
         time_limit: float = TIME_LIMIT,
         speed: float = 10.0,
         report: Callable[[str], None] | None = None,
+        stall_after: float = STALL_AFTER,
     ) -> None:
         self.program = program
         self.scenario = scenario
@@ -104,6 +107,10 @@ class SymbolicPlan:
         self.speed = speed
         self._report = report
         self.rule = StopRule(time_limit)
+        self.stall_after = stall_after
+        self._watch: StallWatch | None = None
+        self._person = 0
+        self._stalled_for: str | None = None
 
     @classmethod
     def from_args(
@@ -132,6 +139,7 @@ class SymbolicPlan:
 
     def build(self, free_running: bool) -> Hierarchy:
         self.world = self.scenario.make_world()
+        self._start = self.world.time  # (the stall watch counts from here, as in one process)
         trace = None
         self._trace_file: _LazyTraceFile | None = None
         if self.trace_path:
@@ -167,13 +175,21 @@ class SymbolicPlan:
             world: BlocksWorld = node.belief
             return {
                 "time": world.time,
+                "start": self._start,
                 "before": self.built.world_node.started_at,
                 "next_event": world.next_event_time(),
                 "reached": goal_reached(world, self.goals),
                 "busy": bool(world.running()) or bool(world.pending_edits()),
+                "edits_to_come": bool(world.pending_edits()),
+                "person": sum(e.kind == "person" for e in world.events),
+                "percepts": sorted(format_term(p) for p in world.percepts()),
             }
         agent = node.belief
-        return {"acting": bool(agent.actions), "next_timer": agent.next_timer()}
+        return {
+            "acting": bool(agent.actions),
+            "next_timer": agent.next_timer(),
+            "actions": sorted(format_term(a) for a in agent.actions),
+        }
 
     def finish(self, name: str, node: ActiveNode[Any, Any, Any, Any]) -> Json:
         if name == "world":
@@ -196,20 +212,36 @@ class SymbolicPlan:
             "cycles": agent.cycle_no,
             "tasks": agent.describe_tasks() if agent.tasks else "",
             "task_errors": agent.task_errors,
+            "waiting": waiting_template(agent),
         }
 
     # -- the coordinator --------------------------------------------------------------
 
     def finished(self, step: int, statuses: Mapping[str, Json]) -> bool:
+        """``robot.run.run_symbolic``'s loop, on the nodes' statuses after
+        update ``step``: the stop rule, then the stall watch."""
         world, tr = statuses["world"], statuses["tr"]
-        return self.rule.done(
+        if self._watch is None:
+            self._watch = StallWatch(world["start"], self.stall_after)
+        acted = world["person"] > self._person
+        self._person = world["person"]
+        state = frozenset(tr["actions"]) | frozenset(world["percepts"])
+        self._watch.observe(world["time"], state, acted)
+        if self.rule.done(
             before=world["before"],
             time=world["time"],
             next_event=world["next_event"],
             next_timer=tr["next_timer"],
             reached=lambda: bool(world["reached"]),
             quiet=not tr["acting"] and not world["busy"],
-        )
+        ):
+            return True
+        if self._watch.stalled(
+            world["time"], reached=world["reached"], edits_to_come=world["edits_to_come"]
+        ):
+            self._stalled_for = self._watch.quiet_for(world["time"])
+            return True
+        return False
 
     def clock(self, statuses: Mapping[str, Json]) -> float | None:
         time = statuses.get("world", {}).get("time")
@@ -218,7 +250,17 @@ class SymbolicPlan:
     def summarise(self, finals: Mapping[str, Json], steps: int, out: IO[str]) -> int:
         world, tr = finals["world"], finals["tr"]
         kinds = [e[1] for e in world["events"]]
+        stalled = None
+        reason = self._stalled_for
+        if reason is None and not world["reached"] and world["time"] < self.time_limit:
+            reason = f"at {world['time']:.2f} s nothing can change any more"
+        if reason is not None:
+            events = world["events"]
+            said = [(kind, text) for _time, kind, text in events]
+            waiting = fill_waiting(tr["waiting"], lambda action: world_said(said, action))
+            stalled = f"stalled: {reason}, without the goal: {waiting}"
         summary = Summary(
+            stalled=stalled,
             reached=world["reached"],
             time=world["time"],
             final=world["final"],

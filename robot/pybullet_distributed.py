@@ -39,7 +39,7 @@ from robot.pybullet_run import (
 )
 from robot.scenario import Scenario, load_scenario
 from robot.spatial import ARMS, why_not
-from robot.stall import STALL_AFTER, StallWatch, describe_tasks_waiting
+from robot.stall import STALL_AFTER, StallWatch, fill_waiting, waiting_template
 from robot.world import CameraCommand, Frame, GripperCommand, JointCommand
 from trlang.distributed.values import ValueWire
 from trlang.program import Program
@@ -217,7 +217,7 @@ class PybulletPlan:
                 "cycles": agent.cycle_no,
                 "actions": sorted(format_term(a) for a in agent.actions),
                 "tasks": agent.describe_tasks() if agent.tasks else "",
-                "waiting": describe_tasks_waiting(agent, None) if agent.tasks else "",
+                "waiting": waiting_template(agent),
             }
         return {}
 
@@ -270,8 +270,8 @@ class PybulletPlan:
             for line in tr["tasks"].splitlines():
                 out.write(f"    {line}\n")
             if self._stalled_for is not None:
-                why = _explained(tr["actions"], eye["jobs"])
-                out.write(f"stalled: {self._stalled_for}, without the goal: {tr['waiting']}{why}\n")
+                waiting = fill_waiting(tr["waiting"], lambda text: _why_not(text, eye["jobs"]))
+                out.write(f"stalled: {self._stalled_for}, without the goal: {waiting}\n")
             else:
                 out.write(f"time limit: {simulated:.2f} s simulated, without the goal\n")
         return 0 if world["reached"] else 1
@@ -288,13 +288,10 @@ def _jobs(eye: Any) -> dict[str, str | None]:
     return out
 
 
-def _explained(actions: list[str], jobs: Mapping[str, str | None]) -> str:
-    """The spatial node's reasons for the program's actions it is not carrying out."""
-    reasons = []
-    for text in actions:
-        action = parse_term(text)
-        if isinstance(action, tuple) and len(action) == 3 and action[1] in ARMS:
-            why = jobs.get(text, "not started by the spatial node")
-            if why:
-                reasons.append(f"{text}: {why}")
-    return f" ({'; '.join(reasons)})" if reasons else ""
+def _why_not(text: str, jobs: Mapping[str, str | None]) -> str | None:
+    """``robot.spatial.why_not`` of an action's text, from the spatial node's
+    last word on its jobs (``_jobs``)."""
+    action = parse_term(text)
+    if not (isinstance(action, tuple) and len(action) == 3 and action[1] in ARMS):
+        return None
+    return jobs[text] if text in jobs else "not started by the spatial node"

@@ -407,11 +407,18 @@ def simulate(
 
 def _why_not_done(world: BlocksWorld, action: object) -> str | None:
     """The world's last word on ``action``: why it ignored it, if it did."""
-    text = format_term(action) + ": "
-    for event in reversed(world.events):
-        if event.kind in ("ignored", "failed") and event.text.startswith(text):
-            return f"the world {event.kind} it: {event.text[len(text) :]}"
-    return None
+    return world_said(((e.kind, e.text) for e in world.events), format_term(action))
+
+
+def world_said(events: Iterable[tuple[str, str]], action: str) -> str | None:
+    """Why the world ignored or failed the action whose text is ``action``,
+    from its events (kind and text, in order), if it did: the last such word."""
+    head = action + ": "
+    said = None
+    for kind, text in events:
+        if kind in ("ignored", "failed") and text.startswith(head):
+            said = f"the world {kind} it: {text[len(head) :]}"
+    return said
 
 
 class StopRule:
@@ -721,7 +728,7 @@ class Summary:
     tasks: str
     """The program's tasks at the end (``Agent.describe_tasks``), '' if none."""
     stalled: str | None = None
-    """The ``stalled:`` line (``robot.stall``; in process only, so far)."""
+    """The ``stalled:`` line (``robot.stall``), in process and across processes."""
 
     @classmethod
     def of(cls, result: RunResult) -> Summary:

@@ -19,13 +19,21 @@ an action (``explain``).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from typing import Any
 
 from trlang.runtime.agent import Agent
 from trlang.terms import format_term
 
-__all__ = ["STALL_AFTER", "StallWatch", "describe_stall", "describe_tasks_waiting"]
+__all__ = [
+    "STALL_AFTER",
+    "StallWatch",
+    "describe_stall",
+    "describe_tasks_waiting",
+    "fill_waiting",
+    "waiting_template",
+]
 
 STALL_AFTER = 60.0
 """Simulated seconds without a change of the program's percepts or actions or a person's
@@ -96,3 +104,25 @@ def _deepest_rule(task: Any) -> str:
     choice = frame.choice
     rule = f" rule {choice.rule.index} (line {choice.rule.line})" if choice else ""
     return f"{format_term(frame.call)}{rule}, which does nothing"
+
+
+#: marks, in ``waiting_template``'s text, where an action's reason goes
+_MARK = "\x00"
+
+
+def waiting_template(agent: Agent) -> str:
+    """``describe_tasks_waiting`` with each action's reason left as a mark, for
+    a process that knows the tasks but not the reasons (the TR node's, in a
+    distributed run): ``fill_waiting`` puts them in where they are known."""
+    return describe_tasks_waiting(agent, lambda action: f"{_MARK}{format_term(action)}{_MARK}")
+
+
+def fill_waiting(template: str, explain: Callable[[str], str | None]) -> str:
+    """``waiting_template``'s text with each action's reason (``explain`` of
+    its text), as ``describe_tasks_waiting`` would have written it."""
+
+    def reason(match: re.Match[str]) -> str:
+        why = explain(match.group(1))
+        return f" ({why})" if why else ""
+
+    return re.sub(f" \\({_MARK}(.*?){_MARK}\\)", reason, template)

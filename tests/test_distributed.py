@@ -415,3 +415,20 @@ def test_the_robot_distributed_makes_the_moves_it_makes_in_one_process(tmp_path:
     assert "goal REACHED" in alone and " 3 moves (4 pickups)" in alone
     assert apart == alone
     assert apart_trace == alone_trace
+
+
+def test_a_stalled_run_apart_ends_as_it_does_in_one_process() -> None:
+    """A task for a block that is not there: the symbolic run stalls; across
+    processes the coordinator's stall watch and stop rule end it at the same
+    update, with the same ``stalled:`` line (each task's state, from the TR
+    node's final word) and exit 1."""
+    args = [
+        "run", TOWERS, "--world", "symbolic", "--scenario", "two_small", "--quiet",
+        "--task", "aq=build([a, q], left_table)", "--task", "cd=build([c, d], right_table)",
+    ]  # fmt: skip
+    alone, apart = trc(*args), trc(*args, "--distributed")
+    assert alone.returncode == apart.returncode == 1, apart.stderr
+    assert apart.stdout == alone.stdout
+    last = alone.stdout.strip().splitlines()[-1]
+    assert last.startswith("stalled: at 4.00 s nothing can change any more, without the goal: ")
+    assert "aq rests in carry(q, left_table, left_table, [a, q])" in last

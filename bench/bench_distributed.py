@@ -188,16 +188,21 @@ def _run_worker(kind: str, updates: int) -> dict:
     return json.loads(done.stdout.splitlines()[-1])
 
 
-def _wall(*extra: str) -> float:
+def _trc_run(args: list[str], timeout: float) -> tuple[float, subprocess.CompletedProcess]:
+    """``trc run ARGS`` as a whole command: its wall time, and what it did."""
     t = time.perf_counter()
     done = subprocess.run(
-        [sys.executable, "-m", "trlang.cli", "run", *SCENARIO, *extra],
+        [sys.executable, "-m", "trlang.cli", "run", *args],
         capture_output=True,
         text=True,
         cwd=ROOT,
-        timeout=600,
+        timeout=timeout,
     )
-    wall = time.perf_counter() - t
+    return time.perf_counter() - t, done
+
+
+def _wall(*extra: str) -> float:
+    wall, done = _trc_run([*SCENARIO, *extra], 600)
     if done.returncode != 0 or "goal REACHED" not in done.stdout:
         raise SystemExit(f"trc run {' '.join(extra)} failed: {done.stderr}")
     return wall
@@ -209,15 +214,7 @@ ROBOT = ["programs/towers.tr", "--world", "pybullet", "--quiet"]
 def _robot(*extra: str) -> tuple[float, list[str]]:
     """The PyBullet demo's wall time as a whole command, and its summary
     without the wall-time line."""
-    t = time.perf_counter()
-    done = subprocess.run(
-        [sys.executable, "-m", "trlang.cli", "run", *ROBOT, *extra],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=1800,
-    )
-    wall = time.perf_counter() - t
+    wall, done = _trc_run([*ROBOT, *extra], 1800)
     if done.returncode not in (0, 1):
         raise SystemExit(f"trc run --world pybullet {' '.join(extra)} failed: {done.stderr}")
     return wall, [line for line in done.stdout.splitlines() if "wall " not in line]

@@ -17,10 +17,13 @@ Its task parameters are quantitative goals from the node above:
 - ``("look", x, y)``: go to travel height over (x, y), the hand square to the
   robot, and hold still there (a survey, so that the node above learns a table
   no arm's home overlooks).
-- ``("pickup", x, y, z)``: pick up the block whose centre is about there, by
-  visual servoing: centre it under the camera, turn the hand to its yaw (any
-  yaw: the paper's grasp failed on blocks not square to the robot, ours
-  turns), descend, close, lift.
+- ``("pickup", x, y, z)`` or ``("pickup", x, y, z, hand_yaw)``: pick up the
+  block whose centre is about there, by visual servoing: centre it under the
+  camera, turn the hand to its yaw (any yaw: the paper's grasp failed on
+  blocks not square to the robot, ours turns), descend, close, lift. With a
+  yaw, the hand takes the grasp square to the block as seen that is nearest
+  it (the node above, which remembers the neighbours the camera may miss,
+  chose it clear of them); without, it chooses from the blocks in view.
 - ``("putdown", x, y, z)`` or ``("putdown", x, y, z, hand_yaw)``: bring the
   held block's centre above (x, y, z), lower slowly until the wrist's effort
   shows contact, let go, back off. Without a yaw the hand turns (by a quarter
@@ -356,7 +359,12 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             return frozenset({self._move(b, look, b.yaw, SPEED, travel), Grip(False), mark()})
         grip_at = (seen.x, seen.y, seen.z - GRASP_OFFSET)
         height = b.arm[2] - grip_at[2]
-        yaw = _hand_yaw(b, grip_at, seen.yaw, keep=height < CHOOSE_ABOVE, skip=seen.label)
+        keep = height < CHOOSE_ABOVE
+        if len(goal) > 4 and not keep:  # (the node above chose the side to grasp)
+            preferred = float(goal[4])  # type: ignore[arg-type]
+            yaw = min(grasp.candidates(seen.yaw), key=lambda c: abs(_wrap(c - preferred)))
+        else:
+            yaw = _hand_yaw(b, grip_at, seen.yaw, keep=keep, skip=seen.label)
         off = math.hypot(seen.x - b.arm[0], seen.y - b.arm[1])
         twist = abs(_wrap(yaw - b.yaw))
         if off < SERVO_TOLERANCE and twist < YAW_TOLERANCE and abs(height) < 1e-3 and b.settled:

@@ -542,6 +542,16 @@ def table_under(eye: MindsEye, label: str) -> str | None:
     return label if label in scene.TABLES else None
 
 
+def pickup_goal(eye: MindsEye, label: str, current: float) -> Goal:
+    """The controller goal that picks ``label`` up, with the hand's yaw clear of
+    every block remembered beside it, which the camera, looking down at the block,
+    may not show (a stack in shadow); ``current``: the hand's yaw now."""
+    (x, y, z), block_yaw = eye.pose(label)
+    at = (x, y, z - GRASP_OFFSET)
+    yaw = grasp.choose_hand_yaw(block_yaw, at, _obstacles(eye, (label,)), current)
+    return ("pickup", x, y, z, yaw)
+
+
 def task_goal(eye: MindsEye, arm: str, command: Command) -> Goal | None:
     """The controller goal for a TR command, or None if its conditions do not hold
     in the mind's eye (BLOCKS.md: then the action does nothing)."""
@@ -555,8 +565,7 @@ def task_goal(eye: MindsEye, arm: str, command: Command) -> Goal | None:
             return None
         if table_under(eye, target) not in scene.REACH[arm]:
             return None
-        x, y, z = eye.pose(target)[0]
-        return ("pickup", x, y, z)
+        return pickup_goal(eye, target, current)
     if kind == "putdown":
         held = eye.held[arm]
         if held is None:
@@ -932,7 +941,9 @@ def _peeks_to_start(eye: MindsEye) -> dict[str, Job]:
             continue
         arm = arms[0]
         tables.add(table.name)
-        started[arm] = Job(("peek", arm, label), ("pickup", x, y, z), "act", at=(x, y, z))
+        report = eye.reports[arm]
+        goal = pickup_goal(eye, label, report.yaw if report else 0.0)
+        started[arm] = Job(("peek", arm, label), goal, "act", at=(x, y, z))
     return started
 
 

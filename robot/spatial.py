@@ -34,12 +34,15 @@ commanded pose, gripper, goal status).
 - Safe motion: every goal goes with a travel height (``travel_height``), the
   grasp point's height for moving sideways: ``CLEARANCE`` over the highest
   believed top face (at least ``TRAVEL_Z``), and ``SAFE_Z`` while the first
-  survey is on, so that the hand never sweeps through a stack.
+  survey is on, so that the hand never sweeps through a stack. An arm with
+  nothing to do waits and looks from ``look_height`` (``SAFE_Z`` at least), high
+  enough for its camera to see the top of a tall stack beside its home pose.
 - Task-parameter function and policies: the TR node's durative
   ``pickup(Arm, Block)`` / ``putdown(Arm, Place)`` become a *job* per arm: the
   controller goal computed once from the mind's eye when the command starts
-  (the block's position; a clear spot on a table or the top of a block, with
-  the hand yaw from ``grasp.choose_hand_yaw`` on everything remembered), then,
+  (the block's position; a clear spot on a table or the top of a block; for
+  both, the hand yaw from ``grasp.choose_hand_yaw`` on everything remembered,
+  which the camera looking down at the block may not show), then,
   after a put-down, the way home over the arm's own table, where the camera
   refreshes the model. The job goes on while the command stays on.
 - Sensing upward (``tr_facts``): the scene abstracted into BLOCKS.md's
@@ -314,6 +317,14 @@ class MindsEye:
             return SAFE_Z
         tops = [z + scene.BLOCK_SIZE / 2 for _, _, z in self.positions().values()]
         return max([TRAVEL_Z, *(top + CLEARANCE for top in tops)])
+
+    def look_height(self) -> float:
+        """An idle arm's height: ``SAFE_Z`` at least, so that its camera sees the top of
+        the tallest stack it believes in, and a block put on it since (a person's): from
+        the travel height the top of a three-block tower beside the home pose is out of
+        the camera's view (shared_start with yawed stacks, seed 2: the person put g on a
+        finished tower, unseen, and the run stalled)."""
+        return max(SAFE_Z, self.travel_height())
 
     def reported_held(self) -> dict[str, str]:
         """Arm -> the block the TR node is told it holds."""
@@ -748,7 +759,7 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
     # -- policy ----------------------------------------------------------------------------
 
     def _policy(self, commands: Mapping[str, Command], eye: MindsEye) -> frozenset[tuple]:
-        out: set[tuple] = {("goal", arm, ("travel", eye.travel_height())) for arm in ARMS}
+        out: set[tuple] = {("goal", arm, ("travel", _travel(eye, arm, commands))) for arm in ARMS}
         if any(eye.survey.values()):
             for arm in ARMS:
                 out |= self._survey(eye, arm)
@@ -915,6 +926,13 @@ def _pick_job(eye: MindsEye, arm: str) -> Job | None:
     if job is not None and job.command[0] == "pickup" and job.phase == "act":
         return job
     return None
+
+
+def _travel(eye: MindsEye, arm: str, commands: Mapping[str, Command]) -> float:
+    """The arm's travel height: ``travel_height``, or, for an arm with nothing to do
+    (at home, or keeping track of a table), ``look_height``."""
+    idle = commands.get(arm) is None and _arm_idle(eye, arm) and eye.peeks[arm] is None
+    return eye.look_height() if idle else eye.travel_height()
 
 
 def _arm_idle(eye: MindsEye, arm: str) -> bool:

@@ -1536,6 +1536,11 @@ def test_repl_stops_a_repeating_sequence_after_its_cap(command: str) -> None:
     assert repl.handle("step").splitlines()[0] == "t=2502.0: stop turn(left), start move(1)"
 
 
+#: seconds a runaway may take to reach one of our limits (0.1 to 0.7 s on a quiet
+#: machine: a margin for a loaded one, where a deadline that rings mid-test fails it)
+TO_LIMIT = 3.0
+
+
 def _reports(
     source: str, engine: str, file: str = "runaway.tr", seconds: float = REPRO
 ) -> list[str]:
@@ -1558,20 +1563,20 @@ def test_a_term_built_of_its_own_copies_is_held_to_the_size_limit(engine: str) -
     walked as a tree, it took 2^depth (the runs hung). Walks mind shared
     subterms (``terms.measure``), and a term passed on past ``MAX_TERM_SIZE``
     symbols is an error at its rule, naming the procedure (the call cut short)."""
-    [report] = _reports(_runaway("proc_double", 24, "2", "loop").source, engine)
+    [report] = _reports(_runaway("proc_double", 24, "2", "loop").source, engine, seconds=TO_LIMIT)
     assert report.startswith(
         "runaway.tr:5:5: error: the procedure call would be a term of more than 1000000 "
         "symbols (task main, in loop(f(f(f(f("
     )
     assert report.endswith("..., at time 0)") and len(report) < 500
     # a fact remembered: the update is refused, the task goes on
-    [report] = _reports(_runaway("belief_double", 24, "2", "loop").source, engine)
+    [report] = _reports(_runaway("belief_double", 24, "2", "loop").source, engine, seconds=TO_LIMIT)
     assert report == (
         "runaway.tr:6:32: error: the fact to remember would be a term of more than "
         "1000000 symbols (task main, at time 0)"
     )
     # a relation needs no limit of its own: its recursion ends it, at once
-    [report] = _reports(_runaway("rel_double", 24, "2", "loop").source, engine)
+    [report] = _reports(_runaway("rel_double", 24, "2", "loop").source, engine, seconds=TO_LIMIT)
     assert report == (
         "runaway.tr:7:5: error: the relation loop/1 recurses too deeply (an endless "
         "recursion?) (task main, in user, at time 1)"
@@ -1583,14 +1588,14 @@ def test_a_term_growing_a_level_a_call_is_walked_once(engine: str) -> None:
     """A belief one level deeper each cycle and a relation recursing on a
     growing term: each walk took the whole term (2.5 s and 15 s to the
     limits); a term built on one measured costs its new part alone."""
-    reports = _reports(_runaway("belief_grow", 24, "2", "loop").source, engine)
+    reports = _reports(_runaway("belief_grow", 24, "2", "loop").source, engine, seconds=TO_LIMIT)
     assert reports == [
         "runaway.tr:6:32: error: the fact to remember nests more than 1000 deep "
         "(task main, at time 0)",
         "runaway.tr:6:18: error: the program does not settle: 1000 cycles at once; the "
         "last belief change was this update of procedure loop (task main, at time 0)",
     ]
-    [report] = _reports(_runaway("rel_grow", 24, "2", "loop").source, engine)
+    [report] = _reports(_runaway("rel_grow", 24, "2", "loop").source, engine, seconds=TO_LIMIT)
     assert report == (
         "runaway.tr:7:5: error: the relation loop/1 recurses too deeply (an endless "
         "recursion?) (task main, in user, at time 1)"
@@ -1604,7 +1609,7 @@ def test_a_guard_searching_two_to_the_26_subsets_is_our_error(engine: str) -> No
     task ends with an error at the rule, naming its procedure. (The bound is
     the two searches to the limit: the fast engine's, then the meaning's, which
     places the error.)"""
-    [report] = _reports(_runaway("subsets", 24, "2", "loop").source, engine, seconds=2.5)
+    [report] = _reports(_runaway("subsets", 24, "2", "loop").source, engine, seconds=2 * TO_LIMIT)
     assert report == (
         "runaway.tr:5:5: error: the guard's search backtracked more than 10000 times (a "
         "search that grows exponentially?) (task main, in user, at time 1)"

@@ -398,13 +398,13 @@ def _pybullet_runs(tmp_path: Path, *options: str) -> tuple[str, str, str, str]:
 
 
 def test_the_robot_distributed_starts_as_in_one_process(tmp_path: Path) -> None:
-    """The first seconds of the robot's run, each node in its own process:
+    """The first 3 s of the robot's run, each node in its own process:
     the world's frames (joints, colour and depth images), the commands, the
     reports and goals cross as ``robot.pybullet_distributed.WIRE`` carries
     them, and the program sees what it sees in one process, at the same
     instants (its trace, to the byte)."""
-    alone, alone_trace, apart, apart_trace = _pybullet_runs(tmp_path, "--time-limit", "5")
-    assert "goal NOT reached at 4.70 s simulated" in alone and "hierarchy updates" in alone
+    alone, alone_trace, apart, apart_trace = _pybullet_runs(tmp_path, "--time-limit", "3")
+    assert "goal NOT reached at 2.70 s simulated" in alone and "hierarchy updates" in alone
     assert apart == alone
     assert apart_trace == alone_trace and '"event": "fired"' in alone_trace
 

@@ -62,7 +62,7 @@ class _WallClockWorldNode(EventWorldNode):
         return belief
 
 
-class _LazyTraceFile:
+class LazyTraceFile:
     """A trace listener that opens its file at the first event, so that only
     the process that runs the TR node writes it."""
 
@@ -141,9 +141,9 @@ class SymbolicPlan:
         self.world = self.scenario.make_world()
         self._start = self.world.time  # (the stall watch counts from here, as in one process)
         trace = None
-        self._trace_file: _LazyTraceFile | None = None
+        self._trace_file: LazyTraceFile | None = None
         if self.trace_path:
-            self._trace_file = _LazyTraceFile(self.trace_path)
+            self._trace_file = LazyTraceFile(self.trace_path)
             trace = Trace()
             trace.listeners.append(self._trace_file)
         built = symbolic_hierarchy(

@@ -30,6 +30,7 @@ from typing import IO, Any
 from robot.belief import Sighting
 from robot.camera import CameraSpec
 from robot.controller import ArmReport
+from robot.distributed import LazyTraceFile
 from robot.pybullet_run import (
     PERSON_SCALE,
     TIME_LIMIT,
@@ -126,10 +127,9 @@ class PybulletPlan:
 
     def build(self, free_running: bool) -> Hierarchy:
         trace = None
+        self._trace_file: LazyTraceFile | None = None
         if self.trace_path:
-            from robot.distributed import _LazyTraceFile
-
-            self._trace_file: Any = _LazyTraceFile(self.trace_path)
+            self._trace_file = LazyTraceFile(self.trace_path)
             trace = Trace()
             trace.listeners.append(self._trace_file)
         self.demo = Demo(
@@ -210,7 +210,7 @@ class PybulletPlan:
                 "jobs": _jobs(eye),
             }
         if name == "tr":
-            if getattr(self, "_trace_file", None) is not None:
+            if self._trace_file is not None:
                 self._trace_file.close()
             agent = node.belief
             return {

@@ -169,7 +169,7 @@ def test_nan_and_numpy_scalars_are_sent_as_numbers() -> None:
     ],
 )
 def test_a_message_that_is_not_one_says_why(payload: bytes, why: str) -> None:
-    with pytest.raises(WireError, match=None) as e:
+    with pytest.raises(WireError) as e:
         WIRE.decode_items(payload)
     assert why in str(e.value)
 
@@ -177,5 +177,5 @@ def test_a_message_that_is_not_one_says_why(payload: bytes, why: str) -> None:
 def test_a_value_of_another_kind_cannot_be_sent() -> None:
     with pytest.raises(WireError, match=r"a test: .*\(a object\) cannot be sent"):
         WIRE.encode_items(1, frozenset({object()}), "a test")
-    with pytest.raises(WireError, match="an array of <U1 cannot be sent|an array of"):
+    with pytest.raises(WireError, match="an array of <U1 cannot be sent"):
         WIRE.value(np.array(["a"]))

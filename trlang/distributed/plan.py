@@ -38,7 +38,15 @@ class NodeFault(TRError):
 
 
 class HierarchyPlan(Protocol):
-    """A hierarchy that runs across processes (``trc run --distributed``)."""
+    """A hierarchy that runs across processes (``trc run --distributed``).
+
+    A plan may also have, and the runner uses where it does: ``wire``, the
+    encoding of its connections' values (default ``wire.TERMS``, sets of
+    terms; ``values.ValueWire`` for other values); ``node_names()``, its
+    nodes' names without building them (the coordinator runs none); and
+    ``runs(name, free_running)``, told which node this process runs once the
+    hierarchy is built (``robot.pybullet_distributed``: the TR node keeps the
+    world's clock)."""
 
     def build(self, free_running: bool) -> Hierarchy:
         """The hierarchy; the same nodes and connections in every process.

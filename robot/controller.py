@@ -14,9 +14,9 @@ Its task parameters are quantitative goals from the node above:
   sideways (``TRAVEL_Z`` if none is given). The node above knows the scene
   and sets it over the highest stack it believes in, so that the hand never
   sweeps through a stack; home and look poses are at that height too.
-- ``("look", x, y)``: go to travel height over (x, y), the hand square to the
-  robot, and hold still there (a survey, so that the node above learns a table
-  no arm's home overlooks).
+- ``("look", x, y)`` or ``("look", x, y, z)``: go to travel height (or ``z``,
+  if higher) over (x, y), the hand square to the robot, and hold still there
+  (a survey, so that the node above learns a table no arm's home overlooks).
 - ``("pickup", x, y, z)`` or ``("pickup", x, y, z, hand_yaw)``: pick up the
   block whose centre is about there, by visual servoing: centre it under the
   camera, turn the hand to its yaw (any yaw: the paper's grasp failed on
@@ -326,7 +326,8 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
     def _look(self, goal: Goal, travel: float, b: ControllerBelief) -> frozenset[Action]:
         if len(goal) < 3:
             raise HierarchyError(f"goal {goal!r} needs a position (x, y)")
-        at = (float(goal[1]), float(goal[2]), travel)
+        z = max(travel, float(goal[3])) if len(goal) > 3 else travel
+        at = (float(goal[1]), float(goal[2]), z)
         if _at(b, at, 0.0) and b.settled:
             return frozenset({Mark(goal, DONE)})
         return frozenset({self._move(b, at, 0.0, SPEED, travel), Mark(goal, BUSY)})

@@ -39,7 +39,7 @@ from robot.pybullet_run import (
     real_layout,
 )
 from robot.scenario import Scenario, load_scenario
-from robot.spatial import ARMS, why_not
+from robot.spatial import ARMS, lost_blocks, why_not
 from robot.stall import STALL_AFTER, StallWatch, fill_waiting, waiting_template
 from robot.world import CameraCommand, Frame, GripperCommand, JointCommand
 from trlang.distributed.values import ValueWire
@@ -208,6 +208,7 @@ class PybulletPlan:
                 "pickups": eye.pickups,
                 "failures": eye.failures,
                 "jobs": _jobs(eye),
+                "lost": lost_blocks(eye, _goal_blocks(demo.scenario)),
             }
         if name == "tr":
             if self._trace_file is not None:
@@ -271,10 +272,15 @@ class PybulletPlan:
                 out.write(f"    {line}\n")
             if self._stalled_for is not None:
                 waiting = fill_waiting(tr["waiting"], lambda text: _why_not(text, eye["jobs"]))
-                out.write(f"stalled: {self._stalled_for}, without the goal: {waiting}\n")
+                lost = f"; {eye['lost']}" if eye.get("lost") else ""
+                out.write(f"stalled: {self._stalled_for}{lost}, without the goal: {waiting}\n")
             else:
                 out.write(f"time limit: {simulated:.2f} s simulated, without the goal\n")
         return 0 if world["reached"] else 1
+
+
+def _goal_blocks(scenario: Scenario) -> list[str]:
+    return [label for tower in scenario.goals for label in tower.blocks]
 
 
 def _jobs(eye: Any) -> dict[str, str | None]:

@@ -34,7 +34,16 @@ from robot.demo_person import ScenarioPerson
 from robot.rig import Rig
 from robot.run import close_outputs, open_outputs
 from robot.scenario import Scenario, ScenarioError, load_scenario
-from robot.spatial import ARMS, MindsEye, SpatialNode, arm_goals, support_of, tr_facts, why_not
+from robot.spatial import (
+    ARMS,
+    MindsEye,
+    SpatialNode,
+    arm_goals,
+    lost_blocks,
+    support_of,
+    tr_facts,
+    why_not,
+)
 from robot.stall import STALL_AFTER, StallWatch, describe_stall
 from robot.world import World
 from trlang.errors import TRError
@@ -273,7 +282,10 @@ def simulate_pybullet(
         to_come = bool(demo.person.pending or demo.person.hands)
         if watch.stalled(now, reached=demo.reached(), edits_to_come=to_come):
             explain = partial(why_not, demo.eye)
-            stalled = describe_stall(demo.agent, watch.quiet_for(now), explain)
+            wanted = [label for tower in demo.scenario.goals for label in tower.blocks]
+            lost = lost_blocks(demo.eye, wanted)
+            reason = watch.quiet_for(now) + (f"; {lost}" if lost else "")
+            stalled = describe_stall(demo.agent, reason, explain)
             break
     wall = wallclock.perf_counter() - t0
     eye = demo.eye

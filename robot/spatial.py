@@ -58,7 +58,7 @@ commanded pose, gripper, goal status).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, replace
 from functools import partial
 
@@ -105,6 +105,10 @@ CLEARANCE = 0.05
 the hand hangs 2 cm below it, so 3 cm to spare."""
 SAFE_Z = scene.TABLE_TOP + 0.36
 """Travel height while a table is still unknown (the first survey): clear of a 6-high stack."""
+SURVEY_Z = scene.TABLE_TOP + 0.42
+"""The first survey's look height: high enough for the camera to see the whole top face of
+a 6-high stack anywhere on the table (from ``SAFE_Z``, one 7.5 cm off the shared table's
+centre touched the image's border, and was never seen: shared_start under pixel noise)."""
 
 Goal = tuple[object, ...]
 Command = tuple[str, str, str]
@@ -512,16 +516,29 @@ def free_spot(
     table: str,
     skip: tuple[str, ...] = (),
     avoid: tuple[tuple[float, float, float], ...] = (),
+    *,
+    yaw: float = 0.0,
+    strict: bool = False,
 ) -> tuple[float, float] | None:
-    """A clear spot on ``table`` for a block: the grid point farthest from the believed
-    blocks and the ``avoid`` points (top faces of stacks not fully known), and the hand
-    clearest of them, ties to the table's centre. On a crowded table, a finer grid and
-    ``TIGHT_GAP``, where a hand yaw keeps the fingers clear; None if full."""
+    """A clear spot on ``table`` for a block put down with the hand at ``yaw``: the grid
+    point farthest from the believed blocks and the ``avoid`` points (top faces of
+    stacks not fully known), where a hand yaw square to the block keeps the hand clear
+    of them, ties to the table's centre. On a crowded table, a finer grid and
+    ``TIGHT_GAP``, the fingers ``FINGER_ROOM`` clear. Unless ``strict``, then a spot
+    far enough from the blocks where no yaw clears the hand (the hand may brush a
+    single block; a peek must not brush a stack it cannot see). None if full."""
     (x0, x1), (y0, y1) = scene.TABLES[table].block_region()
     cx, cy = scene.TABLES[table].centre
     at_z = scene.level_z(1) - GRASP_OFFSET
     obstacles = _obstacles(eye, skip) + list(avoid)
-    for least_gap, points in ((SPOT_GAP, 7), (TIGHT_GAP, 13)):
+    yaws = grasp.candidates(yaw)
+    passes: list[tuple[float, int, float | None]] = [
+        (SPOT_GAP, 7, 0.0),
+        (TIGHT_GAP, 13, FINGER_ROOM),
+    ]
+    if not strict:
+        passes.append((SPOT_GAP, 7, None))
+    for least_gap, points, room in passes:
         best, best_score = None, None
         for x in np.linspace(x0, x1, points):
             for y in np.linspace(y0, y1, points):
@@ -529,8 +546,8 @@ def free_spot(
                 if gap < least_gap:
                     continue
                 at = (float(x), float(y), at_z)
-                clear = max(grasp.clearance(c, at, obstacles) for c in grasp.candidates(0.0))
-                if least_gap < SPOT_GAP and clear < FINGER_ROOM:
+                clear = max(grasp.clearance(c, at, obstacles) for c in yaws)
+                if room is not None and clear < room:
                     continue
                 score = (round(min(gap, 0.12) + min(clear, 0.0), 4), -math.hypot(x - cx, y - cy))
                 if best_score is None or score > best_score:
@@ -584,7 +601,7 @@ def task_goal(eye: MindsEye, arm: str, command: Command) -> Goal | None:
         if target in scene.TABLES:
             if target not in scene.REACH[arm]:
                 return None
-            spot = free_spot(eye, target, skip=(held,))
+            spot = free_spot(eye, target, skip=(held,), yaw=current)
             if spot is None:
                 return None
             x, y, z, block_yaw = spot[0], spot[1], scene.level_z(1), current
@@ -821,7 +838,7 @@ class SpatialNode(Node[MindsEye, tuple, Command, ArmReport]):
         if not eye.survey[arm]:
             return {("goal", arm, ("home",))}
         x, y = eye.survey[arm][0]
-        goal = ("look", x, y)
+        goal = ("look", x, y, SURVEY_Z)
         dwell = eye.jobs[arm].dwell if eye.jobs[arm] else 0
         if r is not None and r.goal == goal and r.status == DONE:
             if dwell >= DWELL:
@@ -1009,23 +1026,68 @@ def _command_tables(eye: MindsEye, cmd: Command) -> set[str | None]:
 
 
 def _peek_putdown(eye: MindsEye, arm: str, job: Job) -> Goal:
-    """Where a peek puts its block: a free spot on the arm's own table, else on the
-    stack's table (clear of the stack, whose blocks below are not believed in yet), else
-    back where it was. (The arm's own table first: a stack on the shared table, which
-    both arms need, would crowd it.)"""
+    """Where a peek puts its block, the hand clear of the stack (whose blocks below are
+    not believed in yet) and of every block believed: a free spot on the arm's own
+    table, else on the stack's table, else on top of a block believed in on one of
+    them (a crowded table: putting it back would start the same peek again, for
+    ever), else as near clear as may be, else back where it was. (The arm's own
+    table first: a stack on the shared table, which both arms need, would crowd it;
+    no other table, where the other arm may be at work.)"""
     label = job.command[2]
     r = eye.reports[arm]
     current = r.yaw if r is not None else 0.0
     column = (job.at[0], job.at[1], job.at[2] + scene.BLOCK_SIZE / 2)
+    obstacles = [*_obstacles(eye, (label,)), column]
+    tables = [t for t in dict.fromkeys((scene.HOME_TABLE[arm], _peek_table(eye, job))) if t]
     x, y, z = job.at
-    for table in (scene.HOME_TABLE[arm], _peek_table(eye, job)):
-        spot = free_spot(eye, table, skip=(label,), avoid=(column,)) if table else None
-        if spot is not None:
-            x, y, z = spot[0], spot[1], scene.level_z(1)
+    found = None
+    for strict in (True, False):
+        for table in tables:
+            spot = free_spot(eye, table, skip=(label,), avoid=(column,), yaw=current, strict=strict)
+            if spot is not None:
+                found = (spot[0], spot[1], scene.level_z(1))
+                break
+        if found is None and strict:
+            found = _clear_top(eye, label, tables, obstacles, current)
+        if found is not None:
             break
+    if found is not None:
+        x, y, z = found
     at = (x, y, z - GRASP_OFFSET)
-    yaw = grasp.choose_hand_yaw(current, at, [*_obstacles(eye, (label,)), column], current)
+    yaw = grasp.choose_hand_yaw(current, at, obstacles, current)
     return ("putdown", x, y, z, yaw)
+
+
+def _clear_top(
+    eye: MindsEye,
+    label: str,
+    tables: list[str],
+    obstacles: list[grasp.Obstacle],
+    yaw: float,
+) -> tuple[float, float, float] | None:
+    """The lowest top face, on ``tables``, of a block believed in and clear (nothing on
+    it), where a hand yaw square to it clears every other block: where to stack
+    ``label`` for the time being."""
+    layout = eye.layout()
+    under = set(layout.values())
+    best, best_key = None, None
+    for below in sorted(layout):
+        if below == label or below in under or below in eye.held.values():
+            continue
+        (bx, by, bz), _ = eye.pose(below)
+        table = scene.table_at(bx, by)
+        if table is None or table.name not in tables:
+            continue
+        z = bz + scene.BLOCK_SIZE
+        at = (bx, by, z - GRASP_OFFSET)
+        others = [o for o in obstacles if math.hypot(o[0] - bx, o[1] - by) > 1e-3]
+        clear = max(grasp.clearance(c, at, others) for c in grasp.candidates(yaw))
+        if clear < 0.0:
+            continue
+        key = (round(z, 3), -clear, below)
+        if best_key is None or key < best_key:
+            best, best_key = (bx, by, z), key
+    return best
 
 
 def _nearest(eye: MindsEye, at: tuple[float, float, float]) -> str | None:
@@ -1035,6 +1097,26 @@ def _nearest(eye: MindsEye, at: tuple[float, float, float]) -> str | None:
         if d < best_d:
             best, best_d = label, d
     return best
+
+
+def lost_blocks(eye: MindsEye, wanted: Iterable[str]) -> str | None:
+    """What the mind's eye knows of the ``wanted`` blocks (a goal's) that the TR node is
+    not told of, for a stall's report: on the floor, where no arm reaches; standing on
+    something not yet identified; in no camera's view since the start (or lost). None
+    if the TR node is told of them all."""
+    told = {label for _, label, _ in eye.facts()}
+    fallen = sorted(label for label in wanted if label in eye.fallen and label in eye.blocks)
+    unknown = sorted(label for label in wanted if label not in told and label not in fallen)
+    anchored = [label for label in unknown if label in eye.blocks]
+    unseen = [label for label in unknown if label not in eye.blocks]
+    parts = []
+    if fallen:
+        parts.append(f"{', '.join(fallen)} on the floor, where no arm reaches")
+    if anchored:
+        parts.append(f"{', '.join(anchored)} on something not yet identified")
+    if unseen:
+        parts.append(f"{', '.join(unseen)} in no camera's view")
+    return "the mind's eye has " + "; ".join(parts) if parts else None
 
 
 def tr_facts(eye: MindsEye) -> frozenset:

@@ -11,18 +11,27 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
-from robot import scene
-from robot.controller import TRAVEL_Z
+from robot import grasp, scene, vision
+from robot.camera import CameraSpec
+from robot.controller import GRASP_OFFSET, TRAVEL_Z
+from robot.kinematics import ArmModel
 from robot.spatial import (
+    ARMS,
     CLEARANCE,
     MISS_LIMIT,
     SAFE_Z,
     SPOT_GAP,
+    SURVEY_Z,
+    Job,
     MindsEye,
+    _obstacles,
+    _peek_putdown,
     _peeks_to_start,
     free_spot,
+    lost_blocks,
     support_of,
 )
 from tests.test_spatial import _eye, _rig, _run
@@ -98,6 +107,85 @@ def test_a_put_down_spot_keeps_off_a_stack_not_yet_known(eye) -> None:
     assert spot is not None
     assert math.hypot(spot[0] - x, spot[1] - y) >= SPOT_GAP
     assert free_spot(eye, "right_table") == pytest.approx(RIGHT)  # (the centre, else)
+
+
+def test_a_put_down_spot_leaves_the_hand_room_at_its_yaw(eye) -> None:
+    """five_high with yawed stacks, seed 2: j put at the right table's centre, then i
+    (hand yaw 0.37) taken off the rest of its stack. The spot first chosen, 11.6 cm
+    from the stack, left the 21 cm hand no yaw clear of both; lowered there, the hand
+    swept the three blocks under i to the floor."""
+    x, y = RIGHT
+    eye.place("j", (x, y, scene.level_z(1)), 0.0)
+    column = (0.427, -0.402, scene.level_z(4) + scene.BLOCK_SIZE / 2)
+    spot = free_spot(eye, "right_table", skip=("i",), avoid=(column,), yaw=0.367, strict=True)
+    assert spot is not None
+    at = (spot[0], spot[1], scene.level_z(1) - GRASP_OFFSET)
+    obstacles = [*_obstacles(eye, ("i",)), column]
+    assert max(grasp.clearance(c, at, obstacles) for c in grasp.candidates(0.367)) >= 0.0
+
+
+def test_a_peek_on_a_full_table_stacks_its_block_on_a_known_one(eye) -> None:
+    """five_high with yawed stacks, seed 2: the left table full of the blocks already
+    peeked, b was put back where it was, on a, unseen: the same peek again, 20 times
+    until the stall. On a full table a peek puts its block on a block it knows."""
+    (x0, x1), (y0, y1) = scene.TABLES["left_table"].block_region()
+    grid = [(x, y) for x in np.linspace(x0, x1, 3) for y in np.linspace(y0, y1, 3)]
+    stack_at = grid.pop(4)  # the centre: the stack being peeked
+    for label, (x, y) in zip("cdefghij", grid, strict=True):
+        eye.place(label, (float(x), float(y), scene.level_z(1)), 0.0)
+    at = (float(stack_at[0]), float(stack_at[1]), scene.level_z(2))
+    column = (at[0], at[1], at[2] + scene.BLOCK_SIZE / 2)
+    assert free_spot(eye, "left_table", skip=("b",), avoid=(column,)) is None
+    job = Job(("peek", "left", "b"), None, "place", at=at)
+    goal = _peek_putdown(eye, "left", job)
+    assert goal[0] == "putdown"
+    assert goal[3] == pytest.approx(scene.level_z(2))  # on a block, not back on the stack
+    assert math.hypot(goal[1] - at[0], goal[2] - at[1]) > scene.BLOCK_SIZE
+    assert support_of("b", {**eye.positions(), "b": goal[1:4]}) in set("cdefghij")
+
+
+def test_a_stall_names_the_goal_blocks_the_tr_node_is_not_told_of(eye) -> None:
+    x, y = RIGHT
+    eye.place("g", (0.1, 0.35, scene.BLOCK_SIZE / 2), 0.0)
+    eye.fallen.add("g")
+    eye.place("x", (x, y, scene.level_z(3)), 0.0)  # on something not yet seen
+    eye.place("j", (x + 0.1, y, scene.level_z(1)), 0.0)
+    assert lost_blocks(eye, ["j"]) is None
+    assert lost_blocks(eye, ["f", "g", "h", "j", "x"]) == (
+        "the mind's eye has g on the floor, where no arm reaches; x on something not yet "
+        "identified; f, h in no camera's view"
+    )
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_the_first_survey_sees_a_six_high_stack_anywhere_on_the_table(arm) -> None:
+    """shared_start under pixel noise, seed 3: looking from ``SAFE_Z``, the top face of
+    the 6-high stack 7.5 cm off the shared table's centre touched the image's border
+    (a face half out of view is not in view) and was never seen: the run stalled."""
+    spec = CameraSpec()
+    model = ArmModel(scene.ARM_BASES[arm])
+    try:
+        tables = [scene.HOME_TABLE[arm]] + (["shared_table"] if arm == "left" else [])
+        for name in tables:
+            cx, cy = scene.TABLES[name].centre
+            joints = model.ik((cx, cy, SURVEY_Z), 0.0)
+            assert np.linalg.norm(model.grasp_point(joints) - (cx, cy, SURVEY_Z)) < 0.005
+            camera = model.camera(joints)
+            (x0, x1), (y0, y1) = scene.TABLES[name].block_region()
+            h = scene.BLOCK_SIZE / 2
+            top = scene.level_z(6) + h
+            for x, y in ((x0, y0), (x0, y1), (x1, y0), (x1, y1)):
+                face = [(x + dx, y + dy, top) for dx in (-h, h) for dy in (-h, h)]
+                u, v = camera.project(spec, np.array(face)).T
+                margin = 2.0  # vision drops a face whose blob touches the border
+                assert margin < u.min() and u.max() < spec.width - margin, (name, x, y)
+                assert margin < v.min() and v.max() < spec.height - margin, (name, x, y)
+            bottom = [(cx - h, cy, scene.TABLE_TOP + 2 * h), (cx + h, cy, scene.TABLE_TOP + 2 * h)]
+            u, v = camera.project(spec, np.array(bottom)).T
+            side = math.hypot(u[1] - u[0], v[1] - v[0])
+            assert side > 1.5 * vision.MIN_SIDE_PX  # a face on the table, still large enough
+    finally:
+        model.close()
 
 
 def test_the_robot_looks_under_a_stack_before_telling_the_tr_node() -> None:

@@ -22,7 +22,8 @@ commanded pose, gripper, goal status).
 - Active perception (``peeks``): while an anchored block stands on a table,
   and once no arm is in the middle of a job, an arm that reaches that table
   takes the block off (to a free spot on its own table, else on the stack's,
-  clear of the stack), then looks where it was, so that the camera sees the
+  where the hand at its yaw clears the stack; on a full table, onto a block it
+  believes in), then looks where it was, so that the camera sees the
   block under it: anchored in turn if it too stands on the unknown, until the
   bottom of the stack is seen. The TR node's commands on that table wait
   meanwhile (those on other tables go on).
@@ -34,7 +35,8 @@ commanded pose, gripper, goal status).
 - Safe motion: every goal goes with a travel height (``travel_height``), the
   grasp point's height for moving sideways: ``CLEARANCE`` over the highest
   believed top face (at least ``TRAVEL_Z``), and ``SAFE_Z`` while the first
-  survey is on, so that the hand never sweeps through a stack. An arm with
+  survey is on, so that the hand never sweeps through a stack; the survey
+  itself looks from ``SURVEY_Z``, over any 6-high stack's top face. An arm with
   nothing to do waits and looks from ``look_height`` (``SAFE_Z`` at least), high
   enough for its camera to see the top of a tall stack beside its home pose.
 - Task-parameter function and policies: the TR node's durative

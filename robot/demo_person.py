@@ -41,8 +41,16 @@ class ScenarioPerson:
     """An ``Actor`` of ``World`` that carries out scenario ``edits`` at ``scale`` times
     their scripted times (the robot's moves take longer than the symbolic world's)."""
 
-    def __init__(self, edits: Iterable[Edit], seed: int = 0, scale: float = 1.0) -> None:
+    def __init__(
+        self,
+        edits: Iterable[Edit],
+        seed: int = 0,
+        scale: float = 1.0,
+        tables: Iterable[str] = tuple(scene.TABLES),
+    ) -> None:
         self.pending = sorted(edits, key=lambda e: e.time)
+        self.tables = tuple(tables)
+        """The tables of the program's world: where a random move may put a block."""
         self.scale = scale
         self.rng = np.random.default_rng(seed + 1000)
         self.log: list[Intervention] = []
@@ -72,7 +80,7 @@ class ScenarioPerson:
         layout = {b: support_of(b, positions) for b in positions}
         on = {b: p for b, p in layout.items() if p is not None}
         untouchable = [b for b in on if self._untouchable(world, b, positions)]
-        move = random_move(edit.seed, on, scene.TABLES, untouchable)
+        move = random_move(edit.seed, on, self.tables, untouchable)
         if move is None:
             return edit
         return Edit(edit.time, "move", move[0], move[1], edit.note or "random")

@@ -181,7 +181,11 @@ class Demo:
         scenario = on_the_robot(scenario)
         self.scenario = scenario
         self.world = build_world(scenario, seed)
-        self.person = ScenarioPerson(scenario.edits if person else (), seed, person_scale)
+        # a one-arm world has one table: a random person's move to another would take
+        # the block out of the program's world (sussman with a random person, seed 4)
+        tables = (ONE_ARM_TABLE,) if self.one_arm else tuple(scene.TABLES)
+        edits = scenario.edits if person else ()
+        self.person = ScenarioPerson(edits, seed, person_scale, tables=tables)
         self.world.actors.append(self.person)
         self.spatial = SpatialNode(self.world.spec)
         self.tr = TRNode(
@@ -214,6 +218,10 @@ class Demo:
 
     def update(self) -> None:
         self.rig.update()
+
+    def told(self) -> frozenset:
+        """The percepts the TR node is sent now (the one-arm world's, or BLOCKS.md's)."""
+        return one_arm_facts(self.eye) if self.one_arm else tr_facts(self.eye)
 
     def reached(self) -> bool:
         return real_goal_reached(self.world, self.scenario.goals)
@@ -283,7 +291,7 @@ def simulate_pybullet(
         if watch.stalled(now, reached=demo.reached(), edits_to_come=to_come):
             explain = partial(why_not, demo.eye)
             wanted = [label for tower in demo.scenario.goals for label in tower.blocks]
-            lost = lost_blocks(demo.eye, wanted)
+            lost = lost_blocks(demo.eye, wanted, demo.told())
             reason = watch.quiet_for(now) + (f"; {lost}" if lost else "")
             stalled = describe_stall(demo.agent, reason, explain)
             break

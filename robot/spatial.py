@@ -1101,23 +1101,26 @@ def _nearest(eye: MindsEye, at: tuple[float, float, float]) -> str | None:
     return best
 
 
-def lost_blocks(eye: MindsEye, wanted: Iterable[str]) -> str | None:
+def lost_blocks(
+    eye: MindsEye, wanted: Iterable[str], told: Iterable[tuple] | None = None
+) -> str | None:
     """What the mind's eye knows of the ``wanted`` blocks (a goal's) that the TR node is
-    not told of, for a stall's report: on the floor, where no arm reaches; standing on
-    something not yet identified; in no camera's view since the start (or lost). None
-    if the TR node is told of them all."""
-    told = {label for _, label, _ in eye.facts()}
-    fallen = sorted(label for label in wanted if label in eye.fallen and label in eye.blocks)
-    unknown = sorted(label for label in wanted if label not in told and label not in fallen)
-    anchored = [label for label in unknown if label in eye.blocks]
-    unseen = [label for label in unknown if label not in eye.blocks]
-    parts = []
-    if fallen:
-        parts.append(f"{', '.join(fallen)} on the floor, where no arm reaches")
-    if anchored:
-        parts.append(f"{', '.join(anchored)} on something not yet identified")
-    if unseen:
-        parts.append(f"{', '.join(unseen)} in no camera's view")
+    not ``told`` of (by default ``eye.facts()``), for a stall's report: on the floor,
+    where no arm reaches; standing on something not yet identified; on a table of no
+    arm of the program's world (a one-arm world's); in no camera's view since the start
+    (or lost). None if the TR node is told of them all."""
+    facts = eye.facts() if told is None else told
+    named = {str(fact[1]) for fact in facts if fact[0] == "on"}
+    named |= {str(fact[2]) for fact in facts if fact[0] == "holding"}
+    missing = [label for label in sorted(set(wanted)) if label not in named]
+    kinds = {
+        "on the floor, where no arm reaches": [b for b in missing if b in eye.fallen],
+        "on something not yet identified": [b for b in missing if b in eye.anchored],
+        "in no camera's view": [b for b in missing if b not in eye.blocks],
+    }
+    known = {b for labels in kinds.values() for b in labels}
+    kinds["on a table the program does not know"] = [b for b in missing if b not in known]
+    parts = [f"{', '.join(labels)} {kind}" for kind, labels in kinds.items() if labels]
     return "the mind's eye has " + "; ".join(parts) if parts else None
 
 

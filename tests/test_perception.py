@@ -155,6 +155,10 @@ def test_a_stall_names_the_goal_blocks_the_tr_node_is_not_told_of(eye) -> None:
         "the mind's eye has g on the floor, where no arm reaches; x on something not yet "
         "identified; f, h in no camera's view"
     )
+    told = [fact for fact in eye.facts() if fact[1] != "j"]  # (a one-arm world's percepts)
+    assert lost_blocks(eye, ["j"], told) == (
+        "the mind's eye has j on a table the program does not know"
+    )
 
 
 @pytest.mark.parametrize("arm", ARMS)

@@ -12,6 +12,7 @@ import types
 import cv2
 import pytest
 
+from robot import scene
 from robot.pybullet_run import PERSON_SCALE, Demo, run_pybullet, simulate_pybullet
 from robot.scenario import load_scenario, scenario_names
 from trlang.program import load_program
@@ -133,3 +134,26 @@ def test_unknown_scenario_is_refused(capsys) -> None:
     args = types.SimpleNamespace(scenario="no_such_scenario", quiet=True)
     assert run_pybullet(program, None, args) == 2
     assert "no_such_scenario" in capsys.readouterr().err
+
+
+def test_a_random_person_keeps_to_the_tables_of_a_one_arm_world() -> None:
+    """sussman with a random person, seed 4: a block moved to the shared table was out
+    of the one-arm program's world (its one table is the left arm's), and the run
+    stalled. The person's random moves go to the world's own tables."""
+    from robot.blocks import Edit
+    from robot.demo_person import ScenarioPerson
+    from robot.pybullet_run import ONE_ARM_TABLE, build_world, on_the_robot
+    from robot.scenario import load_scenario
+
+    scenario = on_the_robot(load_scenario("sussman"))
+    places: dict[tuple[str, ...], set[str]] = {}
+    for tables in ((ONE_ARM_TABLE,), tuple(scene.TABLES)):
+        with build_world(scenario, seed=4) as world:
+            edits = [Edit(0.0, "random", "", None, "r", seed=k) for k in range(12)]
+            person = ScenarioPerson(edits, seed=4, tables=tables)
+            person.act(world)
+            applied = [i.edit for i in person.log if i.applied]
+            assert len(applied) >= 6
+            places[tables] = {str(e.place) for e in applied}
+    assert places[(ONE_ARM_TABLE,)] <= {ONE_ARM_TABLE, "a", "b", "c"}
+    assert places[tuple(scene.TABLES)] - {ONE_ARM_TABLE, "a", "b", "c"}  # (the test can fail)

@@ -72,6 +72,7 @@ from robot.kinematics import ArmModel
 from robot.vision import Detection
 from robot.world import (
     CONTROL_DT,
+    RENDER_TOLERANCE,
     SAME_POSE,
     CameraCommand,
     Command,
@@ -255,8 +256,8 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         if (
             last is not None
             and last[0] is f.image
-            and all(abs(a - b) <= SAME_POSE for a, b in zip(last[1], key, strict=True))
-        ):
+            and all(abs(a - b) <= 4 * RENDER_TOLERANCE for a, b in zip(last[1], key, strict=True))
+        ):  # (the world's image again: the camera's axes turn up to twice its quaternion)
             found = last[2]
         else:
             found = vision.detect(f.image, f.spec or self.spec, pose)

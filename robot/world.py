@@ -377,6 +377,11 @@ class WorldNode(Node[World, Command, Command, Any]):
 
 SAME_POSE = 1e-7
 """Poses (m, quaternion units) closer than this render the same pixels."""
+RENDER_TOLERANCE = 2e-5
+"""A wrist image is rendered again only once the hand, or a body in view, has moved more
+than this (m, quaternion units) since it was last rendered: 20 um, 1/70 of a pixel at
+the tables, a difference vision cannot see; the arm's settling, a few microns for a
+second, had been a sixth of the demo's renders."""
 
 
 def _may_be_in_view(
@@ -394,7 +399,9 @@ def _may_be_in_view(
 
 
 def _same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
-    return len(a) == len(b) and all(abs(x - y) <= SAME_POSE for x, y in zip(a, b, strict=True))
+    return len(a) == len(b) and all(
+        abs(x - y) <= RENDER_TOLERANCE for x, y in zip(a, b, strict=True)
+    )
 
 
 def _no_commands(world: World) -> frozenset[Command]:

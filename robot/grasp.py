@@ -77,12 +77,13 @@ def choose_hand_yaw(
     scored = [(clearance(c, at, obstacles), c) for c in options]
     best = max(s for s, _ in scored)
     if current is not None:
-        near = min(options, key=lambda c: abs(_wrap(c - current)))
+        near = min(options, key=lambda c: abs(wrap(c - current)))
         if dict((c, s) for s, c in scored)[near] >= best - STICKY:
             return near
     good = [c for s, c in scored if s >= best - 1e-9]
     return min(good, key=abs)
 
 
-def _wrap(angle: float) -> float:
+def wrap(angle: float) -> float:
+    """``angle`` in [-pi, pi)."""
     return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -521,26 +521,34 @@ def free_spot(
     *,
     yaw: float = 0.0,
     strict: bool = False,
-) -> tuple[float, float] | None:
-    """A clear spot on ``table`` for a block put down with the hand at ``yaw``: the grid
-    point farthest from the believed blocks and the ``avoid`` points (top faces of
-    stacks not fully known), where a hand yaw square to the block keeps the hand clear
-    of them, ties to the table's centre. On a crowded table, a finer grid and
-    ``TIGHT_GAP``, the fingers ``FINGER_ROOM`` clear. Unless ``strict``, then a spot
-    far enough from the blocks where no yaw clears the hand (the hand may brush a
-    single block; a peek must not brush a stack it cannot see). None if full."""
+) -> tuple[float, float, float] | None:
+    """A clear spot on ``table`` for a block held with the hand at ``yaw``, and the hand
+    yaw to put it down at: the grid point farthest from the believed blocks and the
+    ``avoid`` points (top faces of stacks not fully known), where a hand yaw keeps the
+    hand clear of them, ties to the table's centre. The yaw is square to ``yaw`` (the
+    block turns least), else square to the robot (a block may stand on a table at any
+    yaw, and a crowded table's blocks are mostly square to it). On a crowded table, a
+    finer grid and ``TIGHT_GAP``, the fingers ``FINGER_ROOM`` clear. Unless ``strict``,
+    then a spot far enough from the blocks where no yaw clears the hand (the hand may
+    brush a single block; a peek must not brush a stack it cannot see), then a tight
+    spot whose hand clears every stack, passing over lone blocks (one_two_towers: six
+    blocks on the one arm's table left no other, and the put-down was refused for
+    ever). None if full."""
     (x0, x1), (y0, y1) = scene.TABLES[table].block_region()
     cx, cy = scene.TABLES[table].centre
     at_z = scene.level_z(1) - GRASP_OFFSET
     obstacles = _obstacles(eye, skip) + list(avoid)
-    yaws = grasp.candidates(yaw)
-    passes: list[tuple[float, int, float | None]] = [
-        (SPOT_GAP, 7, 0.0),
-        (TIGHT_GAP, 13, FINGER_ROOM),
+    # The hand's underside, at a put-down on the table, passes 9 mm over a lone block.
+    stacks = [o for o in obstacles if o[2] > scene.TABLE_TOP + scene.BLOCK_SIZE + 0.005]
+    yaws = grasp.candidates(yaw) + grasp.candidates(0.0)
+    # (least gap to a block, grid points a side, room the hand needs, what it must clear)
+    passes: list[tuple[float, int, float | None, list[grasp.Obstacle]]] = [
+        (SPOT_GAP, 7, 0.0, obstacles),
+        (TIGHT_GAP, 13, FINGER_ROOM, obstacles),
     ]
     if not strict:
-        passes.append((SPOT_GAP, 7, None))
-    for least_gap, points, room in passes:
+        passes += [(SPOT_GAP, 7, None, obstacles), (TIGHT_GAP, 13, FINGER_ROOM, stacks)]
+    for least_gap, points, room, clear_of in passes:
         best, best_score = None, None
         for x in np.linspace(x0, x1, points):
             for y in np.linspace(y0, y1, points):
@@ -548,15 +556,30 @@ def free_spot(
                 if gap < least_gap:
                     continue
                 at = (float(x), float(y), at_z)
-                clear = max(grasp.clearance(c, at, obstacles) for c in yaws)
+                clear, hand = _clearest_yaw(at, clear_of, yaws, yaw)
                 if room is not None and clear < room:
                     continue
                 score = (round(min(gap, 0.12) + min(clear, 0.0), 4), -math.hypot(x - cx, y - cy))
                 if best_score is None or score > best_score:
-                    best, best_score = (float(x), float(y)), score
+                    best, best_score = (float(x), float(y), hand), score
         if best is not None:
             return best
     return None
+
+
+def _clearest_yaw(
+    at: tuple[float, float, float],
+    obstacles: list[grasp.Obstacle],
+    yaws: list[float],
+    current: float,
+) -> tuple[float, float]:
+    """A hand yaw for ``at`` and its clearance: of ``yaws`` within ``grasp.STICKY`` of
+    the clearest, the one that turns the hand least from ``current``."""
+    scored = [(grasp.clearance(c, at, obstacles), c) for c in yaws]
+    best = max(score for score, _ in scored)
+    good = [c for score, c in scored if score >= best - grasp.STICKY]
+    hand = min(good, key=lambda c: abs(grasp.wrap(c - current)))
+    return dict((c, score) for score, c in scored)[hand], hand
 
 
 def table_under(eye: MindsEye, label: str) -> str | None:
@@ -606,7 +629,8 @@ def task_goal(eye: MindsEye, arm: str, command: Command) -> Goal | None:
             spot = free_spot(eye, target, skip=(held,), yaw=current)
             if spot is None:
                 return None
-            x, y, z, block_yaw = spot[0], spot[1], scene.level_z(1), current
+            x, y, hand_yaw = spot
+            return ("putdown", x, y, scene.level_z(1), hand_yaw)
         else:
             if target not in eye.blocks or table_under(eye, target) not in scene.REACH[arm]:
                 return None
@@ -1041,20 +1065,17 @@ def _peek_putdown(eye: MindsEye, arm: str, job: Job) -> Goal:
     column = (job.at[0], job.at[1], job.at[2] + scene.BLOCK_SIZE / 2)
     obstacles = [*_obstacles(eye, (label,)), column]
     tables = [t for t in dict.fromkeys((scene.HOME_TABLE[arm], _peek_table(eye, job))) if t]
-    x, y, z = job.at
-    found = None
     for strict in (True, False):
         for table in tables:
             spot = free_spot(eye, table, skip=(label,), avoid=(column,), yaw=current, strict=strict)
             if spot is not None:
-                found = (spot[0], spot[1], scene.level_z(1))
-                break
-        if found is None and strict:
-            found = _clear_top(eye, label, tables, obstacles, current)
-        if found is not None:
+                return ("putdown", spot[0], spot[1], scene.level_z(1), spot[2])
+        top = _clear_top(eye, label, tables, obstacles, current) if strict else None
+        if top is not None:
+            x, y, z = top
             break
-    if found is not None:
-        x, y, z = found
+    else:
+        x, y, z = job.at
     at = (x, y, z - GRASP_OFFSET)
     yaw = grasp.choose_hand_yaw(current, at, obstacles, current)
     return ("putdown", x, y, z, yaw)

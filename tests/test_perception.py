@@ -21,10 +21,12 @@ from robot.kinematics import ArmModel
 from robot.spatial import (
     ARMS,
     CLEARANCE,
+    FINGER_ROOM,
     MISS_LIMIT,
     SAFE_Z,
     SPOT_GAP,
     SURVEY_Z,
+    TIGHT_GAP,
     Job,
     MindsEye,
     _obstacles,
@@ -106,7 +108,7 @@ def test_a_put_down_spot_keeps_off_a_stack_not_yet_known(eye) -> None:
     spot = free_spot(eye, "right_table", avoid=(column,))
     assert spot is not None
     assert math.hypot(spot[0] - x, spot[1] - y) >= SPOT_GAP
-    assert free_spot(eye, "right_table") == pytest.approx(RIGHT)  # (the centre, else)
+    assert free_spot(eye, "right_table")[:2] == pytest.approx(RIGHT)  # (the centre, else)
 
 
 def test_a_put_down_spot_leaves_the_hand_room_at_its_yaw(eye) -> None:
@@ -121,7 +123,33 @@ def test_a_put_down_spot_leaves_the_hand_room_at_its_yaw(eye) -> None:
     assert spot is not None
     at = (spot[0], spot[1], scene.level_z(1) - GRASP_OFFSET)
     obstacles = [*_obstacles(eye, ("i",)), column]
-    assert max(grasp.clearance(c, at, obstacles) for c in grasp.candidates(0.367)) >= 0.0
+    assert grasp.clearance(spot[2], at, obstacles) >= 0.0  # at the yaw it is put down at
+
+
+def test_a_put_down_on_a_full_table_passes_over_lone_blocks_not_stacks(eye) -> None:
+    """one_two_towers: six blocks on the one arm's table; no spot left the 21 cm hand
+    clear of every block, and the program's put-down was refused until the stall. The
+    hand's underside passes 9 mm over a lone block: a spot clear of the stacks will do."""
+    layout = {
+        "a": (0.44, 0.48, scene.level_z(1)),
+        "b": (0.44, 0.48, scene.level_z(2)),
+        "c": (0.525, 0.379, scene.level_z(1)),
+        "d": (0.566, 0.474, scene.level_z(1)),
+        "f": (0.417, 0.333, scene.level_z(1)),
+    }
+    for label, pos in layout.items():
+        eye.place(label, pos, 0.0)
+    eye.step(200)
+    assert free_spot(eye, "left_table", skip=("e",), yaw=0.2, strict=True) is None
+    spot = free_spot(eye, "left_table", skip=("e",), yaw=0.2)
+    assert spot is not None
+    x, y, hand = spot
+    assert min(math.hypot(x - bx, y - by) for bx, by, _ in layout.values()) >= TIGHT_GAP
+    at = (x, y, scene.level_z(1) - GRASP_OFFSET)
+    stack = [(0.44, 0.48, scene.level_z(2) + scene.BLOCK_SIZE / 2)]
+    assert grasp.clearance(hand, at, stack) >= FINGER_ROOM
+    lone_top = scene.level_z(1) + scene.BLOCK_SIZE / 2
+    assert at[2] + grasp.HAND_BOTTOM - lone_top > 0.008  # the hand's underside over them
 
 
 def test_a_peek_on_a_full_table_stacks_its_block_on_a_known_one(eye) -> None:

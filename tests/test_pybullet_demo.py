@@ -24,7 +24,9 @@ catching up with it (it learns of the move only when a camera next looks there).
 
 def _check_agreement(demo: Demo, seen: dict[str, int], failures: list[str]) -> None:
     """After each completed move: the mind's eye holds the same blocks as the world,
-    each within 1 cm of where it really is."""
+    each within 1 cm of where it really is, but for blocks under a stack whose bottom it
+    has not yet seen (its top anchored: the robot has not looked under it yet, busy on
+    another table)."""
     eye = demo.eye
     if eye.moves == seen["moves"]:
         return
@@ -39,7 +41,15 @@ def _check_agreement(demo: Demo, seen: dict[str, int], failures: list[str]) -> N
         if j and j.command[0] == "pickup" and j.phase == "act"
     }
     believed = set(eye.blocks) | {b for b in eye.held.values() if b}
-    if believed != set(demo.world.blocks):
+    real = {b: demo.world.block_pose(b)[0] for b in demo.world.blocks}
+    columns = [eye.pose(b)[0] for b in eye.anchored]  # and the stacks being looked under:
+    columns += [job.at for job in eye.peeks.values() if job is not None]
+    hidden = {
+        b
+        for b, (x, y, z) in real.items()
+        if any(math.hypot(x - cx, y - cy) < 0.02 and z < cz for cx, cy, cz in columns)
+    }
+    if not (believed <= set(real) and set(real) - believed <= hidden):
         failures.append(
             f"{now:.2f}: believes {sorted(believed)}, world {sorted(demo.world.blocks)}"
         )

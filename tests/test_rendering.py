@@ -17,7 +17,7 @@ from robot.belief import ControllerBelief
 from robot.controller import Look, Mark, Move, needs_image
 from robot.kinematics import ArmModel
 from robot.spatial import MindsEye, _segments_hit_boxes, support_of
-from robot.world import CameraCommand, JointCommand, World
+from robot.world import RENDER_TOLERANCE, CameraCommand, JointCommand, World
 
 HOME = (*scene.TABLES["left_table"].centre, scene.TABLE_TOP + 0.30)
 
@@ -56,6 +56,36 @@ def test_a_camera_renders_again_only_when_its_scene_moved(world_at_home) -> None
     # what it shows is what a new render shows
     world._last_image.clear()
     assert np.array_equal(world.frame("left").image, moved)
+
+
+def test_a_move_within_the_render_tolerance_reuses_an_image_vision_cannot_tell_apart(
+    world_at_home,
+) -> None:
+    """``RENDER_TOLERANCE``: a block in view moved by less than it leaves the image as it
+    was (the arm's settling, microns, had been a sixth of the demo's renders); a fresh
+    render there finds the same blocks within a tenth of a millimetre."""
+    world = world_at_home
+    spec = world.spec
+    pose = world.hand_camera("left")
+    first = world.frame("left").image
+    rendered = world.renders
+    (x, y, z), yaw = world.block_pose("c")
+    step = 0.8 * RENDER_TOLERANCE
+    world.move_block("c", (x + step, y, z), yaw)
+    assert world.frame("left").image is first and world.renders == rendered
+    world._last_image.clear()
+    fresh = world.frame("left").image
+    cached = {d.label: d for d in vision.detect(first, spec, pose)}
+    found = {d.label: d for d in vision.detect(fresh, spec, pose)}
+    assert set(found) == set(cached) == {"a", "b", "c"}
+    for label, d in found.items():
+        assert math.dist(d.position, cached[label].position) < 1e-4
+        assert abs(d.yaw - cached[label].yaw) < math.radians(0.1)
+    world.move_block("c", (x + 3 * RENDER_TOLERANCE, y, z), yaw)  # beyond it: a new render
+    before = world.renders
+    world.frame("left")
+    assert world.renders == before + 1
+    world.move_block("c", (x, y, z), yaw)
 
 
 def test_a_camera_asked_for_no_image_gives_none(world_at_home) -> None:

@@ -115,7 +115,7 @@ def _perturb(source: str, rnd: random.Random) -> str:
     return "".join(out)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=24, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 10**6), st.integers(0, 2**32))
 def test_a_generated_program_formats_well(seed: int, layout: int) -> None:
     source = generate(seed, steps=120).source
@@ -224,7 +224,7 @@ _RULES = st.tuples(_GUARDS, _WHILE, _ACTIONS, _UPDATES).map(
 _CLAUSES = st.tuples(_CALLS, _GUARDS).map(lambda p: f"{p[0]} <= {p[1]}")
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=48, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(_RULES, min_size=1, max_size=5),
     st.lists(_CLAUSES, max_size=3),

@@ -1427,7 +1427,7 @@ def _fuzz_runaway(runaway: Runaway) -> None:
     settle(check_runaway(runaway))
 
 
-@CI
+@settings(CI, max_examples=20)  # (every template runs once more in test_runaway_template)
 @given(runaways)
 def test_runaway_programs(runaway: Runaway) -> None:
     _fuzz_runaway(runaway)

@@ -168,9 +168,9 @@ def test_the_towers_graph() -> None:
     }
     assert calls == {
         ("build", "atomic put_down"): "rule 1",
-        ("build", "unpile"): "rule 3",
+        ("build", "unpile"): "rules 3, 5",
         ("build", "move"): "rule 4",
-        ("build", "put"): "rule 5",
+        ("build", "put"): "rule 6",
         ("put", "unpile"): "rules 2, 3",
         ("put", "carry"): "rule 4",
         ("unpile", "unpile"): "rules 2, 3",

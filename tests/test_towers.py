@@ -397,7 +397,7 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     assert "paper_labcot: goal REACHED at" in out
     assert "person: move l to left_table at 7" in out  # the interventions, as they happen
     assert (
-        "lab: build([l, a, b], right_table) #5 > put(b, right_table, right_table, [l, a, b]) #4"
+        "lab: build([l, a, b], right_table) #6 > put(b, right_table, right_table, [l, a, b]) #4"
         in out
     )
     assert "world: started pickup(left, b)" in out

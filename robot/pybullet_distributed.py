@@ -37,6 +37,7 @@ from robot.pybullet_run import (
     Demo,
     real_goal_reached,
     real_layout,
+    told_facts,
 )
 from robot.scenario import Scenario, load_scenario
 from robot.spatial import ARMS, lost_blocks, why_not
@@ -208,7 +209,9 @@ class PybulletPlan:
                 "pickups": eye.pickups,
                 "failures": eye.failures,
                 "jobs": _jobs(eye),
-                "lost": lost_blocks(eye, _goal_blocks(demo.scenario)),
+                "lost": lost_blocks(
+                    eye, _goal_blocks(demo.scenario), told_facts(eye, demo.one_arm)
+                ),
             }
         if name == "tr":
             if self._trace_file is not None:

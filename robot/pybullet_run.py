@@ -97,6 +97,11 @@ def one_arm_facts(eye: MindsEye) -> frozenset:
     return frozenset(out)
 
 
+def told_facts(eye: MindsEye, one_arm: bool) -> frozenset:
+    """What the spatial node tells the TR node: the one-arm world's facts, or BLOCKS.md's."""
+    return one_arm_facts(eye) if one_arm else tr_facts(eye)
+
+
 def one_arm_commands(actions: frozenset) -> frozenset:
     """psi_{tr,spatial} for the one-arm world: ``table`` is the left arm's own table."""
     return frozenset(
@@ -221,7 +226,7 @@ class Demo:
 
     def told(self) -> frozenset:
         """The percepts the TR node is sent now (the one-arm world's, or BLOCKS.md's)."""
-        return one_arm_facts(self.eye) if self.one_arm else tr_facts(self.eye)
+        return told_facts(self.eye, self.one_arm)
 
     def reached(self) -> bool:
         return real_goal_reached(self.world, self.scenario.goals)

@@ -1,7 +1,7 @@
 """Terms: unification, canonical printing and the fast ground-term reader."""
 
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from trlang.errors import TermSyntaxError
@@ -155,9 +155,10 @@ def _naive(t: object) -> tuple[int, int, bool, bool, bool]:
         s, d, f, v, g = _naive(x)
         tail = t[0] == "." and len(t) == 3 and i == 2
         size, floats, var, ground = size + s, floats or f, var or v, ground and g
-        if type(x) is Var and type(x.ref) is not tuple:
-            d = 0 if tail else 1
-        elif type(x) is not tuple and type(x) is not Var:
+        bound = x
+        while type(bound) is Var and bound.ref is not _unbound():  # (a chain of bindings)
+            bound = bound.ref
+        if type(bound) is not tuple:
             d = 0 if tail else 1
         else:
             d = d if tail else d + 1
@@ -194,7 +195,17 @@ def shared_terms(draw) -> object:
     return parts[-1]
 
 
+def _chained() -> object:
+    """``a([0 | 0])`` through a variable bound to a variable bound to the list cell
+    (a case the tree walk here once got wrong: the cell's depth counts)."""
+    inner, outer = Var("V"), Var("V")
+    inner.ref = (".", 0, 0)
+    outer.ref = inner
+    return ("a", outer)
+
+
 @given(shared_terms(), st.integers(1, 12))
+@example(_chained(), 1)
 def test_measures_of_shared_terms_are_those_of_the_tree(term: object, limit: int) -> None:
     from trlang import terms
 

@@ -80,6 +80,12 @@ class LazyTraceFile:
             self.stream.close()
 
 
+def world_clock(statuses: Mapping[str, Json]) -> float | None:
+    """A plan's clock: the world node's simulated time, once it has said it."""
+    time = statuses.get("world", {}).get("time")
+    return float(time) if isinstance(time, int | float) else None
+
+
 class SymbolicPlan:
     """``robot.run``'s hierarchy as a ``HierarchyPlan``: nodes ``world`` and ``tr``."""
 
@@ -109,7 +115,6 @@ class SymbolicPlan:
         self.rule = StopRule(time_limit)
         self.stall_after = stall_after
         self._watch: StallWatch | None = None
-        self._person = 0
         self._stalled_for: str | None = None
 
     @classmethod
@@ -223,10 +228,8 @@ class SymbolicPlan:
         world, tr = statuses["world"], statuses["tr"]
         if self._watch is None:
             self._watch = StallWatch(world["start"], self.stall_after)
-        acted = world["person"] > self._person
-        self._person = world["person"]
         state = frozenset(tr["actions"]) | frozenset(world["percepts"])
-        self._watch.observe(world["time"], state, acted)
+        self._watch.observe(world["time"], state, world["person"])
         if self.rule.done(
             before=world["before"],
             time=world["time"],
@@ -244,8 +247,7 @@ class SymbolicPlan:
         return False
 
     def clock(self, statuses: Mapping[str, Json]) -> float | None:
-        time = statuses.get("world", {}).get("time")
-        return float(time) if isinstance(time, int | float) else None
+        return world_clock(statuses)
 
     def summarise(self, finals: Mapping[str, Json], steps: int, out: IO[str]) -> int:
         world, tr = finals["world"], finals["tr"]

@@ -30,17 +30,19 @@ from typing import IO, Any
 from robot.belief import Sighting
 from robot.camera import CameraSpec
 from robot.controller import ArmReport
-from robot.distributed import LazyTraceFile
+from robot.distributed import LazyTraceFile, world_clock
 from robot.pybullet_run import (
     PERSON_SCALE,
     TIME_LIMIT,
     Demo,
+    DemoResult,
+    goal_lost,
     real_goal_reached,
     real_layout,
-    told_facts,
+    write_summary,
 )
 from robot.scenario import Scenario, load_scenario
-from robot.spatial import ARMS, lost_blocks, why_not
+from robot.spatial import ARMS, why_not
 from robot.stall import STALL_AFTER, StallWatch, fill_waiting, waiting_template
 from robot.world import CameraCommand, Frame, GripperCommand, JointCommand
 from trlang.distributed.values import ValueWire
@@ -90,7 +92,6 @@ class PybulletPlan:
         self.demo: Demo | None = None
         # the coordinator's view of the run
         self._watch: StallWatch | None = None
-        self._seen_person = 0
         self._stalled_for: str | None = None
         self._started = wallclock.perf_counter()
 
@@ -209,9 +210,7 @@ class PybulletPlan:
                 "pickups": eye.pickups,
                 "failures": eye.failures,
                 "jobs": _jobs(eye),
-                "lost": lost_blocks(
-                    eye, _goal_blocks(demo.scenario), told_facts(eye, demo.one_arm)
-                ),
+                "lost": goal_lost(eye, demo.scenario, demo.one_arm),
             }
         if name == "tr":
             if self._trace_file is not None:
@@ -236,54 +235,37 @@ class PybulletPlan:
             return True
         if self._watch is None:
             self._watch = StallWatch(world["start"], self.stall_after)
-        acted = world["person_log"] > self._seen_person
-        self._seen_person = world["person_log"]
-        self._watch.observe(now, frozenset(actions) | frozenset(facts), acted)
+        self._watch.observe(now, frozenset(actions) | frozenset(facts), world["person_log"])
         if self._watch.stalled(now, reached=world["reached"], edits_to_come=world["person_busy"]):
             self._stalled_for = self._watch.quiet_for(now)
             return True
         return now >= self.time_limit
 
     def clock(self, statuses: Mapping[str, Json]) -> float | None:
-        time = statuses.get("world", {}).get("time")
-        return float(time) if isinstance(time, int | float) else None
+        return world_clock(statuses)
 
     def summarise(self, finals: Mapping[str, Json], steps: int, out: IO[str]) -> int:
         world, eye, tr = finals["world"], finals["spatial"], finals["tr"]
-        wall = wallclock.perf_counter() - self._started
-        simulated = world["time"] - world["start"]
-        verdict = "REACHED" if world["reached"] else "NOT reached"
-        out.write(f"\n{self.scenario.name}: goal {verdict} at {simulated:.2f} s simulated\n")
-        stacks = " ".join(f"on({b}, {p})" for b, p in sorted(world["layout"].items()))
-        out.write(f"  final (real world): {stacks}\n")
-        out.write(
-            f"  {eye['moves']} moves ({eye['pickups']} pickups), {eye['failures']} failed "
-            f"controller goals, {steps} hierarchy updates, {tr['cycles']} program cycles\n"
+        stalled = None
+        if self._stalled_for is not None:
+            waiting = fill_waiting(tr["waiting"], lambda text: _why_not(text, eye["jobs"]))
+            lost = f"; {eye['lost']}" if eye.get("lost") else ""
+            stalled = f"stalled: {self._stalled_for}{lost}, without the goal: {waiting}"
+        result = DemoResult(
+            reached=world["reached"],
+            sim_time=world["time"] - world["start"],
+            wall_time=wallclock.perf_counter() - self._started,
+            updates=steps,
+            moves=eye["moves"],
+            pickups=eye["pickups"],
+            failures=eye["failures"],
+            interventions=world["interventions"],
+            skipped=world["skipped"],
+            layout=world["layout"],
+            stalled=stalled,
         )
-        ratio = simulated / wall if wall > 0 else float("inf")
-        out.write(
-            f"  wall {wall:.1f} s, {ratio:.2f} simulated seconds per wall second "
-            f"({len(NODES)} processes)\n"
-        )
-        out.write(
-            f"  person: {len(world['interventions'])} interventions handled, "
-            f"{len(world['skipped'])} skipped (illegal when due)\n"
-        )
-        if not world["reached"]:
-            out.write("  tasks at the end:\n")
-            for line in tr["tasks"].splitlines():
-                out.write(f"    {line}\n")
-            if self._stalled_for is not None:
-                waiting = fill_waiting(tr["waiting"], lambda text: _why_not(text, eye["jobs"]))
-                lost = f"; {eye['lost']}" if eye.get("lost") else ""
-                out.write(f"stalled: {self._stalled_for}{lost}, without the goal: {waiting}\n")
-            else:
-                out.write(f"time limit: {simulated:.2f} s simulated, without the goal\n")
-        return 0 if world["reached"] else 1
-
-
-def _goal_blocks(scenario: Scenario) -> list[str]:
-    return [label for tower in scenario.goals for label in tower.blocks]
+        write_summary(result, self.scenario.name, tr["cycles"], tr["tasks"], out, len(NODES))
+        return 0 if result.reached else 1
 
 
 def _jobs(eye: Any) -> dict[str, str | None]:

@@ -102,6 +102,13 @@ def told_facts(eye: MindsEye, one_arm: bool) -> frozenset:
     return one_arm_facts(eye) if one_arm else tr_facts(eye)
 
 
+def goal_lost(eye: MindsEye, scenario: Scenario, one_arm: bool) -> str | None:
+    """What the mind's eye knows of the goal's blocks the TR node is not told of, for a
+    stall's report (``spatial.lost_blocks``)."""
+    wanted = [label for tower in scenario.goals for label in tower.blocks]
+    return lost_blocks(eye, wanted, told_facts(eye, one_arm))
+
+
 def one_arm_commands(actions: frozenset) -> frozenset:
     """psi_{tr,spatial} for the one-arm world: ``table`` is the left arm's own table."""
     return frozenset(
@@ -224,10 +231,6 @@ class Demo:
     def update(self) -> None:
         self.rig.update()
 
-    def told(self) -> frozenset:
-        """The percepts the TR node is sent now (the one-arm world's, or BLOCKS.md's)."""
-        return told_facts(self.eye, self.one_arm)
-
     def reached(self) -> bool:
         return real_goal_reached(self.world, self.scenario.goals)
 
@@ -280,7 +283,6 @@ def simulate_pybullet(
     for a minute)."""
     t0 = wallclock.perf_counter()
     watch = StallWatch(demo.start_time, stall_after)
-    seen_person = len(demo.person.log)
     stalled: str | None = None
     while demo.world.time < time_limit:
         demo.update()
@@ -290,13 +292,11 @@ def simulate_pybullet(
             break
         now = demo.world.time
         state = frozenset(demo.agent.actions) | frozenset(demo.eye.facts())
-        watch.observe(now, state, len(demo.person.log) > seen_person)
-        seen_person = len(demo.person.log)
+        watch.observe(now, state, len(demo.person.log))
         to_come = bool(demo.person.pending or demo.person.hands)
         if watch.stalled(now, reached=demo.reached(), edits_to_come=to_come):
             explain = partial(why_not, demo.eye)
-            wanted = [label for tower in demo.scenario.goals for label in tower.blocks]
-            lost = lost_blocks(demo.eye, wanted, demo.told())
+            lost = goal_lost(demo.eye, demo.scenario, demo.one_arm)
             reason = watch.quiet_for(now) + (f"; {lost}" if lost else "")
             stalled = describe_stall(demo.agent, reason, explain)
             break
@@ -541,7 +541,7 @@ def _run(
                 recorder.close()
             if recorder_log is not None:
                 recorder_log.finish()
-        _summary(result, scenario.name, demo, out)
+        write_summary(result, scenario.name, demo.agent.cycle_no, demo.agent.describe_tasks(), out)
         if recorder is not None:
             out.write(f"  video: {record} ({recorder.frames} frames)\n")
         if snap_dir:
@@ -551,18 +551,28 @@ def _run(
     return 0 if result.reached else 1
 
 
-def _summary(result: DemoResult, name: str, demo: Demo, out: IO[str]) -> None:
+def write_summary(
+    result: DemoResult,
+    name: str,
+    cycles: int,
+    tasks: str,
+    out: IO[str],
+    processes: int | None = None,
+) -> None:
+    """The run's summary: in one process, or (``processes``) in a distributed run,
+    whose coordinator knows the run from the nodes' last words alone."""
     verdict = "REACHED" if result.reached else "NOT reached"
     out.write(f"\n{name}: goal {verdict} at {result.sim_time:.2f} s simulated\n")
     stacks = " ".join(f"on({b}, {p})" for b, p in sorted(result.layout.items()))
     out.write(f"  final (real world): {stacks}\n")
     out.write(
         f"  {result.moves} moves ({result.pickups} pickups), {result.failures} failed "
-        f"controller goals, {result.updates} hierarchy updates, "
-        f"{demo.agent.cycle_no} program cycles\n"
+        f"controller goals, {result.updates} hierarchy updates, {cycles} program cycles\n"
     )
+    apart = f" ({processes} processes)" if processes else ""
     out.write(
-        f"  wall {result.wall_time:.1f} s, {result.ratio:.2f} simulated seconds per wall second\n"
+        f"  wall {result.wall_time:.1f} s, {result.ratio:.2f} simulated seconds per wall "
+        f"second{apart}\n"
     )
     out.write(
         f"  person: {len(result.interventions)} interventions handled, "
@@ -570,7 +580,7 @@ def _summary(result: DemoResult, name: str, demo: Demo, out: IO[str]) -> None:
     )
     if not result.reached:
         out.write("  tasks at the end:\n")
-        for line in demo.agent.describe_tasks().splitlines():
+        for line in tasks.splitlines():
             out.write(f"    {line}\n")
         if result.stalled:
             out.write(result.stalled + "\n")

@@ -355,6 +355,7 @@ def simulate(
     rule = StopRule(time_limit)
     watch = StallWatch(world.time, stall_after)
     seen_events = 0
+    person_edits = 0
     stalled: str | None = None
 
     def explain(action: object) -> str | None:
@@ -368,7 +369,8 @@ def simulate(
         new_events = world.events[seen_events:]
         seen_events = len(world.events)
         state = frozenset(agent.actions) | frozenset(world.percepts())
-        watch.observe(world.time, state, any(e.kind == "person" for e in new_events))
+        person_edits += sum(e.kind == "person" for e in new_events)
+        watch.observe(world.time, state, person_edits)
         running = bool(world.running()) or bool(world.pending_edits())
         if rule.done(
             before=before,

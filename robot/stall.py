@@ -3,7 +3,7 @@
 A tower program that waits for a block its world will never show it (one the
 robot's mind's eye lost, say) idles for ever; a run must end there and say why.
 ``StallWatch`` is told after every update what the program senses and
-commands (its percepts and actions) and whether the person has just acted;
+commands (its percepts and actions) and how many edits the person has made;
 the run is *stalled* once none of these has changed for ``STALL_AFTER``
 simulated seconds, no person edit is still to come and the goal does not hold.
 (The percepts count: a robot looking for a hidden block changes what the
@@ -47,12 +47,15 @@ class StallWatch:
         self.after = after
         self.since = start
         self._state: frozenset[object] | None = None
+        self._edits = 0
 
-    def observe(self, time: float, state: frozenset[object], person_acted: bool) -> None:
+    def observe(self, time: float, state: frozenset[object], person_edits: int) -> None:
         """After an update at ``time``: the program's current percepts and actions
-        (``state``), and whether the person did something since the last update."""
-        if state != self._state or person_acted:
+        (``state``), and how many edits the person has made so far (a new one is a
+        change)."""
+        if state != self._state or person_edits != self._edits:
             self._state = state
+            self._edits = person_edits
             self.since = time
 
     def stalled(self, time: float, *, reached: bool, edits_to_come: bool) -> bool:

@@ -30,15 +30,15 @@ def trc(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
 
 def test_watch_counts_quiet_time_from_the_last_change() -> None:
     watch = StallWatch(0.0, after=60.0)
-    watch.observe(1.0, frozenset({"a"}), person_acted=False)
-    watch.observe(50.0, frozenset({"a"}), person_acted=False)
+    watch.observe(1.0, frozenset({"a"}), person_edits=0)
+    watch.observe(50.0, frozenset({"a"}), person_edits=0)
     assert not watch.stalled(60.9, reached=False, edits_to_come=False)
     assert watch.stalled(61.0, reached=False, edits_to_come=False)
     assert not watch.stalled(61.0, reached=True, edits_to_come=False)
     assert not watch.stalled(61.0, reached=False, edits_to_come=True)
-    watch.observe(70.0, frozenset({"a"}), person_acted=True)  # the person counts as a change
+    watch.observe(70.0, frozenset({"a"}), person_edits=1)  # the person counts as a change
     assert not watch.stalled(100.0, reached=False, edits_to_come=False)
-    watch.observe(101.0, frozenset(), person_acted=False)  # and so does a new action set
+    watch.observe(101.0, frozenset(), person_edits=1)  # and so does a new action set
     assert watch.since == 101.0
     assert watch.stalled(161.0, reached=False, edits_to_come=False)
 

@@ -310,7 +310,7 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         dist = float(np.linalg.norm(step))
         limit = speed * self.dt
         nxt = via if dist <= limit else cur + step * (limit / dist)
-        dyaw = _wrap(yaw - b.yaw)
+        dyaw = grasp.wrap(yaw - b.yaw)
         ymax = YAW_RATE * self.dt
         new_yaw = b.yaw + max(-ymax, min(ymax, dyaw))
         pos = (float(nxt[0]), float(nxt[1]), float(nxt[2]))
@@ -364,11 +364,11 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         keep = height < CHOOSE_ABOVE
         if len(goal) > 4 and not keep:  # (the node above chose the side to grasp)
             preferred = float(goal[4])  # type: ignore[arg-type]
-            yaw = min(grasp.candidates(seen.yaw), key=lambda c: abs(_wrap(c - preferred)))
+            yaw = min(grasp.candidates(seen.yaw), key=lambda c: abs(grasp.wrap(c - preferred)))
         else:
             yaw = _hand_yaw(b, grip_at, seen.yaw, keep=keep, skip=seen.label)
         off = math.hypot(seen.x - b.arm[0], seen.y - b.arm[1])
-        twist = abs(_wrap(yaw - b.yaw))
+        twist = abs(grasp.wrap(yaw - b.yaw))
         if off < SERVO_TOLERANCE and twist < YAW_TOLERANCE and abs(height) < 1e-3 and b.settled:
             return frozenset({Grip(True), mark()})
         if off > 0.01:  # centre it first, then descend
@@ -436,7 +436,8 @@ def needs_image(goal: Goal | None, b: ControllerBelief, actions: frozenset[Actio
     """
     move = next((a for a in actions if isinstance(a, Move)), None)
     if move is None or (
-        math.dist(move.position, b.arm) <= SAME_POSE and abs(_wrap(move.yaw - b.yaw)) <= SAME_POSE
+        math.dist(move.position, b.arm) <= SAME_POSE
+        and abs(grasp.wrap(move.yaw - b.yaw)) <= SAME_POSE
     ):
         return True
     if goal and goal[0] == "putdown" and len(goal) == 4:
@@ -455,7 +456,7 @@ def _at(
 ) -> bool:
     """Whether the last command is ``point`` (within ``tol``) at ``yaw``."""
     d = math.dist(b.arm, point)
-    return d <= tol and abs(_wrap(yaw - b.yaw)) < 1e-3
+    return d <= tol and abs(grasp.wrap(yaw - b.yaw)) < 1e-3
 
 
 def _nearest(b: ControllerBelief, target: tuple[float, float, float]) -> Sighting | None:
@@ -480,7 +481,7 @@ def _hand_yaw(
     the goal; low over it (``keep``), where the neighbours may be out of view, the
     candidate nearest the present yaw."""
     if keep:
-        return min(grasp.candidates(block_yaw), key=lambda c: abs(_wrap(c - b.yaw)))
+        return min(grasp.candidates(block_yaw), key=lambda c: abs(grasp.wrap(c - b.yaw)))
     obstacles = [(s.x, s.y, s.z + scene.BLOCK_SIZE / 2) for s in b.blocks if s.label != skip]
     return grasp.choose_hand_yaw(block_yaw, at, obstacles, current=b.yaw)
 
@@ -493,10 +494,6 @@ def _held(b: ControllerBelief) -> str | None:
         if math.hypot(s.x - b.arm[0], s.y - b.arm[1]) < 0.02 and abs(s.z - b.arm[2]) < 0.03:
             return s.label
     return None
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def motor_commands(arm: str) -> Callable[[frozenset[Action]], frozenset[Command]]:

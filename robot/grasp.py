@@ -84,6 +84,25 @@ def choose_hand_yaw(
     return min(good, key=abs)
 
 
+def clearest_yaw(
+    options: Iterable[float],
+    at: tuple[float, float, float],
+    obstacles: Iterable[Obstacle],
+    current: float,
+) -> tuple[float, float]:
+    """A hand yaw among ``options`` at grasp point ``at`` and its clearance: of those
+    within ``STICKY`` of the clearest, the one that turns the hand least from
+    ``current`` (for a put-down spot, whose block may go down at any yaw)."""
+    obstacles = list(obstacles)
+    scored = [(clearance(c, at, obstacles), c) for c in options]
+    best = max(score for score, _ in scored)
+    score, yaw = min(
+        ((score, c) for score, c in scored if score >= best - STICKY),
+        key=lambda sc: abs(wrap(sc[1] - current)),
+    )
+    return yaw, score
+
+
 def wrap(angle: float) -> float:
     """``angle`` in [-pi, pi)."""
     return (angle + math.pi) % (2 * math.pi) - math.pi

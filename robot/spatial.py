@@ -556,7 +556,7 @@ def free_spot(
                 if gap < least_gap:
                     continue
                 at = (float(x), float(y), at_z)
-                clear, hand = _clearest_yaw(at, clear_of, yaws, yaw)
+                hand, clear = grasp.clearest_yaw(yaws, at, clear_of, yaw)
                 if room is not None and clear < room:
                     continue
                 score = (round(min(gap, 0.12) + min(clear, 0.0), 4), -math.hypot(x - cx, y - cy))
@@ -565,21 +565,6 @@ def free_spot(
         if best is not None:
             return best
     return None
-
-
-def _clearest_yaw(
-    at: tuple[float, float, float],
-    obstacles: list[grasp.Obstacle],
-    yaws: list[float],
-    current: float,
-) -> tuple[float, float]:
-    """A hand yaw for ``at`` and its clearance: of ``yaws`` within ``grasp.STICKY`` of
-    the clearest, the one that turns the hand least from ``current``."""
-    scored = [(grasp.clearance(c, at, obstacles), c) for c in yaws]
-    best = max(score for score, _ in scored)
-    good = [c for score, c in scored if score >= best - grasp.STICKY]
-    hand = min(good, key=lambda c: abs(grasp.wrap(c - current)))
-    return dict((c, score) for score, c in scored)[hand], hand
 
 
 def table_under(eye: MindsEye, label: str) -> str | None:
@@ -1065,17 +1050,26 @@ def _peek_putdown(eye: MindsEye, arm: str, job: Job) -> Goal:
     column = (job.at[0], job.at[1], job.at[2] + scene.BLOCK_SIZE / 2)
     obstacles = [*_obstacles(eye, (label,)), column]
     tables = [t for t in dict.fromkeys((scene.HOME_TABLE[arm], _peek_table(eye, job))) if t]
-    for strict in (True, False):
+
+    def spot(strict: bool) -> Goal | None:
         for table in tables:
-            spot = free_spot(eye, table, skip=(label,), avoid=(column,), yaw=current, strict=strict)
-            if spot is not None:
-                return ("putdown", spot[0], spot[1], scene.level_z(1), spot[2])
-        top = _clear_top(eye, label, tables, obstacles, current) if strict else None
-        if top is not None:
-            x, y, z = top
-            break
-    else:
-        x, y, z = job.at
+            found = free_spot(
+                eye, table, skip=(label,), avoid=(column,), yaw=current, strict=strict
+            )
+            if found is not None:
+                return ("putdown", found[0], found[1], scene.level_z(1), found[2])
+        return None
+
+    clear = spot(strict=True)
+    if clear is not None:
+        return clear
+    top = _clear_top(eye, label, tables, obstacles, current)
+    if top is None:
+        near_clear = spot(strict=False)
+        if near_clear is not None:
+            return near_clear
+        top = job.at
+    x, y, z = top
     at = (x, y, z - GRASP_OFFSET)
     yaw = grasp.choose_hand_yaw(current, at, obstacles, current)
     return ("putdown", x, y, z, yaw)
@@ -1095,7 +1089,7 @@ def _clear_top(
     under = set(layout.values())
     best, best_key = None, None
     for below in sorted(layout):
-        if below == label or below in under or below in eye.held.values():
+        if below == label or below in under:
             continue
         (bx, by, bz), _ = eye.pose(below)
         table = scene.table_at(bx, by)

@@ -80,6 +80,24 @@ class LazyTraceFile:
             self.stream.close()
 
 
+def trace_to_file(path: str | None) -> tuple[Trace | None, LazyTraceFile | None]:
+    """A plan's ``--trace``: the trace to give the TR node and the file it writes
+    (opened by the process that runs that node alone), or neither."""
+    if not path:
+        return None, None
+    file = LazyTraceFile(path)
+    trace = Trace()
+    trace.listeners.append(file)
+    return trace, file
+
+
+def plan_identity(program: Program, world: list[object], tasks: object, time_limit: float) -> str:
+    """What every process of a run must agree on, as a short hash: the program, the
+    world's description, the tasks and the time limit."""
+    text = json.dumps([program.source, world, tasks, time_limit], default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
 def world_clock(statuses: Mapping[str, Json]) -> float | None:
     """A plan's clock: the world node's simulated time, once it has said it."""
     time = statuses.get("world", {}).get("time")
@@ -139,18 +157,12 @@ class SymbolicPlan:
         world = [s.name, s.kind.name, sorted(s.on.items()), sorted(s.holding.items())]
         world += [repr(s.goals), repr(s.edits), s.duration]
         tasks = [[name, format_term(call)] for name, call in self.tasks]
-        text = json.dumps([self.program.source, world, tasks, self.time_limit], default=str)
-        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+        return plan_identity(self.program, world, tasks, self.time_limit)
 
     def build(self, free_running: bool) -> Hierarchy:
         self.world = self.scenario.make_world()
         self._start = self.world.time  # (the stall watch counts from here, as in one process)
-        trace = None
-        self._trace_file: LazyTraceFile | None = None
-        if self.trace_path:
-            self._trace_file = LazyTraceFile(self.trace_path)
-            trace = Trace()
-            trace.listeners.append(self._trace_file)
+        trace, self._trace_file = trace_to_file(self.trace_path)
         built = symbolic_hierarchy(
             self.program,
             self.world,

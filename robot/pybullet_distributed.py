@@ -20,8 +20,6 @@ every update.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import sys
 import time as wallclock
 from collections.abc import Mapping, Sequence
@@ -30,7 +28,7 @@ from typing import IO, Any
 from robot.belief import Sighting
 from robot.camera import CameraSpec
 from robot.controller import ArmReport
-from robot.distributed import LazyTraceFile, world_clock
+from robot.distributed import plan_identity, trace_to_file, world_clock
 from robot.pybullet_run import (
     PERSON_SCALE,
     TIME_LIMIT,
@@ -48,7 +46,6 @@ from robot.world import CameraCommand, Frame, GripperCommand, JointCommand
 from trlang.distributed.values import ValueWire
 from trlang.program import Program
 from trlang.runtime.hierarchy import ActiveNode, Hierarchy
-from trlang.runtime.trace import Trace
 from trlang.terms import format_term, parse_term
 
 Json = dict[str, Any]
@@ -124,16 +121,10 @@ class PybulletPlan:
         world = [s.name, s.kind.name, sorted(s.on.items()), repr(s.goals), repr(s.edits)]
         world += [repr(s.conditions), self.seed, self.person_scale]
         tasks = [[n, format_term(c)] for n, c in self.tasks] if self.tasks is not None else None
-        text = json.dumps([self.program.source, world, tasks, self.time_limit], default=str)
-        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+        return plan_identity(self.program, world, tasks, self.time_limit)
 
     def build(self, free_running: bool) -> Hierarchy:
-        trace = None
-        self._trace_file: LazyTraceFile | None = None
-        if self.trace_path:
-            self._trace_file = LazyTraceFile(self.trace_path)
-            trace = Trace()
-            trace.listeners.append(self._trace_file)
+        trace, self._trace_file = trace_to_file(self.trace_path)
         self.demo = Demo(
             self.program,
             self.scenario,

@@ -11,10 +11,12 @@ has one shade whatever its place in the image.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from robot.sim import Sim
@@ -60,9 +62,12 @@ class CameraPose:
     forward: np.ndarray
     up: np.ndarray
 
-    @property
+    @functools.cached_property
     def right(self) -> np.ndarray:
-        return np.cross(self.forward, self.up)
+        f, u = self.forward, self.up
+        return np.array(
+            [f[1] * u[2] - f[2] * u[1], f[2] * u[0] - f[0] * u[2], f[0] * u[1] - f[1] * u[0]]
+        )
 
     @staticmethod
     def from_link(pos: Sequence[float], quat: Sequence[float]) -> CameraPose:
@@ -152,4 +157,4 @@ def render(
         buffer = np.reshape(np.asarray(depth, np.float32), (spec.height, spec.width))
         near, far = spec.near, spec.far
         depth_out.append(far * near / (far - (far - near) * buffer))
-    return np.ascontiguousarray(img[:, :, 2::-1])
+    return cv2.cvtColor(img, cv2.COLOR_RGBA2BGR)

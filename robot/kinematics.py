@@ -51,8 +51,11 @@ class ArmModel:
         self.sim.close()
 
     def _set(self, joints: Sequence[float]) -> None:
-        for j, q in zip(panda.ARM_JOINTS, joints, strict=True):
-            self.sim.resetJointState(self.body, j, q)
+        if len(joints) != len(panda.ARM_JOINTS):
+            raise ValueError(f"{len(joints)} joint angles for {len(panda.ARM_JOINTS)} joints")
+        self.sim.resetJointStatesMultiDof(
+            self.body, list(panda.ARM_JOINTS), [[q] for q in joints], [[0.0]] * len(joints)
+        )
 
     def ik(
         self,

@@ -29,9 +29,12 @@ class Sim:
         pybullet.setTimeStep(timestep, physicsClientId=self.client)
 
     def __getattr__(self, name: str) -> Any:
+        # Reached only on a name's first use: the bound function is then kept on the
+        # instance, so that the many calls a frame makes cost no lookup.
         attribute = getattr(pybullet, name)
         if inspect.isbuiltin(attribute):
-            return functools.partial(attribute, physicsClientId=self.client)
+            attribute = functools.partial(attribute, physicsClientId=self.client)
+        self.__dict__[name] = attribute
         return attribute
 
     @property
@@ -44,6 +47,8 @@ class Sim:
             if pybullet.isConnected(physicsClientId=self.client):
                 pybullet.disconnect(physicsClientId=self.client)
             self.client = -1
+            for name in [n for n, a in vars(self).items() if isinstance(a, functools.partial)]:
+                del self.__dict__[name]  # bound to the old client id, which pybullet reuses
 
     def __enter__(self) -> Sim:
         return self

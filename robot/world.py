@@ -155,17 +155,33 @@ class World:
     def add_block(self, label: str, pos: tuple[float, float, float], yaw: float = 0.0) -> int:
         if label in self.blocks:
             raise ValueError(f"block {label!r} is already in the world")
-        self.blocks[label] = scene.add_block(self.sim, label, pos, yaw)
-        return self.blocks[label]
+        body = scene.add_block(self.sim, label, pos, yaw)
+        self.sim.changeDynamics(
+            body,
+            -1,
+            activationState=self.sim.ACTIVATION_STATE_ENABLE_SLEEPING,
+            sleepThreshold=SLEEP_SPEED,
+        )
+        self.blocks[label] = body
+        self._wake_blocks()
+        return body
 
     def remove_block(self, label: str) -> None:
         self.sim.removeBody(self.blocks.pop(label))
+        self._wake_blocks()
 
     def move_block(self, label: str, pos: tuple[float, float, float], yaw: float = 0.0) -> None:
         body = self.blocks[label]
         quat = self.sim.getQuaternionFromEuler((0.0, 0.0, yaw))
         self.sim.resetBasePositionAndOrientation(body, pos, quat)
         self.sim.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0))
+        self._wake_blocks()
+
+    def _wake_blocks(self) -> None:
+        """Wake every block after a block appears, vanishes or jumps: a sleeping block
+        is woken by a body that touches it, not by the loss of what it rested on."""
+        for body in self.blocks.values():
+            self.sim.changeDynamics(body, -1, activationState=self.sim.ACTIVATION_STATE_WAKE_UP)
 
     def block_pose(self, label: str) -> tuple[tuple[float, float, float], float]:
         """Ground truth: a block's centre and yaw (for tests and the person, never a controller)."""
@@ -318,7 +334,7 @@ class World:
         tan_u = tan_v * spec.aspect
         for body in (*self.blocks.values(), *self.occluders):
             p, q = self.sim.getBasePositionAndOrientation(body)
-            if _may_be_in_view(pose, np.asarray(p), tan_u, tan_v, self._radius(body)):
+            if _may_be_in_view(pose, p, tan_u, tan_v, self._radius(body)):
                 key += (body, *p, *q)
         return tuple(key)
 
@@ -377,6 +393,11 @@ class WorldNode(Node[World, Command, Command, Any]):
 
 SAME_POSE = 1e-7
 """Poses (m, quaternion units) closer than this render the same pixels."""
+SLEEP_SPEED = 0.01
+"""A block slower than this (m/s, and rad/s) for Bullet's two seconds falls asleep until
+something touches it: a third of the world's physics had been blocks at rest; a block
+still in motion, or one knocked, pushed or landed on, stays awake."""
+
 RENDER_TOLERANCE = 2e-5
 """A wrist image is rendered again only once the hand, or a body in view, has moved more
 than this (m, quaternion units) since it was last rendered: 20 um, 1/70 of a pixel at
@@ -385,14 +406,17 @@ second, had been a sixth of the demo's renders."""
 
 
 def _may_be_in_view(
-    pose: CameraPose, point: np.ndarray, tan_u: float, tan_v: float, radius: float
+    pose: CameraPose, point: Sequence[float], tan_u: float, tan_v: float, radius: float
 ) -> bool:
-    """Whether a sphere about ``point`` may reach into the camera's view pyramid."""
-    d = point - pose.eye
-    z = float(d @ pose.forward)
+    """Whether a sphere about ``point`` may reach into the camera's view pyramid (plain
+    floats: it runs for every block in every frame)."""
+    e, f, r, u = (v.tolist() for v in (pose.eye, pose.forward, pose.right, pose.up))
+    dx, dy, dz = point[0] - e[0], point[1] - e[1], point[2] - e[2]
+    z = dx * f[0] + dy * f[1] + dz * f[2]
     if z < -radius:
         return False
-    x, y = abs(float(d @ pose.right)), abs(float(d @ pose.up))
+    x = abs(dx * r[0] + dy * r[1] + dz * r[2])
+    y = abs(dx * u[0] + dy * u[1] + dz * u[2])
     return x <= z * tan_u + radius * math.hypot(1, tan_u) and y <= z * tan_v + radius * math.hypot(
         1, tan_v
     )

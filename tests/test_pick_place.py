@@ -151,6 +151,25 @@ def test_five_high_tower_does_not_creep() -> None:
         assert drift < 0.0005
 
 
+@pytest.mark.parametrize("take", ["remove", "move"])
+def test_a_sleeping_stack_falls_when_its_bottom_block_is_taken(take: str) -> None:
+    """Blocks at rest fall asleep (``SLEEP_SPEED``); the person's hand taking the bottom
+    block must wake the one above, which falls onto the table (without the wake-up in
+    ``World``, ``b`` stays in the air)."""
+    with World() as world:
+        x, y = scene.TABLES["shared_table"].centre
+        world.add_block("a", (x, y, scene.level_z(1)))
+        world.add_block("b", (x, y, scene.level_z(2) + 0.0005))
+        world.settle(3.0)  # past Bullet's two seconds: both asleep
+        if take == "remove":
+            world.remove_block("a")
+        else:
+            world.move_block("a", (x + 0.15, y, scene.level_z(1)))
+        world.settle(1.0)
+        z = world.block_pose("b")[0][2]
+        assert abs(z - scene.level_z(1)) < 0.002
+
+
 def _single_arm(goals: list[tuple], blocks, seconds: float) -> tuple[Rig, Sequencer]:
     world = World()
     for name, pos, yaw in blocks:

@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 
 import numpy as np
@@ -112,6 +112,13 @@ MAX_ATTEMPTS = 2
 GRAVITY = 9.81
 CHOOSE_ABOVE = 0.08
 """Above this height over its goal the hand picks which way to turn; below, it keeps it."""
+FULL_SIZE_FROM = 0.40
+"""A camera at least this far (m) above the table tops takes its image at full size; a
+nearer one at the fraction of it (in quarters, half at least) in which a block covers as
+many pixels as at full size from here, the travel height (``image_spec``). Vision finds
+blocks in them as exactly (tests/test_vision.py: half size from 0.18-0.20 m within
+0.5 mm and 1.5 degrees, three quarters from 0.25-0.30 m within 0.6 mm and 1.7 degrees;
+full size from 0.42 m within 0.5 mm and 3.0 degrees), and a render costs by its pixels."""
 
 Goal = tuple[object, ...]
 
@@ -214,9 +221,14 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         travel: float,
         b: ControllerBelief,
     ) -> frozenset[Action]:
-        """The policy's actions and a ``Look``: an image next frame if ``needs_image``."""
+        """The policy's actions and a ``Look``: an image next frame if ``needs_image``,
+        its size by how near the camera will then be to the tables (``image_spec``)."""
         actions = policy(goal, travel, b)
-        return actions | {Look(self.spec if needs_image(goal, b, actions) else None)}
+        if not needs_image(goal, b, actions):
+            return actions | {Look(None)}
+        move = next((a for a in actions if isinstance(a, Move)), None)
+        camera = self.model.camera(move.joints if move else b.joints)
+        return actions | {Look(image_spec(self.spec, camera.eye[2] - scene.TABLE_TOP))}
 
     def observation_update(
         self, observations: frozenset[Frame], belief: ControllerBelief
@@ -443,6 +455,15 @@ def needs_image(goal: Goal | None, b: ControllerBelief, actions: frozenset[Actio
     if goal and goal[0] == "putdown" and len(goal) == 4:
         return True
     return not b.gripper and not (b.closed and goal is not None and goal[0] == "pickup")
+
+
+def image_spec(spec: CameraSpec, height: float) -> CameraSpec:
+    """``spec`` for a camera ``height`` (m) above the table tops: scaled in quarters, half
+    at least, so that a block covers as many pixels as at full size from ``FULL_SIZE_FROM``."""
+    quarters = min(4, max(2, math.ceil(4 * height / FULL_SIZE_FROM - 1e-9)))
+    if quarters == 4:
+        return spec
+    return replace(spec, width=spec.width * quarters // 4, height=spec.height * quarters // 4)
 
 
 def _point(goal: Goal) -> tuple[float, float, float]:

@@ -401,7 +401,7 @@ class PybulletRecorder(_ProgramRecorder):
 
     def camera(self, frame: Frame, pose: CameraPose, detections: list[Detection]) -> None:
         """A controller's detection listener: its camera's image and what vision found."""
-        spec = self.demo.rig.controllers[frame.arm].spec
+        spec = frame.spec or self.demo.rig.controllers[frame.arm].spec
         self.log.image(frame.arm, fs.camera_image(frame), frame.time)
         annotations = fs.detection_annotations(detections, spec, pose, frame.time)
         self.log.annotations(frame.arm, annotations, frame.time)

@@ -489,6 +489,8 @@ def hidden_by_nearer(eye: MindsEye, arm: str, label: str) -> bool:
     depth = report.depth if report is not None else None
     if cam is None or depth is None or label not in eye.blocks:
         return False
+    if depth.shape != (eye.spec.height, eye.spec.width):
+        return False  # a near camera's smaller image: never one of the high cameras here
     pos, yaw = eye.pose(label)
     points = _top_points(pos, yaw, 0.7)
     expected = (points - cam.eye) @ cam.forward

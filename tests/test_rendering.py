@@ -49,7 +49,7 @@ def test_a_camera_renders_again_only_when_its_scene_moved(world_at_home) -> None
     world.move_block("z", (0.52, -0.40, scene.level_z(1)))  # out of this camera's view
     world.advance()
     assert world.frame("left").image is first and world.renders == rendered
-    world.move_block("b", (0.51, 0.45, scene.level_z(1)), 0.3)  # in view
+    world.move_block("b", (0.50, 0.50, scene.level_z(1)), 0.3)  # in view, clear of a and c
     world.advance()
     moved = world.frame("left").image
     assert world.renders == rendered + 1 and not np.array_equal(moved, first)

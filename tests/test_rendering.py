@@ -70,8 +70,10 @@ def test_a_move_within_the_render_tolerance_reuses_an_image_vision_cannot_tell_a
     first = world.frame("left").image
     rendered = world.renders
     (x, y, z), yaw = world.block_pose("c")
+    body = world.blocks["c"]
+    quat = world.sim.getBasePositionAndOrientation(body)[1]  # (as it rests, tilt and all)
     step = 0.8 * RENDER_TOLERANCE
-    world.move_block("c", (x + step, y, z), yaw)
+    world.sim.resetBasePositionAndOrientation(body, (x + step, y, z), quat)
     assert world.frame("left").image is first and world.renders == rendered
     world._last_image.clear()
     fresh = world.frame("left").image

@@ -70,6 +70,9 @@ class ControllerBelief:
     """Updates spent looking for a block that is not (yet) seen."""
     looking: bool = True
     """The last frame had a camera image (the controller asked for one)."""
+    skipped: bool = False
+    """The camera was asked to skip the next frame while travelling (every other one):
+    what it saw last stands until the frame after."""
     depth: np.ndarray | None = field(default=None, compare=False, repr=False)
     """The last frame's depth image (``Frame.depth``), for the node above."""
 

@@ -150,9 +150,11 @@ class Mark:
 
 @dataclass(frozen=True)
 class Look:
-    """Ask for a wrist-camera image in the next frame (taken with ``spec``), or for none."""
+    """Ask for a wrist-camera image in the next frame (taken with ``spec``), or for none:
+    blind (``hold`` false: what was seen fades) or a frame skipped (``hold``: it stands)."""
 
     spec: CameraSpec | None
+    hold: bool = False
 
 
 Action = Move | Grip | Mark | Look
@@ -228,7 +230,10 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             return actions | {Look(None)}
         move = next((a for a in actions if isinstance(a, Move)), None)
         camera = self.model.camera(move.joints if move else b.joints)
-        return actions | {Look(image_spec(self.spec, camera.eye[2] - scene.TABLE_TOP))}
+        spec = image_spec(self.spec, camera.eye[2] - scene.TABLE_TOP)
+        if spec == self.spec and not b.skipped and _travels(goal, b, move):
+            return actions | {Look(None, hold=True)}
+        return actions | {Look(spec)}
 
     def observation_update(
         self, observations: frozenset[Frame], belief: ControllerBelief
@@ -237,7 +242,11 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
         if not frames:
             return belief
         f = max(frames, key=lambda fr: fr.time)
-        blocks = update_persistence(belief.blocks, self._detect(f))
+        if f.image is None and belief.skipped:
+            blocks, looking, depth = belief.blocks, belief.looking, belief.depth
+        else:
+            blocks = update_persistence(belief.blocks, self._detect(f))
+            looking, depth = f.image is not None, f.depth
         width = f.fingers[0] + f.fingers[1]
         holding = belief.closed and HOLD_WIDTH[0] <= width <= HOLD_WIDTH[1]
         load = (panda.HAND_MASS + (scene.BLOCK_MASS if holding else 0.0)) * GRAVITY
@@ -249,8 +258,8 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
             gripper=holding,
             effort=load - f.wrist_force[2],
             settled=settled,
-            looking=f.image is not None,
-            depth=f.depth,
+            looking=looking,
+            depth=depth,
         )
 
     @property
@@ -287,6 +296,8 @@ class ControllerNode(Node[ControllerBelief, Action, Goal, Frame]):
                 changes.update(arm=a.position, yaw=a.yaw, joints=a.joints)
             elif isinstance(a, Grip):
                 changes.update(closed=a.closed)
+            elif isinstance(a, Look):
+                changes.update(skipped=a.hold)
             elif isinstance(a, Mark):
                 changes.update(
                     goal=a.goal,
@@ -464,6 +475,19 @@ def image_spec(spec: CameraSpec, height: float) -> CameraSpec:
     if quarters == 4:
         return spec
     return replace(spec, width=spec.width * quarters // 4, height=spec.height * quarters // 4)
+
+
+def _travels(goal: Goal | None, b: ControllerBelief, move: Move | None) -> bool:
+    """Whether the arm moves with its hand empty and open, high, on a goal other than a
+    put-down: then its camera takes every other frame (10 per second), which still
+    overlap by more than nine tenths at the arm's speed, and what it saw stands between
+    them. Still, near the tables (servoing), closing or watching a put-down it takes
+    every frame."""
+    if move is None or b.gripper or b.closed or (goal is not None and goal[0] == "putdown"):
+        return False
+    return (
+        math.dist(move.position, b.arm) > SAME_POSE or abs(grasp.wrap(move.yaw - b.yaw)) > SAME_POSE
+    )
 
 
 def _point(goal: Goal) -> tuple[float, float, float]:

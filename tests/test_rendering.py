@@ -149,6 +149,36 @@ def test_a_controller_in_transit_is_blind_and_says_so() -> None:
         node.close()
 
 
+def test_a_travelling_camera_takes_every_other_frame_and_what_it_saw_stands() -> None:
+    """Moving high with its hand empty, the controller asks for every other image; on
+    the frame between, its sightings stay as they were (a blind carry fades them)."""
+    from robot.controller import ControllerNode
+    from robot.world import Frame
+
+    node = ControllerNode("left")
+    try:
+        seen = vision.Detection("a", (0.5, 0.4, scene.level_z(1)), 0.0, 1, (1.0, 1.0), 30.0, 1.0)
+        b = node.initial_belief().with_(blocks=(_sight(seen, 4),))
+        x, y, z = b.arm
+        policy = node.select_policy(frozenset({("look", x, y - 0.3)}))
+        looks = []
+        for _ in range(4):
+            actions = policy(b)
+            (look,) = [a for a in actions if isinstance(a, Look)]
+            looks.append(look)
+            b = node.action_update(actions, b)
+            if look.spec is None:  # the skipped frame: no image
+                frame = Frame("left", 1.0, None, b.joints, (0.04, 0.04), (0, 0), (0,) * 7, (0,) * 3)
+                after = node.observation_update(frozenset({frame}), b)
+                assert after.blocks == b.blocks and after.looking and after.reported()
+                b = after
+        assert [look.spec is None for look in looks] == [True, False, True, False]
+        assert all(look.hold for look in looks if look.spec is None)
+        assert all(look.spec == node.spec for look in looks if look.spec is not None)
+    finally:
+        node.close()
+
+
 def _sight(d: vision.Detection, p: int):
     from robot.belief import Sighting
 

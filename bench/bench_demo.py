@@ -144,7 +144,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  this checkout runs {speedup:.2f} times as fast as {args.baseline}")
             print(
                 f"  {speedup * physics_yardstick(base, new):.2f} times as fast with the world's "
-                "physics (the same work in both runs) as the yardstick of the machine's load"
+                "physics as the yardstick of the machine's load (the same work only if both "
+                "step the same physics: not against a baseline before f0e7ab5, where blocks "
+                "at rest never sleep)"
             )
             same = moves(new) == moves(base)
             print(

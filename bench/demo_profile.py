@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import importlib
 import io
 import json
 import sys
@@ -40,10 +41,14 @@ PARTS: list[tuple[str, str, str, str]] = [
     ("inverse kinematics", "robot.kinematics", "ArmModel", "ik"),
     ("the TR program", "trlang.runtime.tr_node", "TRNode", "observation_update"),
     ("the TR program", "trlang.runtime.tr_node", "TRNode", "action_update"),
+    # (what the run pays for its video: composing and encoding it in the run's own
+    # process before, capturing the scene and queueing it for the recording's since)
     ("composing and encoding the video", "robot.pybullet_run", "", "compose"),
+    ("composing and encoding the video", "robot.pybullet_run", "", "capture"),
     ("composing and encoding the video", "robot.video", "", "compose"),
     ("composing and encoding the video", "robot.video", "Recorder", "add"),
     ("composing and encoding the video", "robot.video", "Recorder", "close"),
+    ("composing and encoding the video", "robot.video", "Recording", "add"),
 ]
 
 
@@ -74,8 +79,6 @@ class Timers:
 
 
 def install(timers: Timers) -> None:
-    import importlib
-
     for part, module_name, cls, name in PARTS:
         module = importlib.import_module(module_name)
         owner = getattr(module, cls, None) if cls else module
@@ -124,6 +127,19 @@ def main(argv: list[str] | None = None) -> int:
         return result
 
     pybullet_run.simulate_pybullet = timed_simulate
+    finish = [0.0]  # waiting for the recording's process to write its last frames
+    recording = getattr(importlib.import_module("robot.video"), "Recording", None)
+    if recording is not None:
+        close = recording.close
+
+        def timed_close(self: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return close(self)
+            finally:
+                finish[0] += time.perf_counter() - t0
+
+        recording.close = timed_close
     program = load_program("programs/towers.tr")
     options = types.SimpleNamespace(
         scenario=args.scenario,
@@ -137,11 +153,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     with contextlib.redirect_stdout(io.StringIO()):
         code = pybullet_run.run_pybullet(program, None, options)
-    run.update(
-        exit=code,
-        parts={p: [timers.seconds[p], timers.calls[p]] for p in timers.seconds},
-        commands=commands,
-    )
+    parts = {p: [timers.seconds[p], timers.calls[p]] for p in timers.seconds}
+    if finish[0]:  # the run is over when its video is written
+        run["wall"] += finish[0]
+        parts["composing and encoding the video"][0] += finish[0]
+    run.update(exit=code, parts=parts, commands=commands)
     Path(args.out).write_text(json.dumps(run, indent=1))
     return 0
 

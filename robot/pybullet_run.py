@@ -418,14 +418,15 @@ def wrist_views(demo: Demo) -> dict[str, video.WristView]:
     return views
 
 
-def compose(demo: Demo, source: list[str]) -> np.ndarray:
-    """The run's picture now (``video.compose``)."""
-    return video.compose(demo.world, demo.eye, demo.agent, source, wrist_views(demo))
+def capture(demo: Demo, source: list[str]) -> video.Scene:
+    """What the run's picture shows now (``video.capture``)."""
+    return video.capture(demo.world, demo.eye, demo.agent, source, wrist_views(demo))
 
 
 RECORD_EVERY = 20
-"""Hierarchy updates (of 50 ms) per video frame: one a simulated second, so that
-recording costs under a quarter more wall time (``bench/bench_demo.py``)."""
+"""Hierarchy updates (of 50 ms) per video frame: one a simulated second. Each is
+painted and encoded in the recording's own process (``video.Recording``), which keeps
+up with the run on a second core (``bench/bench_demo.py``: +8% wall time)."""
 VIDEO_FPS = 6.0
 """The video's frame rate: it plays at 6 times the simulated speed."""
 
@@ -495,7 +496,6 @@ def _run(
     except ScenarioError as e:
         print(f"trc run: {e}", file=err)
         return 2
-    recorder = video.Recorder(record, VIDEO_FPS) if record else None
     source = program.source.splitlines()
     shots = 0
 
@@ -505,17 +505,23 @@ def _run(
         if recorder_log is not None:
             recorder_log.update(d)  # (before the progress output drains the mind's eye's events)
         new = progress.update(d)
-        frame = None
-        if recorder is not None and d.rig.active.steps % RECORD_EVERY == 0:
-            frame = compose(d, source)
-            recorder.add(frame)
+        frame = record is not None and d.rig.active.steps % RECORD_EVERY == 0
+        png = None
         if snap_dir and new:
-            frame = frame if frame is not None else compose(d, source)
             shots += 1
-            video.snapshot(
-                frame, Path(snap_dir) / f"intervention_{shots:02d}_{d.world.time:06.2f}.png"
-            )
+            png = Path(snap_dir) / f"intervention_{shots:02d}_{d.world.time:06.2f}.png"
+        if recording is not None and (frame or png):
+            recording.add(capture(d, source), frame=frame, png=png)
 
+    try:
+        recording = video.Recording(record, VIDEO_FPS) if record or snap_dir else None
+        if snap_dir:
+            Path(snap_dir).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        demo.close()
+        print(f"trc run: {e}", file=err)
+        return 2
+    frames, recording_failed = 0, False
     with demo:
         recorder_log = None
         if log is not None:
@@ -537,17 +543,23 @@ def _run(
             result = simulate_pybullet(demo, time_limit=limit, on_update=on_update)
         finally:
             progress.clear()
-            if recorder is not None:
-                recorder.close()
+            if recording is not None:
+                try:
+                    frames = recording.close()
+                except OSError as e:
+                    print(f"trc run: the recording failed: {e}", file=err)
+                    recording_failed = True
             if recorder_log is not None:
                 recorder_log.finish()
         write_summary(result, scenario.name, demo.agent.cycle_no, demo.agent.describe_tasks(), out)
-        if recorder is not None:
-            out.write(f"  video: {record} ({recorder.frames} frames)\n")
+        if record is not None:
+            out.write(f"  video: {record} ({frames} frames)\n")
         if snap_dir:
             out.write(f"  snapshots: {shots} in {snap_dir}\n")
         if log is not None and log.path is not None:
             out.write(f"  mcap: {log.path} ({sum(log.counts.values())} messages)\n")
+    if recording_failed:
+        return 2
     return 0 if result.reached else 1
 
 

@@ -12,13 +12,17 @@ A frame (``compose``, 1280x720) has four parts:
 - each task's current rule in full, as written (with ``~>``), what it holds and
   does, and the percepts the TR node is given.
 
-``Recorder`` encodes frames as H.264 (yuv420p) in an MP4 with PyAV, which a
-browser plays; ``snapshot`` writes one frame to a PNG.
+``capture`` takes what a frame shows as plain data (a ``Scene``) and a ``Painter``
+draws it from picture-only copies of the two worlds, so that a run's frames are
+painted and encoded in a process of their own (``Recording``), on another core while
+the run goes on. ``Recorder`` encodes frames as H.264 (yuv420p) in an MP4 with
+PyAV, which a browser plays; ``snapshot`` writes one frame to a PNG.
 """
 
 from __future__ import annotations
 
 import functools
+import queue
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,8 +31,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from robot import camera, scene
+from robot import camera, panda, scene
 from robot.camera import CameraPose, CameraSpec
+from robot.sim import Sim
 from robot.spatial import ARMS, MindsEye
 from robot.vision import Detection
 from robot.world import World
@@ -37,8 +42,8 @@ from trlang.terms import format_term
 
 WIDTH, HEIGHT = 1280, 720
 VIEW = CameraSpec(560, 350, fov=27.0, near=0.05, far=5.0)
-"""The overview camera (the real world and the mind's eye, side by side): as large as
-keeps recording under a quarter more wall time, each centred in a half of the frame."""
+"""The overview camera (the real world and the mind's eye, side by side), each
+centred in a half of the frame."""
 SLOT = (640, 400)
 HEADER = 26
 WRIST_ROW = 240
@@ -119,6 +124,159 @@ def status_rules(agent: Agent) -> str:
     return "; ".join(out)
 
 
+Pose = tuple[tuple[float, float, float], tuple[float, float, float, float]]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """All a frame shows, as plain data (``capture``): what a ``Painter``, in this
+    process or in the recording's own (``Recording``), draws without the run's worlds."""
+
+    time: float
+    blocks: tuple[tuple[str, Pose], ...]
+    """The real world's blocks: label and pose."""
+    arms: tuple[tuple[str, tuple[float, ...]], ...]
+    """Each arm's joint angles (``panda.ARM_JOINTS`` then ``FINGER_JOINTS``)."""
+    occluders: tuple[tuple[Pose, tuple[float, ...], tuple[float, ...]], ...]
+    """The person's hands passing: pose, half extents, colour."""
+    believed: tuple[tuple[str, Pose], ...]
+    """The mind's eye's blocks, held ones (in their hands) included."""
+    wrists: Mapping[str, WristView]
+    tasks: tuple[str, ...]
+    percepts: str
+
+
+def capture(
+    world: World,
+    eye: MindsEye,
+    agent: Agent,
+    source: Sequence[str],
+    wrists: Mapping[str, WristView] | None = None,
+) -> Scene:
+    """The run as it is now, for a frame (``Painter.paint``)."""
+    sim = world.sim
+    joints = (*panda.ARM_JOINTS, *panda.FINGER_JOINTS)
+
+    def pose(body: int, of: Any = sim) -> Pose:
+        p, q = of.getBasePositionAndOrientation(body)
+        return tuple(p), tuple(q)
+
+    occluders = []
+    for body in world.occluders:
+        shape = sim.getVisualShapeData(body)[0]
+        occluders.append((pose(body), tuple(0.5 * d for d in shape[3]), tuple(shape[7])))
+    believed = [(label, pose(body, eye.sim)) for label, body in eye.blocks.items()]
+    believed += [
+        (label, pose(eye.ghosts[arm], eye.sim))
+        for arm, label in eye.held.items()
+        if label is not None and arm in eye.ghosts
+    ]
+    return Scene(
+        time=world.time,
+        blocks=tuple((label, pose(body)) for label, body in world.blocks.items()),
+        arms=tuple(
+            (name, tuple(state[0] for state in sim.getJointStates(body, list(joints))))
+            for name, body in world.arms.items()
+        ),
+        occluders=tuple(occluders),
+        believed=tuple(believed),
+        wrists=dict(wrists or {}),
+        tasks=tuple(task_lines(agent, source)),
+        percepts=" ".join(format_term(f) for f in eye.facts()),
+    )
+
+
+class Painter:
+    """Draws ``Scene``s: a picture-only copy of the real world (tables, pedestals, the
+    arms, blocks) and of the mind's eye, posed as the scene says and never stepped,
+    rendered from ``overview_pose``. ``close()`` frees them."""
+
+    def __init__(self) -> None:
+        self.world = Sim()
+        self.floors = {"world": scene.add_floor(self.world)}
+        scene.add_tables(self.world)
+        scene.add_pedestals(self.world)
+        self.arms = {
+            name: panda.load(self.world, scene.ARM_BASES[name], light=True) for name in ARMS
+        }
+        self.mind = Sim()
+        self.floors["mind"] = scene.add_floor(self.mind)
+        scene.add_tables(self.mind)
+        self._blocks: dict[tuple[Sim, str, int], int] = {}
+        self._occluders: list[int] = []
+        self._mind_picture: tuple[tuple[Any, ...], np.ndarray] | None = None
+
+    def close(self) -> None:
+        self.world.close()
+        self.mind.close()
+
+    def _pose_blocks(self, sim: Sim, blocks: Sequence[tuple[str, Pose]]) -> None:
+        """Each block where the scene has it (the n-th of a label is its own body)."""
+        wanted: dict[tuple[Sim, str, int], Pose] = {}
+        for label, pose in blocks:
+            n = sum(1 for key in wanted if key[1] == label)
+            wanted[(sim, label, n)] = pose
+        for key in [k for k in self._blocks if k[0] is sim and k not in wanted]:
+            sim.removeBody(self._blocks.pop(key))
+        for key, (pos, quat) in wanted.items():
+            if key not in self._blocks:
+                body = scene.add_block(sim, key[1], pos, mass=0.0)
+                sim.setCollisionFilterGroupMask(body, -1, 0, 0)
+                self._blocks[key] = body
+            sim.resetBasePositionAndOrientation(self._blocks[key], pos, quat)
+
+    def paint(self, shown: Scene) -> np.ndarray:
+        """One 1280x720 BGR frame of ``shown``."""
+        world = self.world
+        self._pose_blocks(world, shown.blocks)
+        joints = [*panda.ARM_JOINTS, *panda.FINGER_JOINTS]
+        for name, angles in shown.arms:
+            world.resetJointStatesMultiDof(self.arms[name], joints, [[a] for a in angles])
+        for body in self._occluders:
+            world.removeBody(body)
+        self._occluders = []
+        for (pos, quat), half, rgba in shown.occluders:
+            vis = world.createVisualShape(world.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+            self._occluders.append(world.createMultiBody(0.0, -1, vis, pos, quat))
+        pose = overview_pose()
+        real = camera.render(world, VIEW, pose, (self.floors["world"],))
+        key = tuple(shown.believed)
+        if self._mind_picture is None or self._mind_picture[0] != key:
+            self._pose_blocks(self.mind, shown.believed)
+            self._mind_picture = (key, camera.render(self.mind, VIEW, pose, (self.floors["mind"],)))
+        mind = self._mind_picture[1].copy()
+        for img in (real, mind):
+            _name_tables(img, pose)
+        return _layout(shown, real, mind)
+
+
+def _layout(shown: Scene, real: np.ndarray, mind: np.ndarray) -> np.ndarray:
+    frame = np.full((HEIGHT, WIDTH, 3), 255, np.uint8)
+    _text(frame, f"real world   t = {shown.time:7.2f} s", (8, 18), 0.55)
+    _text(frame, "mind's eye (what the robot believes)", (SLOT[0] + 8, 18), 0.55)
+    dx, dy = (SLOT[0] - VIEW.width) // 2, HEADER + (SLOT[1] - VIEW.height) // 2
+    frame[dy : dy + VIEW.height, dx : dx + VIEW.width] = real
+    frame[dy : dy + VIEW.height, SLOT[0] + dx : SLOT[0] + dx + VIEW.width] = mind
+    top = HEADER + SLOT[1]
+    for i, arm in enumerate(ARMS):
+        panel = _wrist_panel(arm, shown.wrists.get(arm))
+        frame[top : top + WRIST_ROW, 320 * i : 320 * (i + 1)] = panel
+    y = top + 16
+    for line in shown.tasks:
+        for piece in _wrap(line, WIDTH - 660, indent="        "):
+            if y > top + WRIST_ROW - 4:
+                break
+            _text(frame, piece, (652, y))
+            y += LINE
+    y = top + WRIST_ROW + 17
+    for piece in _wrap(f"percepts: {shown.percepts}", WIDTH - 16, indent="    "):
+        if y > HEIGHT - 4:
+            break
+        _text(frame, piece, (8, y))
+        y += LINE
+    return frame
+
+
 def compose(
     world: World,
     eye: MindsEye,
@@ -126,39 +284,13 @@ def compose(
     source: Sequence[str],
     wrists: Mapping[str, WristView] | None = None,
 ) -> np.ndarray:
-    """One 1280x720 BGR frame of the run as it is now."""
-    pose = overview_pose()
-    real = camera.render(world.sim, VIEW, pose, (world.floor,)).copy()
-    mind = eye.render(pose, VIEW).copy()
-    for img in (real, mind):
-        _name_tables(img, pose)
-    frame = np.full((HEIGHT, WIDTH, 3), 255, np.uint8)
-    _text(frame, f"real world   t = {world.time:7.2f} s", (8, 18), 0.55)
-    _text(frame, "mind's eye (what the robot believes)", (SLOT[0] + 8, 18), 0.55)
-    dx, dy = (SLOT[0] - VIEW.width) // 2, HEADER + (SLOT[1] - VIEW.height) // 2
-    frame[dy : dy + VIEW.height, dx : dx + VIEW.width] = real
-    frame[dy : dy + VIEW.height, SLOT[0] + dx : SLOT[0] + dx + VIEW.width] = mind
-    top = HEADER + SLOT[1]
-    wrists = wrists or {}
-    for i, arm in enumerate(ARMS):
-        panel = _wrist_panel(arm, wrists.get(arm))
-        frame[top : top + WRIST_ROW, 320 * i : 320 * (i + 1)] = panel
-    lines = task_lines(agent, source)
-    y = top + 16
-    for line in lines:
-        for piece in _wrap(line, WIDTH - 660, indent="        "):
-            if y > top + WRIST_ROW - 4:
-                break
-            _text(frame, piece, (652, y))
-            y += LINE
-    facts = " ".join(format_term(f) for f in eye.facts())
-    y = top + WRIST_ROW + 17
-    for piece in _wrap(f"percepts: {facts}", WIDTH - 16, indent="    "):
-        if y > HEIGHT - 4:
-            break
-        _text(frame, piece, (8, y))
-        y += LINE
-    return frame
+    """One 1280x720 BGR frame of the run as it is now (a ``Painter`` of its own: for a
+    picture or two; a run's video goes through ``Recording``)."""
+    painter = Painter()
+    try:
+        return painter.paint(capture(world, eye, agent, source, wrists))
+    finally:
+        painter.close()
 
 
 def _name_tables(img: np.ndarray, pose: CameraPose) -> None:
@@ -281,6 +413,77 @@ class Recorder:
                 self._container.mux(packet)
             self._container.close()
             self._container = None
+
+
+class Recording:
+    """A run's video and snapshots, painted and encoded in a process of their own, so
+    that the run goes on meanwhile (on a second core, recording costs the run only
+    ``capture``). ``add`` queues a scene for the video, a PNG, or both; ``close()``
+    waits for the last frame to be written and returns the video's frame count."""
+
+    QUEUE = 16
+    """Scenes waiting at most: a run faster than its painter waits for it."""
+
+    def __init__(self, video: str | Path | None, fps: float) -> None:
+        import multiprocessing
+
+        self.video = Path(video) if video is not None else None
+        self.frames = 0
+        if self.video is not None:
+            try:
+                self.video.open("wb").close()
+            except OSError as e:
+                raise OSError(f"cannot write video {self.video}: {e.strerror}") from None
+        context = multiprocessing.get_context("spawn")
+        self._queue: Any = context.Queue(self.QUEUE)
+        self._errors: Any = context.Queue()
+        self._process: Any = context.Process(
+            target=_paint_and_encode,
+            args=(self._queue, self._errors, self.video, fps),
+            name="trc-recording",
+            daemon=True,
+        )
+        self._process.start()
+
+    def add(self, shown: Scene, *, frame: bool = True, png: str | Path | None = None) -> None:
+        self._queue.put((shown, frame, None if png is None else str(png)))
+        self.frames += int(frame and self.video is not None)
+
+    def close(self) -> int:
+        if self._process is not None:
+            self._queue.put(None)
+            self._process.join()
+            self._process = None
+            try:
+                error = self._errors.get(timeout=0.5)
+            except queue.Empty:
+                return self.frames
+            raise OSError(error)
+        return self.frames
+
+
+def _paint_and_encode(queue: Any, errors: Any, video: Path | None, fps: float) -> None:
+    """The recording process: paint each scene queued, encode it, write its PNG."""
+    painter = Painter()
+    recorder = Recorder(video, fps) if video is not None else None
+    ended = False
+    try:
+        while (item := queue.get()) is not None:
+            shown, frame, png = item
+            picture = painter.paint(shown)
+            if frame and recorder is not None:
+                recorder.add(picture)
+            if png is not None:
+                snapshot(picture, png)
+        ended = True
+        if recorder is not None:
+            recorder.close()
+    except Exception as e:  # told to the run when it closes the recording
+        errors.put(str(e))
+        while not ended and queue.get() is not None:  # (the run's puts go through)
+            pass
+    finally:
+        painter.close()
 
 
 def snapshot(frame: np.ndarray, path: str | Path) -> None:

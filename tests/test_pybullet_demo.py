@@ -139,6 +139,16 @@ def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -
         assert part.std() > 10
 
 
+def test_a_video_that_cannot_be_written_is_refused_before_the_run(tmp_path, capsys) -> None:
+    program = load_program("programs/towers.tr")
+    args = types.SimpleNamespace(
+        scenario="two_small", record=str(tmp_path / "no" / "such" / "dir" / "v.mp4"), quiet=True
+    )
+    assert run_pybullet(program, None, args) == 2
+    err = capsys.readouterr().err
+    assert "cannot write video" in err and "Traceback" not in err
+
+
 def test_unknown_scenario_is_refused(capsys) -> None:
     program = load_program("programs/towers.tr")
     args = types.SimpleNamespace(scenario="no_such_scenario", quiet=True)

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from robot import labels, scene, vision
+from robot import camera, labels, scene, vision
 from robot.belief import ControllerBelief
 from robot.controller import Look, Mark, Move, needs_image
 from robot.kinematics import ArmModel
@@ -265,6 +265,37 @@ def test_rule_text_is_the_whole_rule_as_written() -> None:
     text = rule_text(long[0], source)
     last = source[long[0].span.end_line - 1].split("#")[0].strip()
     assert text.endswith(" ".join(last.split())) and len(text) > 60
+
+
+def test_the_painter_draws_the_world_as_a_render_of_the_world_itself(world_at_home) -> None:
+    """``video.Painter`` draws a ``capture``d scene from its own copies of the worlds (so
+    that the recording's process can): pixel for pixel the world's own picture, arms,
+    blocks and a person's hand included."""
+    from robot import video
+
+    world = world_at_home
+    hand = world.add_occluder((0.45, 0.35, 0.62))
+    eye = MindsEye()
+    painter = video.Painter()
+    try:
+        eye.place("a", (0.5, -0.4, scene.level_z(1)), 0.3)
+
+        class NoTasks:
+            tasks: list = []
+
+        shown = video.capture(world, eye, NoTasks(), [], {})
+        assert {label for label, _ in shown.believed} == {"a"}
+        pose = video.overview_pose()
+        painter.paint(shown)
+        real = camera.render(painter.world, video.VIEW, pose, (painter.floors["world"],))
+        truth = camera.render(world.sim, video.VIEW, pose, (world.floor,))
+        assert np.array_equal(real, truth)
+        mind = camera.render(painter.mind, video.VIEW, pose, (painter.floors["mind"],))
+        assert np.array_equal(mind, eye.render(pose, video.VIEW))
+    finally:
+        painter.close()
+        eye.close()
+        world.remove_occluder(hand)
 
 
 def test_a_recorded_video_is_h264_a_browser_plays(tmp_path) -> None:

@@ -719,7 +719,7 @@ def test_pybullet_world_opens(capsys, monkeypatch, tmp_path):
     """The PyBullet robot under the REPL: it opens, steps and shows both layouts (~3 s)."""
     out = drive(
         "towers.tr",
-        ["step 4", "world", "+on(a, b)", "move a right_table", "step", "quit"],
+        ["step 8", "world", "+on(a, b)", "move a right_table", "step", "quit"],
         capsys,
         monkeypatch,
         tmp_path,
@@ -728,11 +728,11 @@ def test_pybullet_world_opens(capsys, monkeypatch, tmp_path):
     )
     lines = out.splitlines()
     assert any(ln.startswith("pybullet world, scenario two_small") for ln in lines)
-    assert "t=0.45: mind's eye: c seen by the left camera, created" in lines
+    assert "t=0.6: mind's eye: c seen by the left camera, created" in lines
     # c is seen on top of b, which no camera sees: the program is not told that c
     # stands on the table (it does not), and does not pick it up on that falsehood
     assert not any("start pickup(left, c)" in ln for ln in lines)
-    assert any(ln.startswith("t=0.5: real world: left_table: [c,b]") for ln in lines)
+    assert any(ln.startswith("t=0.7: real world: left_table: [c,b]") for ln in lines)
     assert "mind's eye: left_table: -  shared_table: [a]  right_table: [d]" in lines
     assert any(ln.startswith("error: on/2 is a percept") for ln in lines)
-    assert any(ln.startswith("t=0.5: person: moved a onto right_table") for ln in lines)
+    assert any(ln.startswith("t=0.7: person: moved a onto right_table") for ln in lines)

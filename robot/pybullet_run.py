@@ -440,8 +440,9 @@ def run_pybullet(program: Program, tasks: list[tuple[str, object]] | None, args:
     interventions, and a status line: kept up to date on a terminal, else every
     10 simulated seconds) unless quiet, then a summary; ``--trace`` writes the TR
     node's events as JSON lines, ``--mcap`` and ``--foxglove`` record the run for
-    Foxglove (``robot.run_log``), ``--record`` writes an H.264 MP4 of
-    ``compose``'s frames, one every ``RECORD_EVERY`` updates. The run ends at
+    Foxglove (``robot.run_log``), ``--record`` writes an H.264 MP4 of the run's
+    pictures, one every ``RECORD_EVERY`` updates, painted in the recording's own
+    process (``video.Recording``). The run ends at
     ``--time-limit`` simulated seconds, or with a ``stalled:`` line once it stalls
     (``robot.stall``). Returns 0 if the goal was reached, 1 if not (stalled or out
     of time), 2 if the run could not start.

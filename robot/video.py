@@ -1,7 +1,7 @@
 """Pictures of a run that a person reads at a glance: the world, the mind's eye, the
 wrist cameras and the program's state, in one frame.
 
-A frame (``compose``, 1280x720) has four parts:
+A frame (``Painter.paint``, 1280x720) has four parts:
 
 - the real world and, beside it, the robot's mind's eye, both seen from behind
   and above the robot (its left arm on the viewer's left), the tables named;
@@ -275,22 +275,6 @@ def _layout(shown: Scene, real: np.ndarray, mind: np.ndarray) -> np.ndarray:
         _text(frame, piece, (8, y))
         y += LINE
     return frame
-
-
-def compose(
-    world: World,
-    eye: MindsEye,
-    agent: Agent,
-    source: Sequence[str],
-    wrists: Mapping[str, WristView] | None = None,
-) -> np.ndarray:
-    """One 1280x720 BGR frame of the run as it is now (a ``Painter`` of its own: for a
-    picture or two; a run's video goes through ``Recording``)."""
-    painter = Painter()
-    try:
-        return painter.paint(capture(world, eye, agent, source, wrists))
-    finally:
-        painter.close()
 
 
 def _name_tables(img: np.ndarray, pose: CameraPose) -> None:

@@ -330,11 +330,10 @@ class World:
         occluder that may be in the camera's field of view (no shadows: nothing outside
         it shows)."""
         key = list(hand)
-        tan_v = math.tan(math.radians(spec.fov) / 2)
-        tan_u = tan_v * spec.aspect
+        view = _ViewPyramid(spec, pose)
         for body in (*self.blocks.values(), *self.occluders):
             p, q = self.sim.getBasePositionAndOrientation(body)
-            if _may_be_in_view(pose, p, tan_u, tan_v, self._radius(body)):
+            if view.may_reach(p, self._radius(body)):
                 key += (body, *p, *q)
         return tuple(key)
 
@@ -405,21 +404,30 @@ the tables, a difference vision cannot see; the arm's settling, a few microns fo
 second, had been a sixth of the demo's renders."""
 
 
-def _may_be_in_view(
-    pose: CameraPose, point: Sequence[float], tan_u: float, tan_v: float, radius: float
-) -> bool:
-    """Whether a sphere about ``point`` may reach into the camera's view pyramid (plain
-    floats: it runs for every block in every frame)."""
-    e, f, r, u = (v.tolist() for v in (pose.eye, pose.forward, pose.right, pose.up))
-    dx, dy, dz = point[0] - e[0], point[1] - e[1], point[2] - e[2]
-    z = dx * f[0] + dy * f[1] + dz * f[2]
-    if z < -radius:
-        return False
-    x = abs(dx * r[0] + dy * r[1] + dz * r[2])
-    y = abs(dx * u[0] + dy * u[1] + dz * u[2])
-    return x <= z * tan_u + radius * math.hypot(1, tan_u) and y <= z * tan_v + radius * math.hypot(
-        1, tan_v
-    )
+class _ViewPyramid:
+    """A camera's view pyramid in plain floats, made once a frame: every block is tested
+    against it every frame."""
+
+    def __init__(self, spec: CameraSpec, pose: CameraPose) -> None:
+        self.eye, self.forward, self.right, self.up = (
+            v.tolist() for v in (pose.eye, pose.forward, pose.right, pose.up)
+        )
+        self.tan_v = math.tan(math.radians(spec.fov) / 2)
+        self.tan_u = self.tan_v * spec.aspect
+        self.slant_u, self.slant_v = math.hypot(1, self.tan_u), math.hypot(1, self.tan_v)
+
+    def may_reach(self, point: Sequence[float], radius: float) -> bool:
+        """Whether a sphere about ``point`` may reach into the pyramid."""
+        e, f, r, u = self.eye, self.forward, self.right, self.up
+        dx, dy, dz = point[0] - e[0], point[1] - e[1], point[2] - e[2]
+        z = dx * f[0] + dy * f[1] + dz * f[2]
+        if z < -radius:
+            return False
+        x = abs(dx * r[0] + dy * r[1] + dz * r[2])
+        y = abs(dx * u[0] + dy * u[1] + dz * u[2])
+        return x <= z * self.tan_u + radius * self.slant_u and (
+            y <= z * self.tan_v + radius * self.slant_v
+        )
 
 
 def _same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:

@@ -458,10 +458,7 @@ def needs_image(goal: Goal | None, b: ControllerBelief, actions: frozenset[Actio
     then, and the node above does not use what is seen of a held block.
     """
     move = next((a for a in actions if isinstance(a, Move)), None)
-    if move is None or (
-        math.dist(move.position, b.arm) <= SAME_POSE
-        and abs(grasp.wrap(move.yaw - b.yaw)) <= SAME_POSE
-    ):
+    if not _moves(move, b):
         return True
     if goal and goal[0] == "putdown" and len(goal) == 4:
         return True
@@ -477,17 +474,22 @@ def image_spec(spec: CameraSpec, height: float) -> CameraSpec:
     return replace(spec, width=spec.width * quarters // 4, height=spec.height * quarters // 4)
 
 
-def _travels(goal: Goal | None, b: ControllerBelief, move: Move | None) -> bool:
-    """Whether the arm moves with its hand empty and open, high, on a goal other than a
-    put-down: then its camera takes every other frame (10 per second), which still
-    overlap by more than nine tenths at the arm's speed, and what it saw stands between
-    them. Still, near the tables (servoing), closing or watching a put-down it takes
-    every frame."""
-    if move is None or b.gripper or b.closed or (goal is not None and goal[0] == "putdown"):
-        return False
-    return (
+def _moves(move: Move | None, b: ControllerBelief) -> bool:
+    """Whether ``move`` takes the hand anywhere from its last command."""
+    return move is not None and (
         math.dist(move.position, b.arm) > SAME_POSE or abs(grasp.wrap(move.yaw - b.yaw)) > SAME_POSE
     )
+
+
+def _travels(goal: Goal | None, b: ControllerBelief, move: Move | None) -> bool:
+    """Whether the arm moves with its hand empty and open on a goal other than a
+    put-down: then a high camera (one that takes full-size images, ``_looking`` asks
+    only then) takes every other frame (10 per second), which still overlap by more
+    than nine tenths at the arm's speed, and what it saw stands between them. Still,
+    near the tables (servoing), closing or watching a put-down it takes every frame."""
+    if b.gripper or b.closed or (goal is not None and goal[0] == "putdown"):
+        return False
+    return _moves(move, b)
 
 
 def _point(goal: Goal) -> tuple[float, float, float]:

@@ -179,6 +179,30 @@ def test_a_travelling_camera_takes_every_other_frame_and_what_it_saw_stands() ->
         node.close()
 
 
+def test_a_camera_near_the_tables_asks_for_a_smaller_image() -> None:
+    """``image_spec``: full size from 0.3 m over the table tops up, three quarters
+    nearer, half within 0.2 m; a controller low over its table asks for the small one."""
+    from robot.camera import CameraSpec
+    from robot.controller import ControllerNode, image_spec
+
+    spec = CameraSpec()
+    sizes = [image_spec(spec, h) for h in (0.10, 0.20, 0.21, 0.30, 0.31, 0.45)]
+    assert [(s.width, s.height) for s in sizes] == [
+        (160, 120), (160, 120), (240, 180), (240, 180), (320, 240), (320, 240)
+    ]  # fmt: skip
+    assert all(s.fov == spec.fov for s in sizes)
+    node = ControllerNode("left")
+    try:
+        x, y = scene.TABLES["left_table"].centre
+        low = (x, y, scene.TABLE_TOP + 0.04)
+        b = node.initial_belief().with_(arm=low, joints=node.model.ik(low, 0.0))
+        actions = node.select_policy(frozenset({("home",)}))(b)
+        (look,) = [a for a in actions if isinstance(a, Look)]
+        assert look.spec is not None and (look.spec.width, look.spec.height) == (160, 120)
+    finally:
+        node.close()
+
+
 def _sight(d: vision.Detection, p: int):
     from robot.belief import Sighting
 

@@ -1,5 +1,7 @@
 """Vision on rendered frames: every block at rest in full view is found, with its own
-label, within 5 mm; none gets a wrong label."""
+label, within 5 mm; none gets a wrong label. At full size from 0.30-0.36 m, and at the
+smaller sizes a camera near the tables takes (``controller.image_spec``) from as near
+as it takes them."""
 
 from __future__ import annotations
 
@@ -39,7 +41,13 @@ def _random_scene(sim: Sim, rng: np.random.Generator) -> dict[int, tuple[str, np
 
 
 def _in_full_view(
-    sim: Sim, pose: CameraPose, body: int, pos: np.ndarray, yaw: float, seg: np.ndarray
+    sim: Sim,
+    spec: CameraSpec,
+    pose: CameraPose,
+    body: int,
+    pos: np.ndarray,
+    yaw: float,
+    seg: np.ndarray,
 ) -> bool:
     """Whether the block's whole top face is in the image and unoccluded."""
     h = scene.BLOCK_SIZE / 2 * 0.9
@@ -48,8 +56,8 @@ def _in_full_view(
         pos + np.array([c * dx - s * dy, s * dx + c * dy, scene.BLOCK_SIZE / 2])
         for dx, dy in ((-h, -h), (h, -h), (h, h), (-h, h))
     ]
-    px = pose.project(SPEC, np.array(corners))
-    if np.any(px < 3) or np.any(px[:, 0] > SPEC.width - 4) or np.any(px[:, 1] > SPEC.height - 4):
+    px = pose.project(spec, np.array(corners))
+    if np.any(px < 3) or np.any(px[:, 0] > spec.width - 4) or np.any(px[:, 1] > spec.height - 4):
         return False
     import cv2
 
@@ -59,10 +67,12 @@ def _in_full_view(
     return bool(np.all(seg[inside] == body))
 
 
-def _camera_poses(rng: np.random.Generator) -> list[CameraPose]:
+def _camera_poses(
+    rng: np.random.Generator, heights: tuple[float, ...] = HEIGHTS
+) -> list[CameraPose]:
     poses = []
     for table in scene.TABLES.values():
-        for height in HEIGHTS:
+        for height in heights:
             eye = (
                 np.array([*table.centre, scene.TABLE_TOP + height])
                 + np.r_[rng.normal(0, 0.02, 2), 0]
@@ -76,8 +86,18 @@ def _camera_poses(rng: np.random.Generator) -> list[CameraPose]:
     return poses
 
 
+SIZES = {
+    # (image size, camera heights over the table tops, blocks found in full view at least)
+    "full": (SPEC, HEIGHTS, 10),
+    "three quarters": (CameraSpec(240, 180), (0.25, 0.30), 6),
+    "half": (CameraSpec(160, 120), (0.18, 0.20), 2),
+}
+
+
+@pytest.mark.parametrize("size", list(SIZES))
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_every_block_in_full_view_is_found_right(seed: int) -> None:
+def test_every_block_in_full_view_is_found_right(seed: int, size: str) -> None:
+    spec, heights, least = SIZES[size]
     rng = np.random.default_rng(seed)
     with Sim() as sim:
         scene.configure_physics(sim)
@@ -86,19 +106,19 @@ def test_every_block_in_full_view_is_found_right(seed: int) -> None:
         by_label = {label: (body, pos, yaw) for body, (label, pos, yaw) in truth.items()}
         found = errors = 0
         detect_time = []
-        for pose in _camera_poses(rng):
-            image = camera.render(sim, SPEC, pose)
+        for pose in _camera_poses(rng, heights):
+            image = camera.render(sim, spec, pose)
             _, _, _, _, seg = sim.getCameraImage(
-                SPEC.width,
-                SPEC.height,
+                spec.width,
+                spec.height,
                 pose.view_matrix(sim),
-                SPEC.projection(sim),
+                spec.projection(sim),
                 renderer=sim.ER_TINY_RENDERER,
                 shadow=0,
             )
-            seg = np.reshape(np.asarray(seg), (SPEC.height, SPEC.width))
+            seg = np.reshape(np.asarray(seg), (spec.height, spec.width))
             t0 = time.perf_counter()
-            detections = vision.detect(image, SPEC, pose)
+            detections = vision.detect(image, spec, pose)
             detect_time.append(time.perf_counter() - t0)
             seen = {d.label: d for d in detections}
             for d in detections:
@@ -109,13 +129,13 @@ def test_every_block_in_full_view_is_found_right(seed: int) -> None:
                 assert abs(scene.yaw_mod_90(d.yaw - yaw)) < math.radians(3)
                 errors = max(errors, err)
             for body, (label, pos, yaw) in truth.items():
-                if _in_full_view(sim, pose, body, pos, yaw, seg):
+                if _in_full_view(sim, spec, pose, body, pos, yaw, seg):
                     assert label in seen, f"seed {seed}: {label} in full view at {pos} not found"
                     found += 1
-        assert found >= 10
+        assert found >= least
         print(
             f"\nseed {seed}: {found} blocks in full view found, worst error {errors * 1000:.2f} mm, "
-            f"detection {np.mean(detect_time) * 1000:.2f} ms/frame at {SPEC.width}x{SPEC.height}"
+            f"detection {np.mean(detect_time) * 1000:.2f} ms/frame at {spec.width}x{spec.height}"
         )
 
 

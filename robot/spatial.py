@@ -188,7 +188,6 @@ class MindsEye:
         """Something changed in the physics, or still moves: the next ``step`` runs it."""
         self.steps = 0
         """Physics steps taken (the action updates that found the scene at rest take none)."""
-        self._picture: tuple[tuple, np.ndarray] | None = None
         self.sightlines: tuple[tuple, dict[tuple[str, str], bool]] | None = None
         """The scene ``Sight`` last answered for, and its answers (``should_see``)."""
 
@@ -352,21 +351,6 @@ class MindsEye:
                 out.append(("on", label, layout[label]))
         out += [("holding", arm, held[arm]) for arm in sorted(held)]
         return out
-
-    def render(self, pose: CameraPose, spec: CameraSpec) -> np.ndarray:
-        """A picture of what it believes (read-only); the last one again if no block in
-        it (held ones included) has moved since."""
-        from robot import camera
-
-        bodies = (*self.blocks.values(), *self.ghosts.values())
-        key = (spec, tuple(pose.eye), tuple(pose.forward), tuple(pose.up))
-        key += tuple((b, *self.sim.getBasePositionAndOrientation(b)) for b in bodies)
-        if self._picture is not None and self._picture[0] == key:
-            return self._picture[1]
-        image = camera.render(self.sim, spec, pose, (self.floor,))
-        image.flags.writeable = False
-        self._picture = (key, image)
-        return image
 
 
 def support_of(label: str, positions: Mapping[str, tuple[float, float, float]]) -> str | None:

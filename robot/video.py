@@ -202,8 +202,9 @@ class Painter:
         self.mind = Sim()
         self.floors["mind"] = scene.add_floor(self.mind)
         scene.add_tables(self.mind)
-        self._blocks: dict[tuple[Sim, str, int], int] = {}
+        self._blocks: dict[Sim, dict[str, int]] = {self.world: {}, self.mind: {}}
         self._occluders: list[int] = []
+        self._occluder_shapes: dict[tuple[tuple[float, ...], tuple[float, ...]], int] = {}
         self._mind_picture: tuple[tuple[Any, ...], np.ndarray] | None = None
 
     def close(self) -> None:
@@ -211,19 +212,17 @@ class Painter:
         self.mind.close()
 
     def _pose_blocks(self, sim: Sim, blocks: Sequence[tuple[str, Pose]]) -> None:
-        """Each block where the scene has it (the n-th of a label is its own body)."""
-        wanted: dict[tuple[Sim, str, int], Pose] = {}
-        for label, pose in blocks:
-            n = sum(1 for key in wanted if key[1] == label)
-            wanted[(sim, label, n)] = pose
-        for key in [k for k in self._blocks if k[0] is sim and k not in wanted]:
-            sim.removeBody(self._blocks.pop(key))
-        for key, (pos, quat) in wanted.items():
-            if key not in self._blocks:
-                body = scene.add_block(sim, key[1], pos, mass=0.0)
-                sim.setCollisionFilterGroupMask(body, -1, 0, 0)
-                self._blocks[key] = body
-            sim.resetBasePositionAndOrientation(self._blocks[key], pos, quat)
+        """Each block where the scene has it (a label is a block: in the mind's eye a held
+        block is out of the physics, drawn in its hand only)."""
+        bodies = self._blocks[sim]
+        wanted = dict(blocks)
+        for label in [label for label in bodies if label not in wanted]:
+            sim.removeBody(bodies.pop(label))
+        for label, (pos, quat) in wanted.items():
+            if label not in bodies:
+                bodies[label] = scene.add_block(sim, label, pos, mass=0.0)
+                sim.setCollisionFilterGroupMask(bodies[label], -1, 0, 0)
+            sim.resetBasePositionAndOrientation(bodies[label], pos, quat)
 
     def paint(self, shown: Scene) -> np.ndarray:
         """One 1280x720 BGR frame of ``shown``."""
@@ -236,7 +235,10 @@ class Painter:
             world.removeBody(body)
         self._occluders = []
         for (pos, quat), half, rgba in shown.occluders:
-            vis = world.createVisualShape(world.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+            vis = self._occluder_shapes.get((half, rgba))
+            if vis is None:
+                vis = world.createVisualShape(world.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+                self._occluder_shapes[half, rgba] = vis
             self._occluders.append(world.createMultiBody(0.0, -1, vis, pos, quat))
         pose = overview_pose()
         real = camera.render(world, VIEW, pose, (self.floors["world"],))
@@ -446,13 +448,13 @@ class Recording:
         return self.frames
 
 
-def _paint_and_encode(queue: Any, errors: Any, video: Path | None, fps: float) -> None:
+def _paint_and_encode(scenes: Any, errors: Any, video: Path | None, fps: float) -> None:
     """The recording process: paint each scene queued, encode it, write its PNG."""
     painter = Painter()
     recorder = Recorder(video, fps) if video is not None else None
     ended = False
     try:
-        while (item := queue.get()) is not None:
+        while (item := scenes.get()) is not None:
             shown, frame, png = item
             picture = painter.paint(shown)
             if frame and recorder is not None:
@@ -464,7 +466,7 @@ def _paint_and_encode(queue: Any, errors: Any, video: Path | None, fps: float) -
             recorder.close()
     except Exception as e:  # told to the run when it closes the recording
         errors.put(str(e))
-        while not ended and queue.get() is not None:  # (the run's puts go through)
+        while not ended and scenes.get() is not None:  # (the run's puts go through)
             pass
     finally:
         painter.close()

@@ -315,7 +315,7 @@ def test_the_painter_draws_the_world_as_a_render_of_the_world_itself(world_at_ho
         truth = camera.render(world.sim, video.VIEW, pose, (world.floor,))
         assert np.array_equal(real, truth)
         mind = camera.render(painter.mind, video.VIEW, pose, (painter.floors["mind"],))
-        assert np.array_equal(mind, eye.render(pose, video.VIEW))
+        assert np.array_equal(mind, camera.render(eye.sim, video.VIEW, pose, (eye.floor,)))
     finally:
         painter.close()
         eye.close()

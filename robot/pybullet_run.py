@@ -515,9 +515,14 @@ def _run(
             recording.add(capture(d, source), frame=frame, png=png)
 
     try:
-        recording = video.Recording(record, VIDEO_FPS) if record or snap_dir else None
         if snap_dir:
             Path(snap_dir).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        demo.close()
+        print(f"trc run: cannot write snapshots in {snap_dir}: {e.strerror}", file=err)
+        return 2
+    try:
+        recording = video.Recording(record, VIDEO_FPS) if record or snap_dir else None
     except OSError as e:
         demo.close()
         print(f"trc run: {e}", file=err)

@@ -139,7 +139,7 @@ def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -
         assert part.std() > 10
 
 
-def test_a_video_that_cannot_be_written_is_refused_before_the_run(tmp_path, capsys) -> None:
+def test_a_video_or_snapshots_that_cannot_be_written_are_refused_before_the_run(tmp_path, capsys) -> None:
     program = load_program("programs/towers.tr")
     args = types.SimpleNamespace(
         scenario="two_small", record=str(tmp_path / "no" / "such" / "dir" / "v.mp4"), quiet=True
@@ -147,6 +147,10 @@ def test_a_video_that_cannot_be_written_is_refused_before_the_run(tmp_path, caps
     assert run_pybullet(program, None, args) == 2
     err = capsys.readouterr().err
     assert "cannot write video" in err and "Traceback" not in err
+    (tmp_path / "file").write_text("")
+    args = types.SimpleNamespace(scenario="two_small", snapshot=str(tmp_path / "file" / "shots"))
+    assert run_pybullet(program, None, args) == 2
+    assert "cannot write snapshots in" in capsys.readouterr().err
 
 
 def test_unknown_scenario_is_refused(capsys) -> None:

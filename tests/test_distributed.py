@@ -430,5 +430,6 @@ def test_a_stalled_run_apart_ends_as_it_does_in_one_process() -> None:
     assert alone.returncode == apart.returncode == 1, apart.stderr
     assert apart.stdout == alone.stdout
     last = alone.stdout.strip().splitlines()[-1]
-    assert last.startswith("stalled: at 4.00 s nothing can change any more, without the goal: ")
+    # (at 4 s the person takes a to the right table; its courier brings it back by 6 s)
+    assert last.startswith("stalled: at 6.00 s nothing can change any more, without the goal: ")
     assert "aq rests in carry(q, left_table, left_table, [a, q])" in last

@@ -216,11 +216,15 @@ def test_pybullet_recording_matches_the_world(tmp_path: Path, monkeypatch, capsy
 
     believed = entities(got["/minds_eye/scene"][-1][1])
     end = real[max(real)]
-    # the blocks the cameras have seen by then, standing (c is in the left hand:
-    # the spatial node took it off b to look under it)
-    for label in ("a", "d"):
-        p = believed[f"block_{label}"].cubes[0].pose.position
-        assert math.dist((p.x, p.y, p.z), end[label][0]) < 0.01, label
+    # the blocks the cameras have seen by then: d standing, c in the left hand
+    # (the spatial node took it off b to look under it), a in the right (its
+    # courier takes it to the shared table on its way to the left tower)
+    p = believed["block_d"].cubes[0].pose.position
+    assert math.dist((p.x, p.y, p.z), end["d"][0]) < 0.01
+    assert {"held_a", "held_c"} <= set(believed) and "block_a" not in believed
+    for label in ("a", "c"):
+        p = believed[f"held_{label}"].cubes[0].pose.position
+        assert math.dist((p.x, p.y, p.z), end[label][0]) < 0.03, label
 
     images = got["/left_camera/image"]
     assert len(images) >= 40 and images[0][1].format == "jpeg"

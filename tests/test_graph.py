@@ -137,6 +137,7 @@ def test_the_towers_graph() -> None:
     procs = [n.lines[0] for n in graph.nodes if n.kind in ("proc", "atomic")]
     assert procs == [
         "build(Bs, T)",
+        "atomic hire(A, H)",
         "put(B, S, T, Bs)",
         "unpile(Y, T, Seen, Bs)",
         "carry(B, S, T, Bs)",
@@ -160,27 +161,29 @@ def test_the_towers_graph() -> None:
     # each phase of a move holds its arm and one table (a place may be a table)
     assert labels["atomic pick_up(A, X, F, Bs)"].lines[1] == "holds arm (A), table (F)"
     assert labels["atomic put_down(A, X, P, D)"].lines[1] == "holds arm (A), table (P, D)"
-    # the calls, by rule, and the courier started by the pickup
+    assert labels["atomic hire(A, H)"].lines[1] == "holds arm (A)"  # H names a task
+    # the calls, by rule, and the couriers started by hire
     calls = {
         (by_id[e.src].lines[0].split("(")[0], by_id[e.dst].lines[0].split("(")[0]): e.label
         for e in graph.edges
         if e.kind in ("call", "start")
     }
     assert calls == {
-        ("build", "atomic put_down"): "rule 1",
-        ("build", "unpile"): "rules 3, 5",
-        ("build", "move"): "rule 4",
+        ("build", "atomic hire"): "rule 1",
+        ("build", "unpile"): "rule 3",
+        ("build", "move"): "rules 4, 5",
         ("build", "put"): "rule 6",
+        ("atomic hire", "courier"): "start_task, rule 2",
         ("put", "unpile"): "rules 2, 3",
         ("put", "carry"): "rule 4",
         ("unpile", "unpile"): "rules 2, 3",
-        ("unpile", "move"): "rule 5",
+        ("unpile", "move"): "rules 5, 6",
         ("carry", "move"): "rules 1, 2",
         ("move", "atomic pick_up"): "rule 3",
-        ("atomic pick_up", "courier"): "start_task, rule 2",
         ("courier", "deliver"): "rule 1",
         ("courier", "atomic put_down"): "rule 2",
-        ("deliver", "atomic put_down"): "rules 1, 2",
+        ("courier", "atomic pick_up"): "rules 4, 5, 6",  # its moves while idle
+        ("deliver", "atomic put_down"): "rules 1, 4",
     }
     # relations: those the guards use, and those these call
     used = {by_id[e.dst].lines[0] for e in graph.edges if e.src == labels["carry(B, S, T, Bs)"].id}
@@ -189,6 +192,8 @@ def test_the_towers_graph() -> None:
     assert {by_id[e.dst].lines[0] for e in graph.edges if e.src == arm_for} == {
         "reaches/2",
         "home/2",
+        "wanted/2",  # another tower needs that arm next
+        "side_work/1",  # that arm has work on its own table
     }
     # both renderings name every node and edge
     dot, mermaid = to_dot(graph), to_mermaid(graph)

@@ -554,7 +554,7 @@ def test_a_relation_whose_clause_asks_for_some_fact_keeps_its_answers() -> None:
     accelerate(program)
     inline = {name for (name, _), rel in program.relations.items() if rel.accel.inline}
     assert {"free", "placeable"}.isdisjoint(inline)
-    assert {"arm_for", "reaches"} <= inline
+    assert {"next", "reaches", "standing"} <= inline
 
 
 def test_a_relation_ending_in_a_call_of_itself_still_tries_its_later_clauses() -> None:

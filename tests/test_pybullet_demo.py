@@ -139,7 +139,9 @@ def test_run_pybullet_records_a_readable_video_and_snapshots(tmp_path, capsys) -
         assert part.std() > 10
 
 
-def test_a_video_or_snapshots_that_cannot_be_written_are_refused_before_the_run(tmp_path, capsys) -> None:
+def test_a_video_or_snapshots_that_cannot_be_written_are_refused_before_the_run(
+    tmp_path, capsys
+) -> None:
     program = load_program("programs/towers.tr")
     args = types.SimpleNamespace(
         scenario="two_small", record=str(tmp_path / "no" / "such" / "dir" / "v.mp4"), quiet=True

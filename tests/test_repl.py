@@ -307,14 +307,14 @@ def test_listing_all_and_one(seeker):
 def test_listing_relations():
     repl = Repl(load("towers.tr"))
     table = repl.handle("listing").splitlines()
-    assert table[0] == "rel reaches/2           4 clauses, lines 40-43"
-    assert "rel clear/1             1 clause, line 64" in table
-    assert "atomic proc pick_up/4   3 rules, lines 224-229" in table
-    assert len(table) == 32
-    assert repl.handle("listing clear") == "64  clear(B) <= not on(_, B)"
+    assert table[0] == "rel reaches/2           4 clauses, lines 51-54"
+    assert "rel clear/1             1 clause, line 78" in table
+    assert "atomic proc pick_up/4   2 rules, lines 288-291" in table
+    assert len(table) == 43
+    assert repl.handle("listing clear") == "78  clear(B) <= not on(_, B)"
     waits = repl.handle("listing waits_home").splitlines()  # one clause over three lines
-    assert [ln.split()[0] for ln in waits] == ["128", "129", "130"]
-    assert waits[0] == "128  " + (PROGRAMS / "towers.tr").read_text().splitlines()[127]
+    assert [ln.split()[0] for ln in waits] == ["161", "162", "163"]
+    assert waits[0] == "161  " + (PROGRAMS / "towers.tr").read_text().splitlines()[160]
 
 
 # ---------------------------------------------------------------- reload
@@ -437,7 +437,7 @@ def test_reload_with_tasks_given_and_in_a_world():
     assert world.handle("help reload") == (
         "reload           (without --world only: in a world, quit and start again)"
     )
-    assert world.handle("listing clear") == "64  clear(B) <= not on(_, B)"
+    assert world.handle("listing clear") == "78  clear(B) <= not on(_, B)"
 
 
 def test_reload_drops_a_task_given_that_no_longer_fits(tmp_path):
@@ -597,8 +597,8 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     assert "t=0.0: world: left_table: [c,b]  shared_table: [a]  right_table: [d]" in lines
     assert "t=0.0: start pickup(left, c)" in lines
     assert "X = b" in lines  # the percepts come from the world
-    # ab first clears b: c goes to the shared table (unpile, rule 5)
-    assert any("unpile(b, left_table, [], [a, b]): rule 5 (line 200)" in ln for ln in lines)
+    # ab first clears b: c goes to the shared table (unpile, rule 6)
+    assert any("unpile(b, left_table, [], [a, b]): rule 6 (line 264)" in ln for ln in lines)
     # the first step: the pickup runs for its second, and the program goes on
     i = lines.index("t=0.0: world: started pickup(left, c)")
     assert lines[i + 1 : i + 4] == [
@@ -611,7 +611,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     # left arm starts on it once it has put c down)
     assert "t=2.0: stop putdown(left, shared_table), start pickup(left, a)" in lines
     assert any(
-        "carry(a, b, left_table, [a, b]): rule 1 (line 207) fired at t=1.0" in ln for ln in lines
+        "carry(a, b, left_table, [a, b]): rule 1 (line 271) fired at t=1.0" in ln for ln in lines
     )
     percept_errors = [ln for ln in lines if "percepts come from the world" in ln]
     assert len(percept_errors) == 2 and percept_errors[0].startswith("error: on/2 is a percept")
@@ -623,7 +623,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
         "t=2.0: stop pickup(left, a), start pickup(right, c)",
         "actions: pickup(right, c)",
     ]
-    assert any("build([a, b], left_table): rule 2 (line 163) fired at t=2.0" in ln for ln in lines)
+    assert any("build([a, b], left_table): rule 2 (line 219) fired at t=2.0" in ln for ln in lines)
     assert "error: cannot move c onto b: b is not clear (a is on it)" in lines
     assert "error: cannot move zz onto left_table: 'zz' is not a block name" in lines
     assert "goal not reached: [a, b] on left_table; [c, d] on right_table" in lines

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import random
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -167,6 +168,9 @@ def test_each_phase_of_a_move_holds_its_arm_and_one_table() -> None:
     result = run(scenario, trace=trace)
     assert_finished_cleanly(result)
     acquired = [e for e in trace.events if e["event"] == "acquire"]
+    hires = [e for e in acquired if e["proc"] == "hire"]  # starting a courier holds its arm alone
+    assert [e["resources"] for e in hires] == [["left"], ["right"]]
+    acquired = [e for e in acquired if e["proc"] != "hire"]
     assert {e["proc"] for e in acquired} == {"pick_up", "put_down"}
     for event in acquired:
         arms = [r for r in event["resources"] if r in ("left", "right")]
@@ -396,10 +400,7 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     assert code == 0, out
     assert "paper_labcot: goal REACHED at" in out
     assert "person: move l to left_table at 7" in out  # the interventions, as they happen
-    assert (
-        "lab: build([l, a, b], right_table) #6 > put(b, right_table, right_table, [l, a, b]) #4"
-        in out
-    )
+    assert "lab: build([l, a, b], right_table) #6: next(Bs, T, B, S) ~> put(B, S, T, Bs)" in out
     assert "world: started pickup(left, b)" in out
     assert "3 interventions handled" in out and "0 clashes" in out
 
@@ -476,10 +477,10 @@ def test_unknown_blocks_are_reported_once_and_the_run_goes_on(tmp_path: Path, ca
     person brings in a seventh, x, and moves it about."""
     source = (ROOT / "programs" / "towers.tr").read_text(encoding="utf-8")
     letters = ", ".join("abcdefghijklmnopqrstuvwxyz")
-    assert f"type block = {{{letters}}}" in source
+    declared = re.compile(r"^type block( *)= \{" + letters + r"\}$", re.M)
+    assert declared.search(source)
     program = compile_source(
-        source.replace(f"type block = {{{letters}}}", "type block = {a, b, c, l, o, t}"),
-        "towers_six.tr",
+        declared.sub(r"type block\1= {a, b, c, l, o, t}", source), "towers_six.tr"
     )
     scenario = (ROOT / "robot" / "scenarios" / "paper_labcot.toml").read_text(encoding="utf-8")
     scenario += '\n[[person]]\ndo = "add x to shared_table at 2"\n'

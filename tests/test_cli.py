@@ -334,3 +334,25 @@ def test_the_repl_on_piped_input_prints_its_answers_alone() -> None:
         "turn(left)",
         "X = 42",
     ]  # (nothing after quit)
+
+
+def test_a_reader_that_goes_away_stops_trc_quietly(tmp_path: Path) -> None:
+    """`trc run ... | head -1`: once nobody reads standard output, trc stops with
+    128 + SIGPIPE, as a shell reports for such a writer, and no traceback. (The
+    output, an ack a line, is far more than a pipe holds, so trc must notice.)"""
+    lines = tmp_path / "quiet.jsonl"
+    lines.write_text("".join(f'{{"time": {t}, "percepts": []}}\n' for t in range(40_000)))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "trlang.cli", "run", "programs/seeker.tr"]
+        + ["--percepts", str(lines), "--ack"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    assert proc.stdout.readline()  # the first line, then the reader goes
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in err and "Broken pipe" not in err, err

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -214,6 +215,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             with open(args.percepts, encoding="utf-8") as lines:
                 run_protocol(agent, lines, sys.stdout, bad, args.percepts, ack=args.ack)
+    except BrokenPipeError:
+        raise  # (standard output's reader is gone: main stops quietly)
     except OSError as e:
         log.error(f"trc: cannot read {args.percepts}: {e.strerror}")
         return 2
@@ -481,7 +484,24 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "program", None) and not Path(args.program).exists():
         log.error(f"trc: no such file: {args.program}")
         return 2
-    return args.func(args)
+    try:
+        return args.func(args)
+    except BrokenPipeError:
+        return _reader_gone()
+
+
+BROKEN_PIPE = 141
+"""The exit status when standard output's reader goes away (``trc run ... | head``):
+128 + SIGPIPE, what a shell reports for a pipeline's writer that the signal ended."""
+
+
+def _reader_gone() -> int:
+    """Stop quietly once nobody reads standard output: no traceback, and none at exit,
+    when Python flushes the dead pipe again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return BROKEN_PIPE
 
 
 if __name__ == "__main__":

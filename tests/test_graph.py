@@ -182,7 +182,7 @@ def test_the_towers_graph() -> None:
         ("move", "atomic pick_up"): "rule 3",
         ("courier", "deliver"): "rule 1",
         ("courier", "atomic put_down"): "rule 2",
-        ("courier", "atomic pick_up"): "rules 4, 5, 6",  # its moves while idle
+        ("courier", "atomic pick_up"): "rules 4, 5, 6, 8, 9, 10",  # its moves while idle
         ("deliver", "atomic put_down"): "rules 1, 4",
     }
     # relations: those the guards use, and those these call

@@ -108,6 +108,24 @@ def test_why_with_a_stack(fair):
     assert fair.handle("why nobody").startswith("error: no running task is named nobody")
 
 
+def test_why_shows_a_rule_over_several_lines_whole(tmp_path):
+    path = tmp_path / "long.tr"
+    path.write_text(
+        "percept ready, go\naction  act\nbelief  done\n\n"
+        "proc main {\n"
+        "    ready & go   # both\n"
+        "        ~> act ++ remember(done)\n"
+        "    true ~> ()\n"
+        "}\n\ntask m = main\n"
+    )
+    repl = Repl(load_program(path))
+    repl.handle("+ready")
+    repl.handle("+go")
+    assert repl.handle("why m").splitlines()[1] == (
+        "  main: rule 1 (line 6) fired at t=0.0: ready & go ~> act ++ remember(done)"
+    )
+
+
 # ---------------------------------------------------------------- clock, tasks, trace
 
 
@@ -307,14 +325,14 @@ def test_listing_all_and_one(seeker):
 def test_listing_relations():
     repl = Repl(load("towers.tr"))
     table = repl.handle("listing").splitlines()
-    assert table[0] == "rel reaches/2           4 clauses, lines 51-54"
-    assert "rel clear/1             1 clause, line 78" in table
-    assert "atomic proc pick_up/4   2 rules, lines 288-291" in table
-    assert len(table) == 43
-    assert repl.handle("listing clear") == "78  clear(B) <= not on(_, B)"
+    assert table[0] == "rel reaches/2           4 clauses, lines 54-57"
+    assert "rel clear/1             1 clause, line 82" in table
+    assert "atomic proc pick_up/4   2 rules, lines 303-307" in table
+    assert len(table) == 45
+    assert repl.handle("listing clear") == "82  clear(B) <= not on(_, B)"
     waits = repl.handle("listing waits_home").splitlines()  # one clause over three lines
-    assert [ln.split()[0] for ln in waits] == ["161", "162", "163"]
-    assert waits[0] == "161  " + (PROGRAMS / "towers.tr").read_text().splitlines()[160]
+    assert [ln.split()[0] for ln in waits] == ["165", "166", "167"]
+    assert waits[0] == "165  " + (PROGRAMS / "towers.tr").read_text().splitlines()[164]
 
 
 # ---------------------------------------------------------------- reload
@@ -437,7 +455,7 @@ def test_reload_with_tasks_given_and_in_a_world():
     assert world.handle("help reload") == (
         "reload           (without --world only: in a world, quit and start again)"
     )
-    assert world.handle("listing clear") == "78  clear(B) <= not on(_, B)"
+    assert world.handle("listing clear") == "82  clear(B) <= not on(_, B)"
 
 
 def test_reload_drops_a_task_given_that_no_longer_fits(tmp_path):
@@ -598,7 +616,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     assert "t=0.0: start pickup(left, c)" in lines
     assert "X = b" in lines  # the percepts come from the world
     # ab first clears b: c goes to the shared table (unpile, rule 6)
-    assert any("unpile(b, left_table, [], [a, b]): rule 6 (line 264)" in ln for ln in lines)
+    assert any("unpile(b, left_table, [], [a, b]): rule 6 (line 279)" in ln for ln in lines)
     # the first step: the pickup runs for its second, and the program goes on
     i = lines.index("t=0.0: world: started pickup(left, c)")
     assert lines[i + 1 : i + 4] == [
@@ -611,7 +629,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     # left arm starts on it once it has put c down)
     assert "t=2.0: stop putdown(left, shared_table), start pickup(left, a)" in lines
     assert any(
-        "carry(a, b, left_table, [a, b]): rule 1 (line 271) fired at t=1.0" in ln for ln in lines
+        "carry(a, b, left_table, [a, b]): rule 1 (line 286) fired at t=1.0" in ln for ln in lines
     )
     percept_errors = [ln for ln in lines if "percepts come from the world" in ln]
     assert len(percept_errors) == 2 and percept_errors[0].startswith("error: on/2 is a percept")
@@ -623,7 +641,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
         "t=2.0: stop pickup(left, a), start pickup(right, c)",
         "actions: pickup(right, c)",
     ]
-    assert any("build([a, b], left_table): rule 2 (line 219) fired at t=2.0" in ln for ln in lines)
+    assert any("build([a, b], left_table): rule 2 (line 233) fired at t=2.0" in ln for ln in lines)
     assert "error: cannot move c onto b: b is not clear (a is on it)" in lines
     assert "error: cannot move zz onto left_table: 'zz' is not a block name" in lines
     assert "goal not reached: [a, b] on left_table; [c, d] on right_table" in lines

@@ -123,6 +123,13 @@ def format_event(event: dict) -> str:
 N = TypeVar("N", int, float)
 
 
+def rule_text(source: list[str], first: int, last: int) -> str:
+    """A rule as written on its lines ``first`` to ``last`` (from 1), comments
+    dropped and its layout joined into one line (a rule may span several)."""
+    parts = (" ".join(line.split("#")[0].split()) for line in source[first - 1 : max(first, last)])
+    return " ".join(part for part in parts if part)
+
+
 def _t(time: float) -> str:
     return f"{float(time):g}" if float(time) != int(time) else f"{float(time):.1f}"
 
@@ -372,11 +379,7 @@ class Repl:
                 lines.append(f"{indent}{format_term(sf.call)}: no rule chosen yet")
                 continue
             rule = choice.rule
-            text = (
-                " ".join(source[rule.line - 1].split("#")[0].split())
-                if rule.line <= len(source)
-                else ""
-            )
+            text = rule_text(source, rule.span.line, rule.span.end_line)
             names = self._names.get((sf.proc.name, len(sf.args)), {}).get(rule.index)
             if names is None or len(names) != len(choice.bindings):
                 names = [f"_{i + 1}" for i in range(len(choice.bindings))]

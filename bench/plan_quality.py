@@ -30,9 +30,10 @@ blocks (7 by default; the exact search takes minutes at 8).
 
 The optimum of the two-arm world may keep a block in one hand while the other
 arm works and use it to save a move (it picks up two blocks in a row, then
-puts them down in the best order); a move of the tower programs is planned as
-one pickup and its putdown, so they never do that, and the two-arm ratios
-include the moves this costs.
+puts them down in the best order). ``programs/towers.tr`` does so at times
+too (it lifts the block that goes on one on its way, and holds a block while
+the other arm clears its place), so ``one_at_a_time_moves``, the best plan of
+whole moves, no longer bounds it from below and is not reported for it.
 """
 
 from __future__ import annotations
@@ -453,11 +454,6 @@ def main(argv: Sequence[str] | None = None) -> None:
         run = tr_program(kind)
         print(format_reports(quality_report(run, kind, sizes, args.per_size, args.seed)))
         if kind == "two_arm":
-            print("  against the best plans of whole moves (no block kept in hand meanwhile):")
-            reports = quality_report(
-                run, kind, sizes, args.per_size, args.seed, optimum=one_at_a_time_moves
-            )
-            print(format_reports(reports))
             small = range(sizes.start, min(sizes.stop, args.makespan_blocks + 1))
             print(
                 f"  makespan / optimal makespan (bench.makespan), problems of "

@@ -330,7 +330,7 @@ class _Progress:
     def __init__(self, program: Program, out: IO[str], quiet: bool) -> None:
         self.out = out
         self.quiet = quiet
-        self.source = program.source.splitlines()
+        self.program = program
         self.seen_person = 0
         self.next_line = 0.0
         self.time = 0.0
@@ -347,7 +347,7 @@ class _Progress:
             args = event.get("args") or []
             call = f"{event['proc']}({', '.join(args)})" if args else event["proc"]
             line = event.get("line")
-            text = " ".join(self.source[line - 1].split()) if line else ""
+            text = self.program.rule_text(line)
             verb = "fires" if kind == "fired" else "re-fires"
             self.write(f"{when} {event['task']}: {call} {verb} rule {event['rule']}: {text}")
         elif kind in ("wait", "acquire"):

@@ -478,14 +478,9 @@ class _Progress:
 
     def __init__(self, program: Program, out: IO[str]) -> None:
         self.out = out
-        self.lines = program.source.splitlines()
+        self.program = program
         self.seen_world = 0
         self._chain: list[dict] = []
-
-    def _rule_text(self, line: int | None) -> str:
-        if not line or line > len(self.lines):
-            return ""
-        return " ".join(self.lines[line - 1].split())
 
     def trace_event(self, event: dict) -> None:
         kind = event["event"]
@@ -518,7 +513,7 @@ class _Progress:
             return
         first, last = self._chain[0], self._chain[-1]
         steps = " > ".join(f"{_call(e)} #{e['rule']}" for e in self._chain)
-        text = self._rule_text(last.get("line"))
+        text = self.program.rule_text(last.get("line"))
         self.out.write(f"[{first['time']:7.2f}] {first['task']}: {steps}: {text}\n")
         self._chain = []
 

@@ -170,9 +170,9 @@ def test_the_towers_graph() -> None:
     }
     assert calls == {
         ("build", "atomic hire"): "rule 1",
-        ("build", "unpile"): "rule 3",
-        ("build", "move"): "rules 4, 5",
-        ("build", "put"): "rule 6",
+        ("build", "unpile"): "rule 4",
+        ("build", "move"): "rules 5, 6",
+        ("build", "put"): "rule 7",
         ("atomic hire", "courier"): "start_task, rule 2",
         ("put", "unpile"): "rules 2, 3",
         ("put", "carry"): "rule 4",

@@ -327,7 +327,7 @@ def test_listing_relations():
     table = repl.handle("listing").splitlines()
     assert table[0] == "rel reaches/2           4 clauses, lines 54-57"
     assert "rel clear/1             1 clause, line 82" in table
-    assert "atomic proc pick_up/4   2 rules, lines 303-307" in table
+    assert "atomic proc pick_up/4   2 rules, lines 307-311" in table
     assert len(table) == 45
     assert repl.handle("listing clear") == "82  clear(B) <= not on(_, B)"
     waits = repl.handle("listing waits_home").splitlines()  # one clause over three lines
@@ -616,7 +616,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     assert "t=0.0: start pickup(left, c)" in lines
     assert "X = b" in lines  # the percepts come from the world
     # ab first clears b: c goes to the shared table (unpile, rule 6)
-    assert any("unpile(b, left_table, [], [a, b]): rule 6 (line 279)" in ln for ln in lines)
+    assert any("unpile(b, left_table, [], [a, b]): rule 6 (line 283)" in ln for ln in lines)
     # the first step: the pickup runs for its second, and the program goes on
     i = lines.index("t=0.0: world: started pickup(left, c)")
     assert lines[i + 1 : i + 4] == [
@@ -629,7 +629,7 @@ def test_world_session_on_a_pipe(capsys, monkeypatch, tmp_path):
     # left arm starts on it once it has put c down)
     assert "t=2.0: stop putdown(left, shared_table), start pickup(left, a)" in lines
     assert any(
-        "carry(a, b, left_table, [a, b]): rule 1 (line 286) fired at t=1.0" in ln for ln in lines
+        "carry(a, b, left_table, [a, b]): rule 1 (line 290) fired at t=1.0" in ln for ln in lines
     )
     percept_errors = [ln for ln in lines if "percepts come from the world" in ln]
     assert len(percept_errors) == 2 and percept_errors[0].startswith("error: on/2 is a percept")

@@ -400,9 +400,16 @@ def test_trc_run_the_paper_scenario_exits_0(capsys: pytest.CaptureFixture[str]) 
     assert code == 0, out
     assert "paper_labcot: goal REACHED at" in out
     assert "person: move l to left_table at 7" in out  # the interventions, as they happen
-    assert "lab: build([l, a, b], right_table) #6: next(Bs, T, B, S) ~> put(B, S, T, Bs)" in out
+    assert "lab: build([l, a, b], right_table) #7: next(Bs, T, B, S) ~> put(B, S, T, Bs)" in out
     assert "world: started pickup(left, b)" in out
     assert "3 interventions handled" in out and "0 clashes" in out
+    # a rule written over two lines is shown whole; a comment after one is not shown
+    assert (
+        "lab: pick_up(left, b, left_table, [l, a, b]) #2: true ~> pickup(A, X) ++ "
+        "forget(lifted(X, _)), remember(lifted(X, Bs)), forget(lifting(_, A)), "
+        "remember(lifting(X, A))\n" in out
+    )
+    assert "#2: holding(A, _) ~> ()\n" in out
 
 
 def test_trc_run_quiet_trace_and_task_override(tmp_path: Path, capsys) -> None:

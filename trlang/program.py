@@ -46,6 +46,26 @@ class Program:
     float_free: bool = False
     accelerated: object = None  # the fast engine's compiled forms, when made (trlang.fast)
 
+    # ------------------------------------------------------------ the source of a rule
+
+    def rule_text(self, line: int | None) -> str:
+        """The rule that starts on ``line`` as written, on one line: all its lines
+        (a rule may span several), comments dropped. A line where no rule starts
+        is given alone; no line, or one past the end, gives ``""``."""
+        lines = self.source.splitlines()
+        if not line or line > len(lines):
+            return ""
+        ends = self.__dict__.get("_rule_ends")
+        if ends is None:
+            ends = {
+                r.span.line: r.span.end_line for proc in self.procs.values() for r in proc.rules
+            }
+            self.__dict__["_rule_ends"] = ends
+        parts = (
+            " ".join(text.split("#")[0].split()) for text in lines[line - 1 : ends.get(line, line)]
+        )
+        return " ".join(part for part in parts if part)
+
     # ------------------------------------------------------------ run-time checks of input
 
     def check_percept(self, fact: object) -> str | None:

@@ -123,13 +123,6 @@ def format_event(event: dict) -> str:
 N = TypeVar("N", int, float)
 
 
-def rule_text(source: list[str], first: int, last: int) -> str:
-    """A rule as written on its lines ``first`` to ``last`` (from 1), comments
-    dropped and its layout joined into one line (a rule may span several)."""
-    parts = (" ".join(line.split("#")[0].split()) for line in source[first - 1 : max(first, last)])
-    return " ".join(part for part in parts if part)
-
-
 def _t(time: float) -> str:
     return f"{float(time):g}" if float(time) != int(time) else f"{float(time):.1f}"
 
@@ -370,7 +363,6 @@ class Repl:
         if task is None:
             running = ", ".join(t.name for t in self.agent.tasks) or "none"
             return f"error: no running task is named {name} (running: {running})"
-        source = self.program.source.splitlines()
         lines = [f"task {task.name}: {format_term(task.call)}"]
         for depth, sf in enumerate(task.stack):
             indent = "  " * (depth + 1)
@@ -379,7 +371,7 @@ class Repl:
                 lines.append(f"{indent}{format_term(sf.call)}: no rule chosen yet")
                 continue
             rule = choice.rule
-            text = rule_text(source, rule.span.line, rule.span.end_line)
+            text = self.program.rule_text(rule.span.line)
             names = self._names.get((sf.proc.name, len(sf.args)), {}).get(rule.index)
             if names is None or len(names) != len(choice.bindings):
                 names = [f"_{i + 1}" for i in range(len(choice.bindings))]

@@ -91,7 +91,7 @@ def symbolic_runs(program: Program, scenario: Scenario, repeat: int, record: boo
             trace.listeners.append(lambda event: None)  # (as trc run's progress output)
             if record:
                 log = RunLog(Path(tmp) / f"run{k}.mcap", topics=SYMBOLIC)
-                recorder = SymbolicRecorder(log, program.source, world)
+                recorder = SymbolicRecorder(log, world)
                 trace.listeners.append(recorder.trace_event)
                 simulate(
                     program,

@@ -418,9 +418,9 @@ def wrist_views(demo: Demo) -> dict[str, video.WristView]:
     return views
 
 
-def capture(demo: Demo, source: list[str]) -> video.Scene:
+def capture(demo: Demo) -> video.Scene:
     """What the run's picture shows now (``video.capture``)."""
-    return video.capture(demo.world, demo.eye, demo.agent, source, wrist_views(demo))
+    return video.capture(demo.world, demo.eye, demo.agent, wrist_views(demo))
 
 
 RECORD_EVERY = 20
@@ -497,7 +497,6 @@ def _run(
     except ScenarioError as e:
         print(f"trc run: {e}", file=err)
         return 2
-    source = program.source.splitlines()
     shots = 0
 
     def on_update(d: Demo) -> None:
@@ -512,7 +511,7 @@ def _run(
             shots += 1
             png = Path(snap_dir) / f"intervention_{shots:02d}_{d.world.time:06.2f}.png"
         if recording is not None and (frame or png):
-            recording.add(capture(d, source), frame=frame, png=png)
+            recording.add(capture(d), frame=frame, png=png)
 
     try:
         if snap_dir:

@@ -661,7 +661,7 @@ def run_world(program: Program, tasks: list[tuple[str, object]] | None, args) ->
     if log is not None:
         from robot.run_log import SymbolicRecorder
 
-        recorder = SymbolicRecorder(log, program.source, world)
+        recorder = SymbolicRecorder(log, world)
         trace.listeners.append(recorder.trace_event)
         recorder.update(world, None)
         if log.url is not None:

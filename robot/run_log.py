@@ -279,9 +279,8 @@ class RunLog:
 class _ProgramRecorder:
     """What both worlds record of the TR node: its trace, percepts, tasks and actions."""
 
-    def __init__(self, log: RunLog, source: str, tr_node: str = "tr") -> None:
+    def __init__(self, log: RunLog, tr_node: str = "tr") -> None:
         self.log = log
-        self.lines = source.splitlines()
         self.tr_node = tr_node
         self._percepts: list[str] | None = None
         self._tasks: list[dict[str, Any]] | None = None
@@ -346,9 +345,7 @@ class _ProgramRecorder:
         for frame in task.stack:
             choice = frame.choice
             line = choice.rule.line if choice is not None else None
-            text = (
-                " ".join(self.lines[line - 1].split()) if line and line <= len(self.lines) else ""
-            )
+            text = agent.program.rule_text(line)
             stack.append(
                 {
                     "call": format_term(frame.call),
@@ -381,7 +378,7 @@ class PybulletRecorder(_ProgramRecorder):
     does, after ``update``), so each update's are all new."""
 
     def __init__(self, log: RunLog, demo: Demo, *, drained: bool = False) -> None:
-        super().__init__(log, demo.tr.program.source, demo.tr.name)
+        super().__init__(log, demo.tr.name)
         self.demo = demo
         self.drained = drained
         self._seen_person = 0
@@ -429,8 +426,8 @@ class SymbolicRecorder(_ProgramRecorder):
     ``observers`` and ``trace_event`` to the trace, call ``update`` after every
     hierarchy update and ``finish`` at the end."""
 
-    def __init__(self, log: RunLog, source: str, world: BlocksWorld) -> None:
-        super().__init__(log, source)
+    def __init__(self, log: RunLog, world: BlocksWorld) -> None:
+        super().__init__(log)
         self.world = world
         self._seen = 0
 

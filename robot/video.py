@@ -75,24 +75,7 @@ def overview_pose() -> CameraPose:
     return CameraPose(eye, fwd, up / np.linalg.norm(up))
 
 
-def rule_text(rule: Any, source: Sequence[str]) -> str:
-    """A compiled rule as written in ``source``, on one line, comments dropped."""
-    span = rule.span
-    if not span.line or span.line > len(source):
-        return ""
-    last = min(span.end_line or span.line, len(source))
-    parts = []
-    for n in range(span.line, last + 1):
-        text = source[n - 1]
-        if n == last and span.end_col:
-            text = text[: span.end_col - 1]
-        if n == span.line:
-            text = text[span.col - 1 :]
-        parts.append(text.split("#")[0])
-    return " ".join(" ".join(parts).split())
-
-
-def task_lines(agent: Agent, source: Sequence[str]) -> list[str]:
+def task_lines(agent: Agent) -> list[str]:
     """Per task: its deepest call and that call's rule in full, then what it holds and does."""
     lines = []
     for task in agent.tasks:
@@ -101,7 +84,8 @@ def task_lines(agent: Agent, source: Sequence[str]) -> list[str]:
             sf = frames[-1]
             rule = sf.choice.rule
             lines.append(
-                f"{task.name}: {format_term(sf.call)} rule {rule.index}: {rule_text(rule, source)}"
+                f"{task.name}: {format_term(sf.call)} rule {rule.index}: "
+                f"{agent.program.rule_text(rule.line)}"
             )
         else:
             lines.append(f"{task.name}: -")
@@ -150,7 +134,6 @@ def capture(
     world: World,
     eye: MindsEye,
     agent: Agent,
-    source: Sequence[str],
     wrists: Mapping[str, WristView] | None = None,
 ) -> Scene:
     """The run as it is now, for a frame (``Painter.paint``)."""
@@ -181,7 +164,7 @@ def capture(
         occluders=tuple(occluders),
         believed=tuple(believed),
         wrists=dict(wrists or {}),
-        tasks=tuple(task_lines(agent, source)),
+        tasks=tuple(task_lines(agent)),
         percepts=" ".join(format_term(f) for f in eye.facts()),
     )
 

@@ -139,14 +139,16 @@ def test_tasks_topic_shows_stacks_rules_and_resources(tmp_path: Path) -> None:
     waiting = False
     for _, message in tasks:
         names = [t["name"] for t in message["tasks"]]
-        # the two towers, then each arm's courier once it has lifted a block
+        # the two towers, then each arm's courier once it is hired
         assert names[:2] == ["lab", "cot"] and set(names[2:]) <= {"left_hand", "right_hand"}
         for task in message["tasks"]:
             frames = task["stack"]
             assert frames[0]["call"] == task["call"]
             for frame in frames:
-                if frame["line"]:
-                    assert frame["text"] == " ".join(source[frame["line"] - 1].split())
+                if frame["line"]:  # the rule from its line on, comments dropped
+                    first = " ".join(source[frame["line"] - 1].split("#")[0].split())
+                    assert frame["text"].startswith(first) and "~>" in frame["text"]
+                    assert "#" not in frame["text"]
             waiting |= task["state"] == "waiting"
     assert waiting, "the two towers never queued for an arm"
     held = {r for _, m in tasks for t in m["tasks"] for f in t["stack"] for r in f["holds"]}

@@ -275,7 +275,6 @@ def test_block_sides_are_lettered_but_never_seen_as_a_top_face() -> None:
 
 
 def test_rule_text_is_the_whole_rule_as_written() -> None:
-    from robot.video import rule_text
     from trlang.program import load_program
 
     program = load_program("programs/towers.tr")
@@ -284,11 +283,16 @@ def test_rule_text_is_the_whole_rule_as_written() -> None:
     long = [r for r in rules if r.span.end_line > r.span.line]
     assert long, "towers.tr has a rule over several lines"
     for rule in rules:
-        text = rule_text(rule, source)
+        text = program.rule_text(rule.line)
         assert "~>" in text and "#" not in text and "\n" not in text
-    text = rule_text(long[0], source)
+    text = program.rule_text(long[0].line)
     last = source[long[0].span.end_line - 1].split("#")[0].strip()
     assert text.endswith(" ".join(last.split())) and len(text) > 60
+    # a comment after a rule on its last line is not part of it; a line where no
+    # rule starts is given alone, without its comment
+    commented = next(r for r in rules if "#" in source[r.span.end_line - 1])
+    assert "#" not in program.rule_text(commented.line)
+    assert program.rule_text(1) == "" and program.rule_text(len(source) + 1) == ""
 
 
 def test_the_painter_draws_the_world_as_a_render_of_the_world_itself(world_at_home) -> None:
@@ -307,7 +311,7 @@ def test_the_painter_draws_the_world_as_a_render_of_the_world_itself(world_at_ho
         class NoTasks:
             tasks: list = []
 
-        shown = video.capture(world, eye, NoTasks(), [], {})
+        shown = video.capture(world, eye, NoTasks(), {})
         assert {label for label, _ in shown.believed} == {"a"}
         pose = video.overview_pose()
         painter.paint(shown)

@@ -8,6 +8,7 @@ kept on the program for the caller to print.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 from trlang import ast
@@ -48,23 +49,35 @@ class Program:
 
     # ------------------------------------------------------------ the source of a rule
 
+    @cached_property
+    def source_lines(self) -> list[str]:
+        return self.source.splitlines()
+
+    @cached_property
+    def _rule_spans(self) -> dict[int, Span]:
+        """Each rule's span, by the line it starts on (what a trace event names)."""
+        return {r.span.line: r.span for proc in self.procs.values() for r in proc.rules}
+
     def rule_text(self, line: int | None) -> str:
-        """The rule that starts on ``line`` as written, on one line: all its lines
-        (a rule may span several), comments dropped. A line where no rule starts
-        is given alone; no line, or one past the end, gives ``""``."""
-        lines = self.source.splitlines()
-        if not line or line > len(lines):
+        """The rule that starts on ``line`` as written, on one line: from its first
+        character to its last over all its lines, comments dropped. A line where no
+        rule starts is given alone; no line, or one past the end, gives ``""``."""
+        source = self.source_lines
+        if not line or line > len(source):
             return ""
-        ends = self.__dict__.get("_rule_ends")
-        if ends is None:
-            ends = {
-                r.span.line: r.span.end_line for proc in self.procs.values() for r in proc.rules
-            }
-            self.__dict__["_rule_ends"] = ends
-        parts = (
-            " ".join(text.split("#")[0].split()) for text in lines[line - 1 : ends.get(line, line)]
-        )
-        return " ".join(part for part in parts if part)
+        span = self._rule_spans.get(line)
+        if span is None:
+            return " ".join(source[line - 1].split("#")[0].split())
+        last = min(span.end_line or line, len(source))
+        parts = []
+        for n in range(line, last + 1):
+            text = source[n - 1]
+            if n == last and span.end_col:
+                text = text[: span.end_col - 1]
+            if n == line:
+                text = text[span.col - 1 :]
+            parts.append(text.split("#")[0])
+        return " ".join(" ".join(parts).split())
 
     # ------------------------------------------------------------ run-time checks of input
 
